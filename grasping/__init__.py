@@ -1,0 +1,12 @@
+"""teleograsp grasping: perception, the initial grasp, the contrastive encoder, demonstrations,
+the 6-DoF adjustment, planning and the benchmark.
+
+Importing this package is cheap: heavy parts (torch, MuJoCo) load from their own modules.
+"""
+
+from grasping.errors import TeleograspError as TeleograspError
+from grasping.frame import CameraIntrinsics as CameraIntrinsics
+from grasping.frame import RGBDFrame as RGBDFrame
+from grasping.grasp import Grasp as Grasp
+
+__all__ = ["CameraIntrinsics", "Grasp", "RGBDFrame", "TeleograspError"]

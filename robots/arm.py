@@ -1,0 +1,98 @@
+"""The ``Arm`` interface (LeRobot style: a small base class, one subclass per device).
+
+Both the MuJoCo twin (:mod:`robots.xarm6.twin`) and the real xArm6 (:mod:`robots.xarm6.real`)
+implement it, so the grasp engine, the web app and the benchmark never know which one they drive.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class GripperState:
+    """Gripper readout. ``width`` is the opening between the finger pads (m), ``force`` the
+    drive force the gripper currently applies (N, >= 0), ``closed`` the last command."""
+
+    width: float
+    force: float
+    closed: bool
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """Arm readout: joint positions q (6,) rad, velocities dq (6,) rad/s, TCP pose (4, 4)."""
+
+    q: NDArray[np.float64]
+    dq: NDArray[np.float64]
+    T_world_tcp: NDArray[np.float64]
+    gripper: GripperState
+    stamp: float
+
+
+class Arm(abc.ABC):
+    """A 6-DoF arm with a parallel gripper.
+
+    Every motion command validates its target first (finite, within joint limits, reachable,
+    inside the safety workspace) and raises a :class:`~grasping.errors.TeleograspError` subclass
+    *before* any motion starts. ``stop()`` always works, from any thread.
+    """
+
+    @abc.abstractmethod
+    def connect(self) -> None: ...
+
+    @abc.abstractmethod
+    def disconnect(self) -> None: ...
+
+    @property
+    @abc.abstractmethod
+    def is_connected(self) -> bool: ...
+
+    @abc.abstractmethod
+    def get_state(self) -> ArmState: ...
+
+    def get_joint_positions(self) -> NDArray[np.float64]:
+        return self.get_state().q
+
+    def get_tcp_pose(self) -> NDArray[np.float64]:
+        """``T_world_tcp`` (4, 4)."""
+        return self.get_state().T_world_tcp
+
+    @abc.abstractmethod
+    def move_to_joints(self, q: Sequence[float] | NDArray, speed: float | None = None) -> None:
+        """Move in joint space to ``q`` (6,), joint speed capped at ``speed`` rad/s."""
+
+    @abc.abstractmethod
+    def move_cartesian(self, waypoints: Sequence[NDArray], speed: float | None = None) -> None:
+        """Move the TCP through the poses ``waypoints`` (each (4, 4) ``T_world_tcp``), TCP
+        speed capped at ``speed`` m/s. The whole path is solved before any motion."""
+
+    @abc.abstractmethod
+    def set_gripper(self, width: float, force: float | None = None) -> GripperState:
+        """Drive the gripper towards opening ``width`` (m) with at most ``force`` (N); returns
+        the readout once it has stopped moving (on an object: the object's width)."""
+
+    def open_gripper(self) -> GripperState:
+        return self.set_gripper(1.0)
+
+    def close_gripper(self, force: float | None = None) -> GripperState:
+        return self.set_gripper(0.0, force)
+
+    @abc.abstractmethod
+    def stop(self) -> None:
+        """Halt all motion at once."""
+
+    def __enter__(self) -> Arm:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            self.stop()
+        finally:
+            self.disconnect()

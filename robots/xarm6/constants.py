@@ -1,0 +1,60 @@
+"""Facts about the xArm6 + xArm Gripper shared by the twin, the real driver and the planners.
+
+Frames: world = robot base (metres, z up). ``T_link6_tcp``: the TCP between the fingertips,
+z = approach (along link6 z), x = closing axis (link6 y). ``T_link6_camera``: the wrist RealSense
+D435i optical frame (OpenCV: x right, y down, z forward) in link6, the eye-in-hand calibration.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from grasping.transforms import make_T
+
+JOINT_NAMES: tuple[str, ...] = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
+# Joint limits (rad) as in pybullet_data/xarm/xarm6_with_gripper.urdf and the xArm6 manual.
+JOINT_LOWER = np.array([-2 * np.pi, -2.059, -3.927, -2 * np.pi, -1.69297, -2 * np.pi])
+JOINT_UPPER = np.array([2 * np.pi, 2.0944, 0.19198, 2 * np.pi, np.pi, 2 * np.pi])
+JOINT_SPEED_LIMIT = np.pi  # rad/s, every joint
+DEFAULT_TCP_SPEED = 0.25  # m/s
+MAX_TCP_SPEED = 1.0  # m/s (xArm6 spec)
+REACH = 0.7  # m
+
+# Gripper: stroke 0-85 mm; URDF drive_joint 0 (open) .. 0.85 rad (closed).
+GRIPPER_STROKE = 0.085
+GRIPPER_DRIVE_OPEN = 0.0
+GRIPPER_DRIVE_CLOSED = 0.85
+GRIPPER_MAX_FORCE = 50.0  # N per the xArm Gripper's spec (grip force, continuous)
+
+# TCP 172 mm along link6 z (UFACTORY's TCP offset for the xArm Gripper), between the pads.
+TCP_OFFSET_Z = 0.172
+R_LINK6_TCP = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+T_LINK6_TCP = make_T(R_LINK6_TCP, [0.0, 0.0, TCP_OFFSET_Z])
+
+# Wrist camera: 75 mm off the flange axis along link6 x (away from the finger plane, so the
+# fingers stay out of view), 30 mm along z, looking along the approach. Image x (right) runs along
+# the closing axis (link6 y), image y (down) along link6 -x, optical z along link6 z.
+T_LINK6_CAMERA = make_T(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
+                        [0.075, 0.0, 0.03])
+
+# Detection pose: camera looking straight down, 0.45 m above the table (table top is z = 0).
+DETECTION_HEIGHT = 0.45
+PREGRASP_DISTANCE = 0.15
+TABLE_Z = 0.0
+
+
+def pybullet_data_dir() -> Path:
+    """The pybullet wheel's data folder (robot and object meshes are loaded from it)."""
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath())
+
+
+def xarm_mesh_dir() -> Path:
+    return pybullet_data_dir() / "xarm"
+
+
+HERE = Path(__file__).resolve().parent
+URDF_PATH_RELATIVE = "xarm/xarm6_with_gripper.urdf"
