@@ -29,7 +29,8 @@ class CameraIntrinsics:
         if not all(np.isfinite(v) for v in vals):
             raise InvalidInputError(f"intrinsics must be finite, got fx,fy,cx,cy={vals}")
         if self.fx <= 0 or self.fy <= 0:
-            raise InvalidInputError(f"focal lengths must be positive, got fx={self.fx} fy={self.fy}")
+            raise InvalidInputError(
+                f"focal lengths must be positive, got fx={self.fx} fy={self.fy}")
         if self.width <= 0 or self.height <= 0:
             raise InvalidInputError(f"image size must be positive, got {self.width}x{self.height}")
 

@@ -119,7 +119,8 @@ def check_transform(T: ArrayLike, name: str = "transform", tol: float = 1e-4) ->
         raise InvalidInputError(f"{name} contains NaN or inf")
     R = T[:3, :3]
     if np.abs(R.T @ R - np.eye(3)).max() > tol or abs(np.linalg.det(R) - 1.0) > tol:
-        raise InvalidInputError(f"{name} has a rotation that is not orthonormal (det {np.linalg.det(R):.4f})")
+        raise InvalidInputError(
+            f"{name} has a rotation that is not orthonormal (det {np.linalg.det(R):.4f})")
     if np.abs(T[3] - np.array([0, 0, 0, 1])).max() > tol:
         raise InvalidInputError(f"{name} last row must be [0 0 0 1], got {T[3]}")
     return T

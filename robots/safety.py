@@ -31,7 +31,8 @@ class Workspace:
     def contains(self, p: NDArray) -> bool:
         p = np.asarray(p, dtype=np.float64).reshape(3)
         lo, hi = np.asarray(self.lower), np.asarray(self.upper)
-        return bool(np.all(p >= lo) and np.all(p <= hi) and p[2] >= self.table_z + self.table_clearance)
+        above = p[2] >= self.table_z + self.table_clearance
+        return bool(np.all(p >= lo) and np.all(p <= hi) and above)
 
     def check(self, T_world_tcp: NDArray, what: str = "target") -> None:
         """Raise :class:`WorkspaceViolationError` if the TCP position of ``T_world_tcp`` (4, 4)
