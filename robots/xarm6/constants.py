@@ -41,6 +41,8 @@ T_LINK6_CAMERA = make_T(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 
 
 # Detection pose: camera looking straight down, 0.45 m above the table (table top is z = 0).
 DETECTION_HEIGHT = 0.45
+# Where the wrist camera sits (world x, y, m) at the detection pose: over the middle of the table.
+DETECTION_CAMERA_XY = (0.40, 0.0)
 PREGRASP_DISTANCE = 0.15
 TABLE_Z = 0.0
 

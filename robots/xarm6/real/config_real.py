@@ -1,0 +1,59 @@
+"""Configuration of the real xArm6 driver (a typed dataclass; it is also the CLI)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robots.safety import DEFAULT_WORKSPACE, Workspace
+from robots.xarm6 import constants as C
+
+# The SDK's gripper units: 0 (closed) .. 850 (open) = 0 .. 85 mm.
+GRIPPER_UNITS_OPEN = 850
+
+
+@dataclass(frozen=True)
+class XArm6RealConfig:
+    """Settings of :class:`~robots.xarm6.real.driver.XArm6Real`.
+
+    Attributes:
+        ip: the controller's address (the control box's Ethernet port).
+        workspace: the safety box and table plane the TCP may not leave (shared with the twin).
+        max_joint_speed: joint speed cap (rad/s), at most the workspace's cap.
+        joint_acc: joint acceleration used for every joint move (rad/s^2).
+        max_joint_acc: cap on ``joint_acc`` (rad/s^2).
+        max_tcp_speed: TCP speed cap (m/s), at most the workspace's cap.
+        tcp_acc: TCP acceleration for Cartesian moves (m/s^2).
+        max_tcp_acc: cap on ``tcp_acc`` (m/s^2).
+        move_timeout: seconds a blocking move may take before the driver stops the arm.
+        servo_rate_hz: servo streaming rate (``set_servo_angle_j`` in mode 1).
+        servo_watchdog_s: if no new servo target arrives for this long the stream holds still.
+        gripper_speed: xArm Gripper speed (r/min, the SDK's unit, 1..5000).
+        gripper_timeout: seconds to wait for the gripper to stop.
+        clean_errors_on_connect: clear stale errors/warnings at connect instead of refusing.
+        zero_tcp_offset: set the controller's TCP offset to zero at connect, so the SDK reports
+            flange poses and the driver applies ``T_LINK6_TCP`` itself (one TCP for twin and real).
+        path_check_samples: joint-space path samples checked against the workspace per move.
+        T_world_base: (4, 4) pose of the controller's base frame in the world (identity: the
+            world is the robot base).
+    """
+
+    ip: str = "192.168.1.222"
+    workspace: Workspace = DEFAULT_WORKSPACE
+    max_joint_speed: float = C.JOINT_SPEED_LIMIT
+    joint_acc: float = 3.0
+    max_joint_acc: float = 10.0
+    max_tcp_speed: float = 0.5
+    tcp_acc: float = 1.0
+    max_tcp_acc: float = 2.0
+    move_timeout: float = 30.0
+    servo_rate_hz: float = 100.0
+    servo_watchdog_s: float = 0.25
+    gripper_speed: float = 3000.0
+    gripper_timeout: float = 5.0
+    clean_errors_on_connect: bool = False
+    zero_tcp_offset: bool = True
+    path_check_samples: int = 20
+    T_world_base: tuple[tuple[float, ...], ...] = field(
+        default_factory=lambda: tuple(tuple(r) for r in np.eye(4).tolist()))

@@ -1,0 +1,24 @@
+"""The ``teleograsp-twin`` CLI renders the wrist and free cameras headless and grasps."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # the Makefile exports it for the whole suite
+
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from robots.xarm6.cli import TwinCliConfig, main  # noqa: E402
+
+
+def test_cli_renders_pngs_and_reports_speed(tmp_path: Path, capsys) -> None:
+    main(TwinCliConfig(out=tmp_path, objects=2, width=320, height=240, grasp=True))
+    out = capsys.readouterr().out
+    assert "sim s / wall s" in out and "held after lift" in out
+    wrist = cv2.imread(str(tmp_path / "wrist_rgb.png"))
+    free = cv2.imread(str(tmp_path / "free_camera.png"))
+    assert wrist.shape == (480, 640, 3) and free.shape == (240, 320, 3)
+    assert float(np.std(wrist)) > 5.0 and float(np.std(free)) > 5.0  # not a blank frame
