@@ -1,0 +1,251 @@
+"""The object library: named object types of five categories that scenes place on the table.
+
+An :class:`ObjectSpec` describes one object type (name, category, mass, friction, colour, how to
+build its geoms, its stable resting orientations). :class:`ObjectLibrary` holds the built-in set
+(``ObjectLibrary.default()``, see :mod:`scenes.objects.catalog`) and user sets loaded from a folder
+of meshes (``ObjectLibrary.from_folder(dir)``, subfolder name = category).
+
+Geometry is built lazily (a pybullet mesh is read, a CoACD decomposition computed or taken from
+its cache, on first use). ``ObjectSpec.trimesh()`` returns the object's surface in its body frame;
+the encoder's shape set samples it (``ObjectSpec.sample_surface``).
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import trimesh
+from numpy.typing import NDArray
+
+from grasping.errors import InvalidInputError, MeshLoadError, UnknownObjectError
+from grasping.transforms import quat_wxyz_to_R
+from scenes.objects.parts import IDENTITY_QUAT, RGBA, Part, Quat, Vec3, add_parts, parts_to_trimesh
+
+CATEGORIES: tuple[str, ...] = ("hardware", "ragdoll", "toy", "food", "household")
+GRIPPER_MAX_OPENING = 0.085  # m, xArm Gripper stroke
+_FIT_MARGIN = 0.005  # m of clearance the open fingers need around the object
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectSpec:
+    """One object type.
+
+    Attributes:
+        name: unique name (lower case, ``[a-z0-9_]``).
+        category: one of :data:`CATEGORIES`.
+        mass: kg, shared by the collision geoms in proportion to their volume.
+        friction: MuJoCo (sliding, torsional, rolling) friction coefficients.
+        rgba: main colour (parts may carry their own).
+        builder: returns the parts (geoms) in the body frame, base on z = 0 when upright.
+        rest_quats: stable resting orientations (``wxyz``, body in world before a random yaw);
+            a scene picks one of them at random.
+        soft: a soft toy (compliant contacts).
+        source: where the geometry comes from (``procedural``, ``pybullet_data/...``, a path).
+    """
+
+    name: str
+    category: str
+    mass: float
+    friction: Vec3
+    rgba: RGBA
+    builder: Callable[[], Sequence[Part]] = field(repr=False)
+    rest_quats: tuple[Quat, ...] = (IDENTITY_QUAT,)
+    soft: bool = False
+    source: str = "procedural"
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.category not in CATEGORIES:
+            raise InvalidInputError(
+                f"object {self.name!r}: category {self.category!r} is not one of {CATEGORIES}")
+        if not (np.isfinite(self.mass) and self.mass > 0):
+            raise InvalidInputError(f"object {self.name!r}: mass must be > 0 kg, got {self.mass}")
+        if len(self.friction) != 3 or not all(np.isfinite(f) and f >= 0 for f in self.friction):
+            raise InvalidInputError(f"object {self.name!r}: bad friction {self.friction}")
+        if not self.rest_quats:
+            raise InvalidInputError(f"object {self.name!r}: needs at least one rest orientation")
+
+    # --- geometry ----------------------------------------------------------------------
+    def parts(self) -> tuple[Part, ...]:
+        """The object's geoms (built once, then cached).
+
+        Raises:
+            MeshLoadError: a mesh the object needs does not load.
+        """
+        if "parts" not in self._cache:
+            parts = tuple(self.builder())
+            if not parts or not any(p.collides for p in parts):
+                raise MeshLoadError(
+                    f"object {self.name!r} ({self.source}) has no collision geometry")
+            self._cache["parts"] = parts
+        return self._cache["parts"]
+
+    def trimesh(self, visible_only: bool = True) -> trimesh.Trimesh:
+        """The object's surface in its body frame (a copy; metres).
+
+        This is the contract for the encoder's shape set: the union of the visible parts (what a
+        camera sees), not boolean-merged, base on z = 0 in the upright pose.
+
+        Args:
+            visible_only: True = visible surface; False = the collision geometry.
+        """
+        key = f"trimesh_{visible_only}"
+        if key not in self._cache:
+            self._cache[key] = parts_to_trimesh(self.parts(), visible_only)
+        return self._cache[key].copy()
+
+    def sample_surface(self, n: int, seed: int = 0) -> NDArray[np.float64]:
+        """``n`` points (n, 3) sampled uniformly (by area) on the visible surface, body frame."""
+        m = self.trimesh()
+        out = trimesh.sample.sample_surface(m, int(n), seed=int(seed))
+        return np.asarray(out[0], dtype=np.float64)
+
+    @property
+    def size(self) -> Vec3:
+        """Extents (x, y, z) in metres of the visible surface, upright body frame."""
+        e = self.trimesh().extents
+        return (float(e[0]), float(e[1]), float(e[2]))
+
+    def rest_extents(self, rest_index: int = 0) -> NDArray[np.float64]:
+        """(3,) world-axis extents when resting in ``rest_quats[rest_index]`` (yaw 0)."""
+        R = quat_wxyz_to_R(self.rest_quats[rest_index])
+        v = self.trimesh().vertices @ R.T
+        return v.max(axis=0) - v.min(axis=0)
+
+    @property
+    def fits_gripper(self) -> bool:
+        """Whether a top-down grasp can close across it: in some resting pose its narrower
+        horizontal extent is below the 85 mm opening (minus a 5 mm margin)."""
+        if "fits" not in self._cache:
+            widths = [float(np.min(self.rest_extents(i)[:2])) for i in range(len(self.rest_quats))]
+            self._cache["fits"] = min(widths) <= GRIPPER_MAX_OPENING - _FIT_MARGIN
+        return self._cache["fits"]
+
+    @property
+    def footprint_radius(self) -> float:
+        """Radius (m) of a vertical cylinder about the body origin holding the object in any
+        resting pose and yaw (for non-overlapping placement)."""
+        if "radius" not in self._cache:
+            v = self.trimesh().vertices
+            r = 0.0
+            for q in self.rest_quats:
+                w = v @ quat_wxyz_to_R(q).T
+                r = max(r, float(np.max(np.hypot(w[:, 0], w[:, 1]))))
+            self._cache["radius"] = r
+        return self._cache["radius"]
+
+    # --- MuJoCo ------------------------------------------------------------------------
+    def add_to(self, spec: mujoco.MjSpec, body: mujoco._specs.MjsBody) -> None:
+        """Add this object's geoms (visual + collision) to ``body`` of ``spec``.
+
+        Mesh assets are named ``obj_<name>_<k>`` and shared by every instance in the spec.
+        """
+        solref = (0.03, 1.0) if self.soft else None
+        add_parts(spec, body, self.parts(), f"obj_{self.name}", self.rgba, self.mass,
+                  self.friction, solref)
+
+
+class ObjectLibrary:
+    """A set of object types by name."""
+
+    def __init__(self, specs: Sequence[ObjectSpec]) -> None:
+        self._specs: dict[str, ObjectSpec] = {}
+        for s in specs:
+            if s.name in self._specs:
+                raise InvalidInputError(f"duplicate object name {s.name!r} in the library")
+            self._specs[s.name] = s
+
+    @classmethod
+    def default(cls) -> ObjectLibrary:
+        """The built-in library (procedural shapes and pybullet_data meshes)."""
+        from scenes.objects.catalog import default_specs
+
+        return cls(default_specs())
+
+    @classmethod
+    def from_folder(cls, root: str | Path, scale: float = 1.0, density: float = 400.0,
+                    decompose: str = "coacd") -> ObjectLibrary:
+        """Load a user set: ``root/<category>/<name>.(obj|stl|...)``; subfolder = category.
+
+        Args:
+            root: the folder.
+            scale: factor from file units to metres (e.g. 0.001 for millimetres).
+            density: kg/m^3 for the mass (from the mesh's convex hull volume), clamped to
+                [5 g, 2 kg].
+            decompose: ``"coacd"`` (cached) for concave meshes, or ``"hull"``.
+
+        Raises:
+            InvalidInputError: the folder is missing, a subfolder is not a category, or no mesh
+                was found.
+            MeshLoadError: a mesh file does not load (the message names the file).
+        """
+        from scenes.objects.catalog import user_mesh_spec
+
+        root = Path(root)
+        if not root.is_dir():
+            raise InvalidInputError(f"object folder {root} does not exist")
+        specs = []
+        for sub in sorted(p for p in root.iterdir() if p.is_dir()):
+            if sub.name not in CATEGORIES:
+                raise InvalidInputError(
+                    f"{sub}: subfolder name {sub.name!r} is not a category {CATEGORIES}")
+            for f in sorted(sub.iterdir()):
+                if f.suffix.lower() in MESH_SUFFIXES:
+                    specs.append(user_mesh_spec(f, sub.name, scale, density, decompose))
+        if not specs:
+            raise InvalidInputError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) under {root}")
+        lib = cls(specs)
+        for s in specs:
+            s.parts()  # load now: a broken file raises MeshLoadError naming it
+        return lib
+
+    def merged(self, other: ObjectLibrary) -> ObjectLibrary:
+        """A library with both sets (names must not clash)."""
+        return ObjectLibrary(list(self) + list(other))
+
+    def get(self, name: str) -> ObjectSpec:
+        """The object type ``name``.
+
+        Raises:
+            UnknownObjectError: no such name (the message suggests close names).
+        """
+        try:
+            return self._specs[name]
+        except KeyError:
+            close = difflib.get_close_matches(str(name), list(self._specs), n=3)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            raise UnknownObjectError(
+                f"unknown object {name!r} (library has {len(self._specs)} objects){hint}"
+            ) from None
+
+    def names(self, category: str | None = None) -> list[str]:
+        """Object names, optionally of one category, in library order."""
+        if category is not None and category not in CATEGORIES:
+            raise InvalidInputError(f"category {category!r} is not one of {CATEGORIES}")
+        return [n for n, s in self._specs.items() if category is None or s.category == category]
+
+    @property
+    def categories(self) -> tuple[str, ...]:
+        """Categories that have at least one object, in :data:`CATEGORIES` order."""
+        present = {s.category for s in self._specs.values()}
+        return tuple(c for c in CATEGORIES if c in present)
+
+    def graspable_names(self) -> list[str]:
+        """Names of the objects that fit the gripper (:attr:`ObjectSpec.fits_gripper`)."""
+        return [n for n, s in self._specs.items() if s.fits_gripper]
+
+    def __len__(self) -> int:
+        return len(self._specs)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._specs
+
+    def __iter__(self) -> Iterator[ObjectSpec]:
+        return iter(self._specs.values())

@@ -1,0 +1,244 @@
+"""A tabletop scene: the xArm6 on a table (top at z = 0, world = robot base frame), N library
+objects at random non-overlapping poses in front of it, settled by physics, a fixed ZED-like
+user camera and lights. Built with MjSpec, seeded, cheap enough for benchmarks.
+
+    scene = TabletopScene.build(TabletopConfig(n_objects=5, seed=3))
+    scene.model, scene.data            # live MuJoCo model and data (objects at rest)
+    scene.object_names, scene.object_body_ids
+    scene.object_poses()               # ground truth, for scoring only
+
+Ground truth (poses, per-pixel segmentation via :mod:`scenes.cameras`) is for scoring and
+"oracle" baselines only; perception never reads it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.transforms import make_T
+from scenes.library import ObjectLibrary
+from scenes.placement import Placement, choose_objects, place_objects
+from scenes.stage import TABLE_GEOM, USER_CAMERA, base_spec, look_at_quat
+
+__all__ = ["TABLE_GEOM", "USER_CAMERA", "Placement", "TabletopConfig", "TabletopScene",
+           "look_at_quat"]
+
+
+@dataclass(frozen=True)
+class TabletopConfig:
+    """How to build a tabletop scene.
+
+    Attributes:
+        n_objects: how many objects (ignored when ``objects`` is given).
+        seed: seeds object choice, placement, resting pose and yaw.
+        objects: explicit object type names (may repeat), or None = random from the library.
+        categories: restrict the random choice to these categories.
+        graspable_only: restrict the random choice to objects that fit the gripper.
+        x_range: (min, max) object centre x, metres, in front of the arm.
+        y_range: (min, max) object centre y.
+        gap: smallest clearance between object footprints (m).
+        random_rest: pick a random stable resting orientation per object (else upright).
+        with_arm: include the xArm6 (False = objects, table and a stand-in wrist camera at
+            the detection pose, looking down; for object-only rendering).
+        settle_time: longest simulated settling time (s).
+        settle_speed: objects count as settled below this speed (m/s and rad/s).
+        drop_height: clearance (m) above the table at which objects are released.
+        table_half: (x, y) half size of the table top (m); the table is centred at x = 0.35.
+        user_camera_pos: ZED-like user camera position (world, m).
+        user_camera_target: the point it looks at.
+        user_camera_fovy: its vertical field of view (deg).
+        shadows: the key light casts shadows (prettier, ~2x slower to render on a CPU).
+    """
+
+    n_objects: int = 5
+    seed: int = 0
+    objects: tuple[str, ...] | None = None
+    categories: tuple[str, ...] | None = None
+    graspable_only: bool = False
+    x_range: tuple[float, float] = (0.3, 0.6)
+    y_range: tuple[float, float] = (-0.25, 0.25)
+    gap: float = 0.01
+    random_rest: bool = True
+    with_arm: bool = True
+    settle_time: float = 2.0
+    settle_speed: float = 0.01
+    drop_height: float = 0.002
+    table_half: tuple[float, float] = (0.6, 0.6)
+    user_camera_pos: tuple[float, float, float] = (1.05, 0.55, 0.65)
+    user_camera_target: tuple[float, float, float] = (0.42, 0.0, 0.02)
+    user_camera_fovy: float = 60.0
+    shadows: bool = False
+
+
+@dataclass
+class TabletopScene:
+    """A built, settled scene.
+
+    Attributes:
+        model, data: the compiled model and its live data.
+        library: the object library the objects came from.
+        config: what it was built from.
+        object_names: instance names (body names) ``obj<i>_<type>``, in placement order.
+        object_types: the library type of each object.
+        object_body_ids: (N,) body ids.
+        settle_steps: physics steps the settling took.
+        settled: whether every object came to rest within ``config.settle_time``.
+    """
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    config: TabletopConfig
+    object_names: list[str]
+    object_types: list[str]
+    object_body_ids: NDArray[np.int64]
+    library: ObjectLibrary
+    settle_steps: int = 0
+    settled: bool = False
+    _geom_object: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64),
+                                            repr=False)
+    _qpos_rest: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    @classmethod
+    def build(cls, config: TabletopConfig | None = None,
+              library: ObjectLibrary | None = None) -> TabletopScene:
+        """Build, compile and settle a scene.
+
+        Raises:
+            InvalidInputError: a negative count, a bad range, or more objects than fit on the
+                table (the message says how many were placed).
+            UnknownObjectError: a name in ``config.objects`` is not in the library.
+            MeshLoadError: an object's mesh does not load.
+        """
+        cfg = config or TabletopConfig()
+        lib = library or _default_library()
+        rng = np.random.default_rng(cfg.seed)
+        specs = choose_objects(cfg, lib, rng)
+        placements = place_objects(cfg, specs, rng)
+        spec = base_spec(cfg)
+        names = []
+        for i, p in enumerate(placements):
+            name = f"obj{i}_{p.spec.name}"
+            body = spec.worldbody.add_body(name=name, pos=p.pos.tolist(), quat=p.quat.tolist())
+            body.add_freejoint(name=f"{name}_free")
+            p.spec.add_to(spec, body)
+            names.append(name)
+        _extend_keyframes(spec, placements)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        body_ids = np.array([model.body(n).id for n in names], dtype=np.int64)
+        geom_object = np.full(model.ngeom, -1, dtype=np.int64)
+        for i, b in enumerate(body_ids):
+            geom_object[model.geom_bodyid == b] = i
+        scene = cls(model, data, cfg, names, [p.spec.name for p in placements], body_ids, lib,
+                    _geom_object=geom_object)
+        scene._settle()
+        return scene
+
+    # --- physics -----------------------------------------------------------------------
+    def _settle(self) -> None:
+        m, d = self.model, self.data
+        if m.nkey > 0:
+            mujoco.mj_resetDataKeyframe(m, d, 0)
+        else:
+            mujoco.mj_resetData(m, d)
+        mujoco.mj_forward(m, d)
+        dofs = self._object_dofs()
+        max_steps = int(np.ceil(self.config.settle_time / m.opt.timestep))
+        check, calm_needed = 10, 5  # at rest = slow at 5 checks in a row (0.1 s)
+        steps = calm = 0
+        self.settled = len(dofs) == 0
+        while steps < max_steps and not self.settled:
+            mujoco.mj_step(m, d, nstep=check)
+            steps += check
+            slow = bool(np.max(np.abs(d.qvel[dofs])) < self.config.settle_speed)
+            calm = calm + 1 if slow else 0
+            self.settled = calm >= calm_needed
+        self.settle_steps = steps
+        d.qvel[:] = 0.0
+        d.qacc_warmstart[:] = 0.0
+        d.time = 0.0
+        mujoco.mj_forward(m, d)
+        self._qpos_rest = d.qpos.copy()
+        if m.nkey > 0:
+            m.key_qpos[0] = d.qpos  # the home keyframe now holds the settled objects
+        self.clear_warnings()
+
+    def _object_dofs(self) -> NDArray[np.int64]:
+        m = self.model
+        out = []
+        for b in self.object_body_ids:
+            j = m.body_jntadr[b]
+            out.extend(range(m.jnt_dofadr[j], m.jnt_dofadr[j] + 6))
+        return np.array(out, dtype=np.int64)
+
+    def reset(self) -> None:
+        """Put every object back to its settled pose (arm at its initial pose), zero velocity."""
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        if self.model.nkey > 0:
+            mujoco.mj_resetDataKeyframe(self.model, d, 0)
+        d.qpos[:] = self._qpos_rest
+        mujoco.mj_forward(self.model, d)
+
+    def clear_warnings(self) -> None:
+        """Zero MuJoCo's warning counters (the model test checks they stay zero)."""
+        for w in self.data.warning:
+            w.number = 0
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised since the last :meth:`clear_warnings`, by name."""
+        out = {}
+        for i, w in enumerate(self.data.warning):
+            if w.number > 0:
+                out[mujoco.mjtWarning(i).name] = int(w.number)
+        return out
+
+    # --- ground truth (scoring only) --------------------------------------------------------
+    def object_poses(self) -> dict[str, NDArray[np.float64]]:
+        """Ground-truth ``T_world_object`` (4, 4) per object name. For scoring only."""
+        d = self.data
+        return {n: make_T(d.xmat[b].reshape(3, 3), d.xpos[b])
+                for n, b in zip(self.object_names, self.object_body_ids)}
+
+    def object_positions(self) -> NDArray[np.float64]:
+        """(N, 3) ground-truth body origins (world). For scoring only."""
+        return self.data.xpos[self.object_body_ids].copy()
+
+    def object_aabbs(self) -> NDArray[np.float64]:
+        """(N, 2, 3) world axis-aligned bounds (min, max) of each object's visible surface, from
+        its library mesh at the current pose. For scoring only."""
+        out = np.zeros((len(self.object_names), 2, 3))
+        for i, (t, T) in enumerate(zip(self.object_types, self.object_poses().values())):
+            v = self.library.get(t).trimesh().vertices @ T[:3, :3].T + T[:3, 3]
+            out[i] = (v.min(axis=0), v.max(axis=0))
+        return out
+
+    @property
+    def geom_object(self) -> NDArray[np.int64]:
+        """(ngeom,) object index of each geom (-1 = not an object): maps MuJoCo segmentation
+        ids to objects."""
+        return self._geom_object
+
+
+_LIBRARY: list[ObjectLibrary] = []
+
+
+def _default_library() -> ObjectLibrary:
+    if not _LIBRARY:
+        _LIBRARY.append(ObjectLibrary.default())
+    return _LIBRARY[0]
+
+
+def _extend_keyframes(spec: mujoco.MjSpec, placements: list[Placement]) -> None:
+    extra = []
+    for p in placements:
+        extra += list(p.pos) + list(p.quat)
+    for key in spec.keys:
+        if len(key.qpos):
+            key.qpos = list(key.qpos) + extra
+        if len(key.qvel):
+            key.qvel = list(key.qvel) + [0.0] * (6 * len(placements))

@@ -1,0 +1,116 @@
+"""Tabletop scenes: every library object compiles and steps under random controls without a
+MuJoCo warning (Menagerie's model test), seeded determinism, settling, and bad input."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from grasping.errors import InvalidInputError, UnknownObjectError
+from scenes.library import ObjectLibrary
+from scenes.tabletop import TabletopConfig, TabletopScene
+
+BATCH = 8
+
+
+@pytest.fixture(scope="module")
+def lib() -> ObjectLibrary:
+    return ObjectLibrary.default()
+
+
+def _batches(lib: ObjectLibrary) -> list[tuple[str, ...]]:
+    """Every object once, big and small mixed so each batch fits on the table."""
+    names = sorted(lib.names(), key=lambda n: -lib.get(n).footprint_radius)
+    k = int(np.ceil(len(names) / BATCH))
+    return [tuple(names[i::k]) for i in range(k)]
+
+
+def _step_random_controls(scene: TabletopScene, seconds: float, seed: int) -> None:
+    m, d = scene.model, scene.data
+    rng = np.random.default_rng(seed)
+    lo, hi = m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1]
+    hold = max(1, int(0.1 / m.opt.timestep))  # a new random target every 0.1 s
+    for i in range(int(seconds / m.opt.timestep)):
+        if i % hold == 0:
+            d.ctrl[:] = rng.uniform(lo, hi)
+        mujoco.mj_step(m, d)
+
+
+def test_every_object_compiles_and_steps_without_warnings(lib: ObjectLibrary) -> None:
+    batches = _batches(lib)
+    assert sorted(sum(batches, ())) == sorted(lib.names())
+    for i, names in enumerate(batches):
+        scene = TabletopScene.build(
+            TabletopConfig(objects=names, seed=i, x_range=(0.25, 0.65), y_range=(-0.3, 0.3)), lib)
+        assert scene.warnings() == {}, (names, scene.warnings())
+        _step_random_controls(scene, 1.0, seed=100 + i)
+        assert scene.warnings() == {}, (names, scene.warnings())
+        assert np.all(np.isfinite(scene.data.qpos)) and np.all(np.isfinite(scene.data.qvel))
+
+
+def test_seeded_and_deterministic(lib: ObjectLibrary) -> None:
+    cfg = TabletopConfig(n_objects=5, seed=7)
+    a = TabletopScene.build(cfg, lib)
+    b = TabletopScene.build(cfg, lib)
+    assert a.object_types == b.object_types
+    assert a.object_names == b.object_names
+    np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+    c = TabletopScene.build(TabletopConfig(n_objects=5, seed=8), lib)
+    assert c.object_types != a.object_types or not np.allclose(
+        c.object_positions(), a.object_positions())
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_objects_settle_on_the_table(lib: ObjectLibrary, seed: int) -> None:
+    cfg = TabletopConfig(n_objects=6, seed=seed)
+    scene = TabletopScene.build(cfg, lib)
+    assert scene.settled
+    assert len(scene.object_names) == 6 and len(set(scene.object_names)) == 6
+    boxes = scene.object_aabbs()
+    assert np.all(boxes[:, 0, 2] > -0.003)  # none below the table (soft contacts sink < 3 mm)
+    assert np.all(boxes[:, 0, 2] < 0.01)  # none flying: each rests on the table
+    xy = scene.object_positions()[:, :2]
+    assert np.all(xy[:, 0] > cfg.x_range[0] - 0.05) and np.all(xy[:, 0] < cfg.x_range[1] + 0.05)
+    assert np.all(np.abs(xy[:, 1]) < cfg.y_range[1] + 0.05)
+    # Still at rest a little later, with the arm holding its pose.
+    before = scene.object_positions()
+    mujoco.mj_step(scene.model, scene.data, nstep=100)
+    assert np.abs(scene.object_positions() - before).max() < 0.002
+    # Ground truth poses are rigid transforms at the bodies.
+    for T in scene.object_poses().values():
+        np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+    scene.reset()
+    np.testing.assert_allclose(scene.object_positions(), before, atol=1e-12)
+
+
+def test_random_rest_and_yaw(lib: ObjectLibrary) -> None:
+    yaws = []
+    for seed in range(6):
+        s = TabletopScene.build(TabletopConfig(objects=("jenga_block",), seed=seed,
+                                               with_arm=False), lib)
+        R = next(iter(s.object_poses().values()))[:3, :3]
+        yaws.append(np.arctan2(R[1, 0], R[0, 0]))
+    assert np.ptp(yaws) > 1.0
+
+
+def test_segmentation_ids_map_geoms_to_objects(lib: ObjectLibrary) -> None:
+    scene = TabletopScene.build(TabletopConfig(n_objects=3, seed=4, with_arm=False), lib)
+    gm = scene.geom_object
+    assert gm.shape == (scene.model.ngeom,)
+    for i, b in enumerate(scene.object_body_ids):
+        assert np.all(gm[scene.model.geom_bodyid == b] == i)
+    assert gm[scene.model.geom("table").id] == -1
+
+
+def test_bad_input(lib: ObjectLibrary) -> None:
+    with pytest.raises(UnknownObjectError, match="flux_capacitor"):
+        TabletopScene.build(TabletopConfig(objects=("mug", "flux_capacitor")), lib)
+    with pytest.raises(InvalidInputError, match="too many"):
+        TabletopScene.build(TabletopConfig(n_objects=60, seed=0), lib)
+    with pytest.raises(InvalidInputError, match="too many"):
+        TabletopScene.build(TabletopConfig(objects=("storage_box",) * 6), lib)
+    with pytest.raises(InvalidInputError, match="n_objects"):
+        TabletopScene.build(TabletopConfig(n_objects=-1), lib)
+    with pytest.raises(InvalidInputError, match="placement area"):
+        TabletopScene.build(TabletopConfig(n_objects=1, x_range=(0.5, 0.4)), lib)
