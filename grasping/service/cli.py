@@ -1,0 +1,54 @@
+"""``python -m grasping.service``: run the grasp service.
+
+    python -m grasping.service --listen tcp/0.0.0.0:7448                   # perception.detect
+    python -m grasping.service --handler engine --demos ~/demos            # the GraspEngine
+    python -m grasping.service --handler mypkg.grasps:make_handler          # your own
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import sys
+from dataclasses import dataclass
+
+import tyro
+
+from grasping.errors import TeleograspError
+from grasping.service.handlers import load_handler
+from grasping.service.service import GraspService, GraspServiceConfig
+
+
+@dataclass
+class GraspServiceCli:
+    """Answer grasp requests (RGB-D frames) with grasps over Zenoh."""
+
+    listen: str = "tcp/127.0.0.1:7448"
+    """Zenoh endpoint to listen on."""
+    handler: str = "perception"
+    """'perception' (segmentation + initial grasps), 'engine' (demonstrations) or
+    'module:callable'."""
+    demos: str | None = None
+    """Demonstration library folder for the 'engine' handler."""
+    name: str = "default"
+    """The service's name in the key expressions."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    cli = tyro.cli(GraspServiceCli, args=argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    try:
+        service = GraspService(load_handler(cli.handler, cli.demos),
+                               GraspServiceConfig(listen=cli.listen, name=cli.name),
+                               handler_name=cli.handler)
+        service.start()
+    except TeleograspError as e:
+        print(f"grasp service: {e}", file=sys.stderr)
+        return 1
+    signal.signal(signal.SIGTERM, lambda *_: service._stop.set())
+    print(f"grasp service ready on {cli.listen} (handler {cli.handler})", flush=True)
+    try:
+        service.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    return 0

@@ -1,0 +1,82 @@
+"""Detections on the wire: what a remote Search needs to show the objects it found.
+
+Each detection's mask travels bit-packed (``np.packbits``), its points as float32; the rest
+(box, score, key points, initial grasp, rejection, info) in the JSON header.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.grasp import Grasp
+from robots.server import codec
+
+
+@dataclass(frozen=True)
+class RemoteDetection:
+    """A detection received from the grasp service (the fields of a perception ``Detection``).
+
+    Attributes:
+        object_id: index of the detection in its frame.
+        mask: (H, W) bool.
+        box: (4,) ``x0, y0, x1, y1`` pixels.
+        score: mask confidence.
+        keypoints_uv: (5, 2) pixel key points; keypoint_conf: (5,).
+        points_camera: (N, 3) float64, camera frame.
+        initial_grasp: the 4-DoF grasp, or None; rejection: why not, when None.
+        info: the service's measurements.
+    """
+
+    object_id: int
+    mask: NDArray[np.bool_]
+    box: NDArray[np.float64]
+    score: float
+    keypoints_uv: NDArray[np.float64]
+    keypoint_conf: NDArray[np.float64]
+    points_camera: NDArray[np.float64]
+    initial_grasp: Grasp | None
+    rejection: str | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def _arr(d: Any, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
+    v = getattr(d, name, None)
+    return np.zeros(shape) if v is None else np.asarray(v, dtype=np.float64)
+
+
+def encode_detections(dets: list[Any]) -> tuple[list[dict[str, Any]], dict[str, NDArray]]:
+    """Detections -> (header entries, arrays ``mask<i>`` packed bits, ``points<i>`` float32)."""
+    entries, arrays = [], {}
+    for i, d in enumerate(dets):
+        mask = np.asarray(d.mask, dtype=bool)
+        g = getattr(d, "initial_grasp", None)
+        entries.append({
+            "object_id": int(d.object_id), "mask_shape": list(mask.shape),
+            "box": _arr(d, "box", (4,)).tolist(), "score": float(d.score),
+            "keypoints_uv": _arr(d, "keypoints_uv", (5, 2)).tolist(),
+            "keypoint_conf": _arr(d, "keypoint_conf", (5,)).tolist(),
+            "initial_grasp": None if g is None else codec.grasp_to_dict(g),
+            "rejection": getattr(d, "rejection", None), "info": getattr(d, "info", {}) or {}})
+        arrays[f"mask{i}"] = np.packbits(mask.reshape(-1))
+        arrays[f"points{i}"] = _arr(d, "points_camera", (0, 3)).astype(np.float32)
+    return entries, arrays
+
+
+def decode_detections(entries: list[dict[str, Any]],
+                      arrays: dict[str, NDArray]) -> list[RemoteDetection]:
+    out = []
+    for i, e in enumerate(entries):
+        shape = tuple(e["mask_shape"])
+        bits = np.unpackbits(arrays[f"mask{i}"], count=int(np.prod(shape)))
+        g = e.get("initial_grasp")
+        grasp = None if g is None else codec.grasp_from_dict(g)
+        out.append(RemoteDetection(
+            int(e["object_id"]), bits.astype(bool).reshape(shape), np.asarray(e["box"]),
+            float(e["score"]), np.asarray(e["keypoints_uv"]), np.asarray(e["keypoint_conf"]),
+            arrays[f"points{i}"].astype(np.float64), grasp, e.get("rejection"),
+            dict(e.get("info", {}))))
+    return out

@@ -1,0 +1,97 @@
+"""The grasp service: answers grasp requests (an RGB-D frame) with grasps, over Zenoh.
+
+It runs wherever the compute is (the robot computer, or a GPU box when the robot's is too weak,
+as in the paper): segmentation, the encoder and the engine all live behind one handler.
+Requests are served one at a time on one worker (models are not re-entrant); a ``ping``
+queryable reports the handler and the number of requests served.
+"""
+
+from __future__ import annotations
+
+import inspect
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from grasping.service.detections import encode_detections
+from grasping.service.handlers import GraspHandler, extract_detections, normalize_result
+from robots.server import codec
+from robots.server.transport import Queryables, grasp_key, open_session
+
+
+@dataclass(frozen=True)
+class GraspServiceConfig:
+    """Settings of :class:`GraspService`.
+
+    Attributes:
+        listen: Zenoh endpoint to listen on.
+        name: the service's name in the key expressions.
+    """
+
+    listen: str = "tcp/127.0.0.1:7448"
+    name: str = "default"
+
+
+class GraspService:
+    """Serve ``handler(frame)`` on ``teleograsp/grasp/<name>/request``."""
+
+    def __init__(self, handler: GraspHandler, config: GraspServiceConfig | None = None,
+                 handler_name: str = "") -> None:
+        self.handler = handler
+        self.config = config or GraspServiceConfig()
+        self.handler_name = handler_name or getattr(handler, "__name__", type(handler).__name__)
+        try:
+            self._takes_q = "q" in inspect.signature(handler).parameters
+        except (TypeError, ValueError):
+            self._takes_q = False
+        self._session: Any = None
+        self._queryables: Queryables | None = None
+        self._stop = threading.Event()
+        self.requests_served = 0
+
+    def start(self) -> None:
+        self._session = open_session(listen=[self.config.listen])
+        self._queryables = Queryables(self._session)
+        key = grasp_key(self.config.name)
+        self._queryables.serve(key, self._answer, lane="grasp")
+        self._queryables.serve(key.replace("/request", "/ping"), self._ping, lane="ping")
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._queryables is not None:
+            self._queryables.close()
+        if self._session is not None:
+            self._session.close()
+        self._session, self._queryables = None, None
+
+    def serve_forever(self) -> None:
+        try:
+            while not self._stop.wait(0.5):
+                pass
+        finally:
+            self.close()
+
+    def _ping(self, header: dict, arrays: dict) -> bytes:
+        return codec.ok(handler=self.handler_name, requests_served=self.requests_served)
+
+    def _answer(self, header: dict, arrays: dict) -> bytes:
+        t0 = time.perf_counter()
+        frame = codec.frame_from_message(header, arrays)
+        q = header.get("q")
+        t1 = time.perf_counter()
+        if self._takes_q:
+            q_arr = None if q is None else np.asarray(q, dtype=np.float64)
+            out = self.handler(frame, q=q_arr)  # pyright: ignore[reportCallIssue]
+        else:
+            out = self.handler(frame)
+        grasps, info = normalize_result(out)
+        dets, det_arrays = encode_detections(extract_detections(out))
+        t2 = time.perf_counter()
+        self.requests_served += 1
+        return codec.pack({"ok": True, "grasps": [codec.grasp_to_dict(g) for g in grasps],
+                           "detections": dets, "info": info, "handler": self.handler_name,
+                           "service_ms": {"decode": 1000 * (t1 - t0),
+                                          "handler": 1000 * (t2 - t1)}}, det_arrays)

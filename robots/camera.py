@@ -1,0 +1,45 @@
+"""The ``Camera`` interface (LeRobot style): every RGB-D source, simulated or real, is one.
+
+Implemented by :class:`robots.realsense.RealSenseCamera` (the wrist D435i) and by the remote
+camera of the robot server (:class:`robots.server.client.RemoteCamera`); the MuJoCo wrist camera
+may subclass it too. ``capture()`` returns an aligned :class:`~grasping.frame.RGBDFrame` whose
+``T_world_camera`` is the camera's pose at capture.
+"""
+
+from __future__ import annotations
+
+import abc
+
+from grasping.frame import RGBDFrame
+
+
+class Camera(abc.ABC):
+    """An RGB-D camera producing aligned colour + depth frames."""
+
+    @abc.abstractmethod
+    def connect(self) -> None:
+        """Open the device (or stream); raises a ``TeleograspError`` if it cannot."""
+
+    @abc.abstractmethod
+    def disconnect(self) -> None:
+        """Release the device; idempotent."""
+
+    @property
+    @abc.abstractmethod
+    def is_connected(self) -> bool: ...
+
+    @abc.abstractmethod
+    def capture(self) -> RGBDFrame:
+        """One aligned frame: rgb (H, W, 3) uint8, depth (H, W) float32 metres, intrinsics,
+        ``T_world_camera`` (4, 4) at capture time.
+
+        Raises:
+            NotConnectedError: before ``connect()`` or after ``disconnect()``.
+        """
+
+    def __enter__(self) -> Camera:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.disconnect()

@@ -1,0 +1,142 @@
+"""``python -m robots.server``: run the robot server for the twin or the real arm.
+
+    python -m robots.server --twin                              # twin, bare robot scene
+    python -m robots.server --twin --scene-objects 5 --seed 3   # twin on a tabletop, cameras
+    python -m robots.server --twin --frames rec/*.npz           # twin + recorded frames
+    python -m robots.server --real --ip 192.168.1.222           # xArm6 + wrist RealSense
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import tyro
+
+from grasping.errors import InvalidInputError, TeleograspError
+from grasping.frame import RGBDFrame
+from robots.arm import Arm
+from robots.server.server import FrameSource, RobotServer, RobotServerConfig
+
+
+@dataclass
+class RobotServerCli:
+    """Serve an arm and its camera over Zenoh."""
+
+    listen: str = "tcp/127.0.0.1:7447"
+    """Zenoh endpoint to listen on (use the robot computer's address to serve a network)."""
+    twin: bool = False
+    """Drive the MuJoCo twin (the default when --real is not given)."""
+    real: bool = False
+    """Drive the real xArm6 (needs the 'xarm' extra) with the wrist RealSense ('realsense')."""
+    ip: str = "192.168.1.222"
+    """The xArm controller's address (with --real)."""
+    frames: tuple[Path, ...] = ()
+    """Recorded RGBDFrame .npz files to serve as the camera (replayed in a loop)."""
+    scene_objects: int = 0
+    """Twin: objects on a tabletop scene (0 = the bare robot scene)."""
+    seed: int = 0
+    """Twin: the tabletop scene's seed."""
+    realtime: bool = True
+    """Twin: motions take wall-clock time like the real arm."""
+    name: str = "xarm6"
+    """The robot's name in the key expressions."""
+    frame_hz: float = 5.0
+    """RGB-D frames published per second per camera (0 = on request only)."""
+    state_hz: float = 20.0
+    """Arm states published per second."""
+    depth_codec: str = "u16"
+    """Depth on the wire: u16 (0.1 mm units), f16 or f32."""
+    compress: str = "none"
+    """Frame compression: none or zlib (for slow links)."""
+
+
+class TwinCamera:
+    """A simulated camera of the twin, made on first use (on the server's camera thread, which
+    then owns its GL context) and rendered under the twin's physics lock."""
+
+    def __init__(self, factory: Callable[[], Any], lock: Any) -> None:
+        self._factory, self._lock, self._camera = factory, lock, None
+
+    def capture(self) -> RGBDFrame:
+        if self._camera is None:
+            self._camera = self._factory()  # the renderer reads only the model
+        with self._lock:
+            return self._camera.capture()
+
+    def close(self) -> None:
+        if self._camera is not None:
+            self._camera.close()
+            self._camera = None
+
+
+def _twin(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
+    import mujoco
+
+    from robots.xarm6.twin import MujocoArm, TwinConfig
+
+    if cli.scene_objects > 0:
+        from scenes.tabletop import TabletopConfig, TabletopScene
+
+        scene = TabletopScene.build(TabletopConfig(n_objects=cli.scene_objects, seed=cli.seed))
+        model, data = scene.model, scene.data
+    else:
+        from robots.xarm6.model import load_scene_model
+
+        model = load_scene_model()
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, model.keyframe("home").id)
+        mujoco.mj_forward(model, data)
+    arm = MujocoArm(model, data, TwinConfig(realtime=cli.realtime))
+    if cli.frames:
+        return arm, {}
+    from scenes.cameras import UserCamera, WristCamera
+
+    lock = arm._lock  # noqa: SLF001 - the twin steps physics under it
+    cams: dict[str, FrameSource] = {
+        "wrist": TwinCamera(lambda: WristCamera(model, data, seed=cli.seed), lock)}
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "user_camera") >= 0:
+        cams["user"] = TwinCamera(lambda: UserCamera(model, data, seed=cli.seed + 1), lock)
+    return arm, cams
+
+
+def _real(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
+    from robots.realsense import RealSenseCamera
+    from robots.xarm6.real import XArm6Real, XArm6RealConfig
+
+    arm = XArm6Real(XArm6RealConfig(ip=cli.ip))
+    if cli.frames:
+        return arm, {}
+    return arm, {"wrist": RealSenseCamera(pose_source=arm.get_tcp_pose)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    cli = tyro.cli(RobotServerCli, args=argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    if cli.twin and cli.real:
+        raise InvalidInputError("choose one of --twin and --real")
+    arm, cameras = _real(cli) if cli.real else _twin(cli)
+    if cli.frames:
+        from robots.server.replay_camera import ReplayCamera
+
+        cameras = {"wrist": ReplayCamera(list(cli.frames))}
+    server = RobotServer(arm, cameras, RobotServerConfig(
+        listen=cli.listen, name=cli.name, frame_hz=cli.frame_hz, state_hz=cli.state_hz,
+        depth_codec=cli.depth_codec, compress=cli.compress))
+    try:
+        server.start()
+    except TeleograspError as e:
+        print(f"robot server: {e}", file=sys.stderr)
+        return 1
+    signal.signal(signal.SIGTERM, lambda *_: server._stop.set())
+    print(f"robot server ready on {cli.listen} ({type(arm).__name__}, cameras "
+          f"{sorted(cameras) or 'none'})", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    return 0

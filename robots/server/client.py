@@ -1,0 +1,176 @@
+"""Clients of the robot server: ``RemoteArm`` (an :class:`~robots.arm.Arm`) and ``RemoteCamera``
+(a :class:`~robots.camera.Camera`), so the web app drives a remote robot exactly as a local one.
+
+    arm = RemoteArm("tcp/192.168.1.20:7447"); arm.connect()
+    camera = RemoteCamera("tcp/192.168.1.20:7447"); camera.connect()
+
+A command that gets no answer in time raises :class:`~grasping.errors.ServiceUnavailableError`
+naming the server and the endpoint; errors raised by the arm on the server (workspace, limits)
+arrive as the same project error classes.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.errors import InvalidInputError, NotConnectedError, ServiceUnavailableError
+from grasping.frame import RGBDFrame
+from robots.arm import Arm, ArmState, GripperState
+from robots.camera import Camera
+from robots.server import codec
+from robots.server.transport import check_endpoint, open_session, request, robot_key
+
+
+class _RobotLink:
+    """A Zenoh session to one robot server (shared by a RemoteArm and a RemoteCamera)."""
+
+    def __init__(self, endpoint: str, name: str, session: Any = None) -> None:
+        self.endpoint = check_endpoint(endpoint)
+        self.name = name
+        self.session = session
+        self._own = session is None
+
+    def open(self) -> None:
+        if self.session is None:
+            self.session = open_session(connect=[self.endpoint])
+
+    def close(self) -> None:
+        if self._own and self.session is not None:
+            self.session.close()
+            self.session = None
+
+    def call(self, verb: str, timeout: float, header: dict | None = None,
+             arrays: dict | None = None) -> tuple[dict, dict]:
+        if self.session is None:
+            raise NotConnectedError(f"not connected to the robot server at {self.endpoint}: "
+                                    "call connect() first")
+        payload = codec.pack(header or {}, arrays)
+        return request(self.session, robot_key(self.name, f"cmd/{verb}"), payload, timeout,
+                       "robot server", self.endpoint)
+
+    def wait_ready(self, timeout: float) -> dict:
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                return self.call("get_state", min(1.0, timeout))[0]
+            except ServiceUnavailableError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.05)
+
+
+class RemoteArm(Arm):
+    """The arm of a robot server.
+
+    Args:
+        endpoint: the server's Zenoh endpoint, e.g. ``tcp/127.0.0.1:7447``.
+        name: the robot's name on the server.
+        timeout: seconds for state and stop requests (and for ``connect`` to find the server).
+        motion_timeout: seconds a motion request may take.
+        session: an open Zenoh session to reuse (else one is opened at ``connect``).
+    """
+
+    def __init__(self, endpoint: str, name: str = "xarm6", timeout: float = 3.0,
+                 motion_timeout: float = 120.0, session: Any = None) -> None:
+        self._link = _RobotLink(endpoint, name, session)
+        self.timeout, self.motion_timeout = float(timeout), float(motion_timeout)
+        self._connected = False
+
+    @property
+    def endpoint(self) -> str:
+        return self._link.endpoint
+
+    @property
+    def is_connected(self) -> bool:
+        return self._connected
+
+    def connect(self) -> None:
+        self._link.open()
+        self._link.wait_ready(self.timeout)
+        self._connected = True
+
+    def disconnect(self) -> None:
+        self._connected = False
+        self._link.close()
+
+    def get_state(self) -> ArmState:
+        return codec.state_from_dict(self._link.call("get_state", self.timeout)[0]["state"])
+
+    def move_to_joints(self, q: Sequence[float] | NDArray, speed: float | None = None) -> None:
+        a = np.asarray(q, dtype=np.float64).reshape(-1)
+        if a.shape != (6,) or not np.all(np.isfinite(a)):
+            raise InvalidInputError(f"q must be 6 finite joint angles, got {a.tolist()}")
+        self._link.call("move_to_joints", self.motion_timeout, {"q": a.tolist(), "speed": speed})
+
+    def move_cartesian(self, waypoints: Sequence[NDArray], speed: float | None = None) -> None:
+        wps = np.asarray([np.asarray(T, dtype=np.float64) for T in waypoints])
+        if wps.ndim != 3 or wps.shape[1:] != (4, 4):
+            raise InvalidInputError(f"waypoints must be (N, 4, 4), got {wps.shape}")
+        self._link.call("move_cartesian", self.motion_timeout, {"speed": speed},
+                        {"waypoints": wps})
+
+    def set_gripper(self, width: float, force: float | None = None) -> GripperState:
+        g = self._link.call("set_gripper", self.motion_timeout,
+                            {"width": float(width), "force": force})[0]["gripper"]
+        return GripperState(float(g["width"]), float(g["force"]), bool(g["closed"]))
+
+    def stop(self) -> None:
+        self._link.call("stop", self.timeout)
+
+
+class RemoteCamera(Camera):
+    """A camera of a robot server (``camera``: ``"wrist"`` or ``"user"``; None = the server's
+    first): ``capture()`` asks for a fresh frame; ``subscribe`` gets the published stream."""
+
+    def __init__(self, endpoint: str, camera: str | None = "wrist", name: str = "xarm6",
+                 timeout: float = 3.0, session: Any = None) -> None:
+        self._link = _RobotLink(endpoint, name, session)
+        self.camera = camera
+        self.timeout = float(timeout)
+        self._subscribers: list[Any] = []
+        self._latest: RGBDFrame | None = None
+        self._latest_lock = threading.Lock()
+
+    @property
+    def is_connected(self) -> bool:
+        return self._link.session is not None
+
+    def connect(self) -> None:
+        self._link.open()
+        self._link.wait_ready(self.timeout)
+
+    def disconnect(self) -> None:
+        for s in self._subscribers:
+            s.undeclare()
+        self._subscribers.clear()
+        self._link.close()
+
+    def capture(self) -> RGBDFrame:
+        header = {} if self.camera is None else {"camera": self.camera}
+        return codec.frame_from_message(*self._link.call("capture", self.timeout, header))
+
+    def subscribe(self, callback: Callable[[RGBDFrame], None] | None = None) -> None:
+        """Receive published frames; each is kept as :attr:`latest` and passed to ``callback``
+        (called on a Zenoh thread: keep it short)."""
+        if self._link.session is None:
+            raise NotConnectedError("RemoteCamera not connected: call connect() first")
+
+        def on_sample(sample: Any) -> None:
+            frame = codec.decode_frame(sample.payload.to_bytes())
+            with self._latest_lock:
+                self._latest = frame
+            if callback is not None:
+                callback(frame)
+
+        key = robot_key(self._link.name, f"frame/{self.camera or '*'}")
+        self._subscribers.append(self._link.session.declare_subscriber(key, on_sample))
+
+    @property
+    def latest(self) -> RGBDFrame | None:
+        with self._latest_lock:
+            return self._latest

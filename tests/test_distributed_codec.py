@@ -1,0 +1,192 @@
+"""The wire format of the robot server and the grasp service, and their in-process round trip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("zenoh", reason="needs the 'distributed' extra (eclipse-zenoh)")
+
+from grasping.errors import (
+    InvalidInputError,
+    ServiceUnavailableError,
+    TeleograspError,
+    UnreachableError,
+    WorkspaceViolationError,
+)
+from grasping.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
+from grasping.grasp import Grasp
+from grasping.service import GraspService, GraspServiceConfig, RemoteGraspService
+from grasping.service.handlers import load_handler, normalize_result
+from grasping.transforms import make_T, topdown_R
+from robots.arm import ArmState, GripperState
+from robots.server import codec
+from robots.server.transport import check_endpoint
+from tests.distributed_helpers import endpoint, free_port
+
+
+def random_frame(seed: int = 0, k: CameraIntrinsics = D435I_640x480) -> RGBDFrame:
+    rng = np.random.default_rng(seed)
+    rgb = rng.integers(0, 256, (k.height, k.width, 3)).astype(np.uint8)
+    depth = rng.uniform(0.2, 1.5, (k.height, k.width)).astype(np.float32)
+    depth[:10] = 0.0
+    return RGBDFrame(rgb, depth, k, make_T(topdown_R(0.2), [0.4, 0.0, 0.5]), 123.25)
+
+
+@pytest.mark.parametrize("depth_codec,tol", [("u16", 0.5e-4 + 1e-7), ("f16", 1.5e-3), ("f32", 0)])
+@pytest.mark.parametrize("compress", ["none", "zlib"])
+def test_frame_round_trip_within_codec_precision(depth_codec, tol, compress):
+    f = random_frame()
+    g = codec.decode_frame(codec.encode_frame(f, depth_codec, compress))
+    np.testing.assert_array_equal(g.rgb, f.rgb)
+    assert np.abs(g.depth - f.depth).max() <= tol
+    assert (g.depth[:10] == 0).all()
+    np.testing.assert_array_equal(g.T_world_camera, f.T_world_camera)
+    assert g.intrinsics == f.intrinsics and g.stamp == f.stamp
+
+
+def test_u16_message_is_about_five_bytes_per_pixel():
+    size = len(codec.encode_frame(random_frame(), "u16"))
+    assert 640 * 480 * 5 <= size < 640 * 480 * 5 + 2000
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.dictionaries(st.text(min_size=1, max_size=8).filter(lambda s: not s.startswith("_")),
+                       st.integers(-1000, 1000), max_size=4),
+       st.lists(st.integers(1, 5), min_size=0, max_size=3))
+def test_pack_unpack_round_trip(header, shape):
+    a = np.arange(int(np.prod(shape)) if shape else 1, dtype=np.float32).reshape(shape or [1])
+    h, arrays = codec.unpack(codec.pack(header, {"a": a, "b": a.astype(np.uint16)}))
+    assert h == header
+    np.testing.assert_array_equal(arrays["a"], a)
+    assert arrays["b"].dtype == np.uint16
+
+
+def test_foreign_or_cut_messages_raise():
+    msg = codec.pack({"x": 1}, {"a": np.zeros(100)})
+    with pytest.raises(InvalidInputError, match="magic"):
+        codec.unpack(b"HTTP/1.1 200 OK")
+    with pytest.raises(InvalidInputError, match="truncated"):
+        codec.unpack(msg[:-10])
+    with pytest.raises(InvalidInputError, match="depth codec"):
+        codec.encode_frame(random_frame(), "png")
+    with pytest.raises(InvalidInputError, match="Zenoh endpoint"):
+        check_endpoint("127.0.0.1:7447")
+
+
+def test_remote_errors_keep_their_class():
+    for err in (WorkspaceViolationError("below the table"), UnreachableError("no IK")):
+        h, _ = codec.unpack(codec.error_reply(err))
+        with pytest.raises(type(err), match="robot server at X: "):
+            codec.raise_if_error(h, "robot server at X")
+    h, _ = codec.unpack(codec.error_reply(RuntimeError("boom")))
+    with pytest.raises(TeleograspError, match="boom"):
+        codec.raise_if_error(h, "somewhere")
+
+
+def test_state_and_grasp_round_trip():
+    s = ArmState(np.arange(6.0), np.ones(6), make_T(topdown_R(0.1), [0.3, 0.1, 0.2]),
+                 GripperState(0.03, 12.0, True), 5.0)
+    s2 = codec.state_from_dict(codec.state_to_dict(s))
+    np.testing.assert_array_equal(s2.q, s.q)
+    np.testing.assert_array_equal(s2.T_world_tcp, s.T_world_tcp)
+    assert s2.gripper == s.gripper
+    g = Grasp(make_T(topdown_R(0.7), [0.4, -0.1, 0.02]), 0.04, 0.8, 2, "initial", {"k": 1})
+    g2 = codec.grasp_from_dict(codec.grasp_to_dict(g))
+    np.testing.assert_array_equal(g2.T_world_tcp, g.T_world_tcp)
+    assert (g2.width, g2.score, g2.object_id, g2.provenance, g2.info) == (0.04, 0.8, 2, "initial",
+                                                                         {"k": 1})
+
+
+def test_handler_results_of_every_shape_are_accepted():
+    g = Grasp(np.eye(4), 0.03)
+
+    class Result:
+        grasps = [g]
+
+        def to_dict(self):
+            return {"reason": None, "grasps": "dropped"}
+
+    assert normalize_result([g]) == ([g], {})
+    assert normalize_result({"grasps": [g], "n": 1}) == ([g], {"n": 1})
+    assert normalize_result(Result()) == ([g], {"reason": None})
+    with pytest.raises(InvalidInputError, match="non-Grasp"):
+        normalize_result([1])
+    with pytest.raises(InvalidInputError, match="expected a list"):
+        normalize_result(3.0)
+    with pytest.raises(InvalidInputError, match="cannot load"):
+        load_handler("no_such_module:f")
+
+
+def centroid_of_valid_pixels(frame: RGBDFrame) -> list[Grasp]:
+    p = frame.points_world().mean(axis=0)
+    return [Grasp(make_T(topdown_R(0.0), p), 0.05, 1.0, 0, "centroid")]
+
+
+def test_grasp_service_in_process_round_trip_and_unavailable():
+    ep = endpoint(free_port())
+    service = GraspService(centroid_of_valid_pixels, GraspServiceConfig(listen=ep))
+    service.start()
+    client = RemoteGraspService(ep, timeout=3.0)
+    try:
+        assert client.connect(timeout=5.0)["handler"] == "centroid_of_valid_pixels"
+        f = random_frame(1)
+        reply = client.request(f)
+        np.testing.assert_allclose(reply.grasps[0].position,
+                                   centroid_of_valid_pixels(f)[0].position, atol=1e-4)
+        assert service.requests_served == 1
+        service.close()
+        with pytest.raises(ServiceUnavailableError, match=f"grasp service at {ep}"):
+            client.request(f)
+    finally:
+        client.close()
+        service.close()
+
+
+def test_engine_handler_gets_the_joints_and_ships_detections():
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from grasping.perception.synthetic import make_scene
+    from grasping.service.handlers import EngineHandler
+
+    ep = endpoint(free_port())
+    service = GraspService(EngineHandler(None), GraspServiceConfig(listen=ep))
+    service.start()
+    client = RemoteGraspService(ep, timeout=20.0)
+    try:
+        client.connect(timeout=5.0)
+        scene = make_scene(0, 3)
+        reply = client.request(scene.frame, q=np.zeros(6))
+        assert len(reply.detections) == 3 and len(reply.grasps) == 3
+        assert {g.provenance for g in reply.grasps} == {"initial"}  # no demonstrations yet
+        for det in reply.detections:
+            overlap = [(det.mask & gt).sum() / det.mask.sum() for gt in scene.gt_masks]
+            assert max(overlap) > 0.9  # masks arrive intact (scored against ground truth)
+    finally:
+        client.close()
+        service.close()
+
+
+def test_slow_service_times_out_with_its_own_message():
+    import time
+
+    def slow(frame: RGBDFrame) -> list[Grasp]:
+        time.sleep(1.5)
+        return []
+
+    ep = endpoint(free_port())
+    service = GraspService(slow, GraspServiceConfig(listen=ep))
+    service.start()
+    client = RemoteGraspService(ep, timeout=0.5)
+    try:
+        client.connect(timeout=5.0)
+        t0 = time.perf_counter()
+        with pytest.raises(ServiceUnavailableError, match=r"did not answer .* within 0.5 s"):
+            client.request(random_frame(2))
+        assert time.perf_counter() - t0 < 1.4
+    finally:
+        client.close()
+        service.close()

@@ -1,0 +1,311 @@
+"""The real xArm6 driver against a fake controller at the SDK boundary."""
+
+from __future__ import annotations
+
+import inspect
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from grasping.errors import (
+    ArmError,
+    InvalidInputError,
+    NotConnectedError,
+    UnreachableError,
+    WorkspaceViolationError,
+)
+from grasping.transforms import make_T, topdown_R
+from robots.xarm6 import constants as C
+from robots.xarm6.real import XArm6Real, XArm6RealConfig, XArmError
+from tests.fakes.fake_xarm_api import MOTION_CALLS, FakeXArmAPI
+
+Q_SAFE = np.array([0.0, -0.3, -0.6, 0.0, 0.9, 0.0])
+
+
+def make_arm(**cfg) -> tuple[XArm6Real, FakeXArmAPI]:
+    fakes: list[FakeXArmAPI] = []
+
+    def factory(*args, **kwargs):
+        fakes.append(FakeXArmAPI(*args, **kwargs))
+        return fakes[-1]
+
+    arm = XArm6Real(XArm6RealConfig(ip="10.0.0.1", **cfg), api_factory=factory)
+    arm.connect()
+    return arm, fakes[0]
+
+
+def motion_calls(fake: FakeXArmAPI) -> list[str]:
+    return [n for n in fake.names() if n in MOTION_CALLS]
+
+
+def test_connect_enables_before_anything_moves():
+    arm, fake = make_arm()
+    names = fake.names()
+    assert names[0] == "connect"
+    assert names.index("motion_enable") < names.index("set_mode") < names.index("set_state")
+    assert ("set_state", (0,)) in [(c[0], c[1]) for c in fake.calls]
+    assert "set_gripper_enable" in names
+    assert fake.calls_to("set_tcp_offset")[0][1][0] == [0, 0, 0, 0, 0, 0]
+    arm.move_to_joints(Q_SAFE + 0.1)
+    assert not fake.violations
+    np.testing.assert_allclose(fake.q, Q_SAFE + 0.1)
+    arm.disconnect()
+    assert not arm.is_connected and fake.names()[-1] == "disconnect"
+
+
+def test_connect_refuses_stale_controller_error_unless_asked():
+    def factory(*a, **k):
+        f = FakeXArmAPI(*a, **k)
+        f._error_code = 22
+        return f
+
+    arm = XArm6Real(XArm6RealConfig(), api_factory=factory)
+    with pytest.raises(XArmError, match="self-collision"):
+        arm.connect()
+    arm2 = XArm6Real(XArm6RealConfig(clean_errors_on_connect=True), api_factory=factory)
+    arm2.connect()
+    assert arm2.is_connected
+
+
+def test_unreachable_controller_raises_not_connected():
+    def factory(*a, **k):
+        f = FakeXArmAPI(*a, **k)
+        f.refuse_connect = True
+        return f
+
+    with pytest.raises(NotConnectedError, match="10.9.9.9"):
+        XArm6Real(XArm6RealConfig(ip="10.9.9.9"), api_factory=factory).connect()
+
+
+def test_commands_before_connect_raise():
+    arm = XArm6Real(XArm6RealConfig(), api_factory=FakeXArmAPI)
+    with pytest.raises(NotConnectedError, match="connect"):
+        arm.move_to_joints(Q_SAFE)
+    arm.stop()  # stop always works, even unconnected
+
+
+def test_speed_and_acceleration_caps_are_applied():
+    arm, fake = make_arm(max_joint_speed=1.0, joint_acc=50.0, max_joint_acc=8.0,
+                         max_tcp_speed=0.2, tcp_acc=9.0, max_tcp_acc=1.5)
+    arm.move_to_joints(Q_SAFE + 0.05, speed=100.0)
+    kw = fake.calls_to("set_servo_angle")[-1][2]
+    assert kw["speed"] == pytest.approx(1.0) and kw["mvacc"] == pytest.approx(8.0)
+    assert kw["is_radian"] is True and kw["wait"] is True
+    arm.move_to_joints(Q_SAFE, speed=0.3)
+    assert fake.calls_to("set_servo_angle")[-1][2]["speed"] == pytest.approx(0.3)
+    T = arm.get_tcp_pose()
+    T[:3, 3] += [0.02, 0.0, 0.0]
+    arm.move_cartesian([T], speed=5.0)
+    kw = fake.calls_to("set_position")[-1][2]
+    assert kw["speed"] == pytest.approx(200.0) and kw["mvacc"] == pytest.approx(1500.0)
+    np.testing.assert_allclose(arm.get_tcp_pose()[:3, 3], T[:3, 3], atol=1e-5)
+    with pytest.raises(InvalidInputError, match="speed"):
+        arm.move_to_joints(Q_SAFE, speed=-1.0)
+
+
+def test_refusal_outside_workspace_makes_no_motion_call():
+    arm, fake = make_arm()
+    before = len(fake.calls)
+    below_table = make_T(topdown_R(0.0), [0.4, 0.0, -0.05])
+    with pytest.raises(WorkspaceViolationError, match="below the table"):
+        arm.move_cartesian([make_T(topdown_R(0.0), [0.4, 0.0, 0.2]), below_table])
+    outside = make_T(topdown_R(0.0), [2.0, 0.0, 0.3])
+    with pytest.raises(WorkspaceViolationError, match="outside the workspace"):
+        arm.move_cartesian([outside])
+    assert len(fake.calls) == before  # not even an IK query
+    # A joint target whose TCP dips under the table (shoulder and elbow folded down).
+    q_low = np.array([0.0, 0.9, -1.0, 0.0, 1.6, 0.0])
+    assert arm.T_world_tcp_of(q_low)[2, 3] < 0
+    with pytest.raises(WorkspaceViolationError, match="joint target"):
+        arm.move_to_joints(q_low)
+    with pytest.raises(InvalidInputError, match="joint3"):
+        arm.move_to_joints([0, 0, 1.0, 0, 0, 0])
+    with pytest.raises(InvalidInputError, match="6 joint angles"):
+        arm.move_to_joints([0, 0, 0])
+    with pytest.raises(InvalidInputError, match="not finite"):
+        arm.move_to_joints([0, 0, np.nan, 0, 0, 0])
+    assert len(fake.calls) == before  # refused before any call to the SDK
+    # A path that dips under the table between two safe ends is refused too (a read, no motion).
+    q_far = np.array([-1.34, 1.08, 0.07, 0.0, 1.02, 0.0])
+    assert arm.config.workspace.contains(arm.T_world_tcp_of(q_far)[:3, 3])
+    with pytest.raises(WorkspaceViolationError, match="joint path point"):
+        arm.move_to_joints(q_far)
+    assert motion_calls(fake) == []
+
+
+def test_unreachable_cartesian_target_is_refused_before_motion():
+    arm, fake = make_arm()
+    fake.reachable = False
+    with pytest.raises(UnreachableError, match="waypoint 0"):
+        arm.move_cartesian([make_T(topdown_R(0.0), [0.4, 0.0, 0.2])])
+    assert motion_calls(fake) == []
+
+
+def test_controller_error_stops_and_is_reported_with_its_meaning():
+    arm, fake = make_arm()
+    arm.move_to_joints(Q_SAFE + 0.05)
+    fake.inject_error(31)  # collision: the SDK's report thread calls back
+    assert fake.names()[-1] == "emergency_stop"
+    n_motion = len(motion_calls(fake))
+    with pytest.raises(XArmError, match="collision caused abnormal current") as ei:
+        arm.move_to_joints(Q_SAFE)
+    assert ei.value.code == 31 and ei.value.family == "controller-error"
+    assert len(motion_calls(fake)) == n_motion
+    arm.recover()  # clean_error -> motion_enable -> set_mode -> set_state(0)
+    tail = fake.names()[-5:]
+    assert tail == ["clean_error", "clean_warn", "motion_enable", "set_mode", "set_state"]
+    arm.move_to_joints(Q_SAFE)
+    assert fake.error_code == 0 and not fake.violations
+
+
+def test_failed_motion_code_stops_the_arm():
+    arm, fake = make_arm()
+    orig = fake.set_servo_angle
+
+    def failing(*a, **k):
+        orig(*a, **k)
+        return 12  # the SDK's "parameter error"
+
+    fake.set_servo_angle = failing
+    with pytest.raises(XArmError, match="parameter error"):
+        arm.move_to_joints(Q_SAFE + 0.02)
+    assert fake.names()[-1] == "emergency_stop"
+    fake.set_servo_angle = orig
+    fake._enabled = False  # motors disabled behind the driver's back: the SDK answers -2
+    n = len(motion_calls(fake))
+    with pytest.raises(XArmError, match="not ready"):
+        arm.move_to_joints(Q_SAFE)
+    assert len(motion_calls(fake)) == n  # the driver does not re-enable motors by itself
+    arm.recover()
+    arm.move_to_joints(Q_SAFE)
+    np.testing.assert_allclose(fake.q, Q_SAFE)
+
+
+def test_stop_interrupts_a_blocking_move_and_next_move_rearms():
+    arm, fake = make_arm()
+    fake.move_delay_s = 5.0
+    errors: list[BaseException] = []
+
+    def worker():
+        try:
+            arm.move_to_joints(Q_SAFE + 0.1)
+        except BaseException as e:  # noqa: BLE001
+            errors.append(e)
+
+    t = threading.Thread(target=worker)
+    t0 = time.perf_counter()
+    t.start()
+    time.sleep(0.1)
+    arm.stop()
+    t.join(2.0)
+    assert not t.is_alive() and time.perf_counter() - t0 < 2.0
+    assert errors and isinstance(errors[0], ArmError)
+    fake.move_delay_s = 0.0
+    n = len(fake.calls)
+    arm.move_to_joints(Q_SAFE)
+    after = [c[0] for c in fake.calls[n:]]
+    assert after.index("set_state") < after.index("set_servo_angle")
+    assert fake.state != 4
+
+
+def test_lost_connection_stops_and_refuses():
+    arm, fake = make_arm()
+    arm.start_servo()
+    fake.drop_connection()
+    assert not arm.is_connected
+    time.sleep(0.05)
+    n = len(fake.calls_to("set_servo_angle_j"))
+    time.sleep(0.1)
+    assert len(fake.calls_to("set_servo_angle_j")) == n  # the stream stopped
+    with pytest.raises(NotConnectedError, match="lost the connection"):
+        arm.move_to_joints(Q_SAFE)
+    arm.stop()  # still works
+
+
+def test_servo_stream_is_steady_capped_and_watchdogged():
+    rate, vmax = 100.0, 0.5
+    arm, fake = make_arm(servo_rate_hz=rate, max_joint_speed=vmax, servo_watchdog_s=0.15)
+    arm.start_servo()
+    assert fake.mode == 1
+    target = Q_SAFE + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
+    t_end = time.perf_counter() + 0.6
+    while time.perf_counter() < t_end:  # the operator keeps sending the same target
+        arm.servo_joints(target)
+        time.sleep(0.03)
+    time.sleep(0.4)  # operator goes quiet: watchdog holds
+    arm.stop_servo()
+    calls = fake.calls_to("set_servo_angle_j")
+    stamps = np.array([c[3] for c in calls])
+    qs = np.array([c[1][0][:6] for c in calls])
+    dt = np.diff(stamps)
+    assert len(calls) >= 0.7 * rate * 1.0
+    assert np.median(dt) == pytest.approx(1.0 / rate, rel=0.15)
+    assert np.max(np.abs(np.diff(qs, axis=0))) <= vmax / rate + 1e-9
+    # 0.6 s at 0.5 rad/s: joint1 travelled about 0.3 rad at most, never past the target.
+    assert qs[-1, 0] <= target[0] + 1e-9
+    assert not fake.violations
+    with pytest.raises(WorkspaceViolationError):
+        arm.start_servo()
+        arm.servo_joints([0.0, 0.9, -1.0, 0.0, 1.6, 0.0])
+    arm.stop_servo()
+
+
+def test_servo_watchdog_holds_when_targets_stop():
+    arm, fake = make_arm(servo_rate_hz=100.0, max_joint_speed=0.2, servo_watchdog_s=0.05)
+    arm.start_servo()
+    arm.servo_joints(Q_SAFE + np.array([1.0, 0, 0, 0, 0, 0]))  # far away, sent once
+    time.sleep(0.3)
+    arm.stop_servo()
+    qs = np.array([c[1][0][:6] for c in fake.calls_to("set_servo_angle_j")])
+    moved = qs[-1, 0] - Q_SAFE[0]
+    assert 0.0 < moved < 0.2 * 0.15  # moved only until the watchdog tripped
+
+
+def test_gripper_units_and_feedback():
+    arm, fake = make_arm()
+    st = arm.set_gripper(0.04)
+    assert fake.calls_to("set_gripper_position")[-1][1][0] == 400
+    assert st.width == pytest.approx(0.04) and not st.closed and st.force == 0.0
+    arm.open_gripper()
+    assert fake.calls_to("set_gripper_position")[-1][1][0] == 850
+    fake.gripper_obstacle_pos = 300.0  # a 30 mm object between the fingers
+    st = arm.close_gripper()
+    assert st.closed and st.width == pytest.approx(0.03) and st.force == C.GRIPPER_MAX_FORCE
+    fake.gripper_err = 33
+    with pytest.raises(XArmError, match="gripper drive overloaded"):
+        arm.set_gripper(0.02)
+
+
+def test_state_readout_matches_kinematics():
+    arm, fake = make_arm()
+    st = arm.get_state()
+    np.testing.assert_allclose(st.q, fake.q)
+    np.testing.assert_allclose(st.T_world_tcp, arm.T_world_tcp_of(fake.q), atol=1e-9)
+    assert st.gripper.width == pytest.approx(C.GRIPPER_STROKE)
+
+
+def test_missing_sdk_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "xarm", None)
+    monkeypatch.setitem(sys.modules, "xarm.wrapper", None)
+    with pytest.raises(ArmError, match=r"pip install 'teleograsp\[xarm\]'"):
+        XArm6Real(XArm6RealConfig()).connect()
+
+
+def test_fake_matches_the_real_sdk_signatures():
+    wrapper = pytest.importorskip("xarm.wrapper")
+    real = wrapper.XArmAPI
+    for name, fn in inspect.getmembers(FakeXArmAPI, inspect.isfunction):
+        if name.startswith("_") and name != "__init__" or name in ("names", "calls_to",
+                                                                      "inject_error",
+                                                                      "drop_connection"):
+            continue
+        assert hasattr(real, name), f"the SDK has no {name}"
+        real_params = list(inspect.signature(getattr(real, name)).parameters)
+        fake_params = [p for p in inspect.signature(fn).parameters if p != "kwargs"]
+        assert [p for p in real_params if p != "kwargs"] == fake_params, name
+    for prop in ("connected", "error_code", "warn_code", "state", "mode",
+                 "realtime_joint_speeds"):
+        assert isinstance(getattr(real, prop), property), prop
