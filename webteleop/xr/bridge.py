@@ -1,0 +1,362 @@
+"""The WebXR bridge: one port of the ``webteleop`` process that serves the headset page under
+``/xr/`` and a websocket at ``/xr/ws`` joining the page to the shared
+:class:`~webteleop.session.TeleopSession` (the viser app and the headset see each other's
+changes through the session's events).
+
+Each websocket is one client of the session's :class:`~webteleop.control.ControlArbiter`: one
+client at a time holds control, and when the session has an access token (any binding beyond
+loopback) a client must present it first. Client messages are checked by
+:mod:`webteleop.xr.protocol`; a bad one is logged and answered with an ``error``, and the
+connection and the session go on. A dropped connection releases control and stops any motion
+that client started; its pending gizmo updates are discarded.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import logging
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from grasping.errors import InvalidInputError, ServiceUnavailableError
+from webteleop.control import needs_token
+from webteleop.ports import Camera
+from webteleop.session import SessionEvent, TeleopSession
+from webteleop.xr import files, messages, protocol
+from webteleop.xr.armview import ArmGeometry
+from webteleop.xr.clients import Client, act, build_message
+from webteleop.xr.responses import http_response
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """Where and how the bridge serves.
+
+    Attributes:
+        host: address to bind (anything but loopback needs the session's access token).
+        port: TCP port (0 = any free port).
+        cert / key: PEM certificate and key for HTTPS (a headset needs a secure context).
+        self_signed: generate a self-signed pair into ``cert_dir`` (when no cert is given).
+        cert_dir: where a generated pair is kept.
+        cloud_hz: point-cloud refresh rate while a page is connected (Hz).
+        max_points: points per cloud frame (a headset renders ~30k smoothly).
+        arm_hz: rate at which the real arm's state is checked and sent when it moved (Hz).
+        max_message_bytes: the largest client message accepted.
+        static_dir: the page's folder.
+    """
+
+    host: str = "127.0.0.1"
+    port: int = 8443
+    cert: Path | None = None
+    key: Path | None = None
+    self_signed: bool = False
+    cert_dir: Path = field(default_factory=lambda: Path.home() / ".cache/teleograsp/xr-cert")
+    cloud_hz: float = 4.0
+    max_points: int = 30_000
+    arm_hz: float = 15.0
+    max_message_bytes: int = protocol.MAX_MESSAGE_BYTES
+    static_dir: Path = files.STATIC_DIR
+
+
+class XRBridge:
+    """The running bridge (see the module docstring). Stop it with :meth:`stop`.
+
+    Args:
+        session: the shared session.
+        cloud_camera: the workspace camera for the live cloud (None: no cloud).
+        config: see :class:`BridgeConfig`.
+    """
+
+    def __init__(self, session: TeleopSession, cloud_camera: Camera | None = None,
+                 config: BridgeConfig | None = None) -> None:
+        self.session = session
+        self.config = cfg = config or BridgeConfig()
+        self.cloud_camera = cloud_camera
+        if needs_token(cfg.host) and session.control.token is None:
+            raise InvalidInputError(f"the XR bridge binds {cfg.host}, beyond loopback: create the "
+                                    "session with an access token")
+        self.ssl = self._ssl_context()
+        self.arm = ArmGeometry()
+        self.clients: dict[str, Client] = {}
+        self.rejected_total = 0
+        self.cloud_frames_sent = 0
+        self._ids = itertools.count(1)
+        self._jobs = ThreadPoolExecutor(1, thread_name_prefix="xr-session")
+        self._halt = threading.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._stopping: asyncio.Event | None = None
+        self._ready = threading.Event()
+        self._error: BaseException | None = None
+        self._port = 0
+        self._rng_seed = 0
+        self._thread = threading.Thread(target=self._run, name="xr-bridge", daemon=True)
+        self._unsubscribe = session.subscribe(self._on_event)
+        self._thread.start()
+        if not self._ready.wait(15.0) or self._error is not None:
+            self._unsubscribe()
+            raise ServiceUnavailableError(f"XR bridge failed to start on {cfg.host}:{cfg.port}: "
+                                          f"{self._error}")
+
+    def _ssl_context(self) -> Any:
+        from webteleop.xr import certs
+
+        cfg = self.config
+        cert, key = cfg.cert, cfg.key
+        if cert is None and cfg.self_signed:
+            cert, key = certs.generate_self_signed(cfg.cert_dir)
+        if cert is None:
+            return None
+        if key is None:
+            raise InvalidInputError("an XR certificate needs its private key (key=...)")
+        return certs.server_context(cert, key)
+
+    @property
+    def port(self) -> int:
+        return self._port
+
+    @property
+    def url(self) -> str:
+        """The page's address (a wildcard binding: this machine's LAN address)."""
+        host = self.config.host
+        if host in ("127.0.0.1", "::1"):
+            host = "localhost"
+        elif host in ("0.0.0.0", "::", ""):
+            from webteleop.xr.certs import default_hosts
+
+            host = default_hosts()[-1]
+        return f"{'https' if self.ssl else 'http'}://{host}:{self._port}/xr/"
+
+    # ------------------------------------------------------------------ server thread
+    def _run(self) -> None:
+        try:
+            asyncio.run(self._main())
+        except BaseException as e:  # reported to the constructor
+            self._error = e
+            self._ready.set()
+
+    async def _main(self) -> None:
+        from websockets.asyncio.server import serve
+
+        self._loop = asyncio.get_running_loop()
+        self._stopping = asyncio.Event()
+        async with serve(self._serve_ws, self.config.host, self.config.port, ssl=self.ssl,
+                         process_request=self._http, max_size=1 << 20, compression=None,
+                         ping_interval=10, ping_timeout=20) as server:
+            self._port = int(next(iter(server.sockets)).getsockname()[1])
+            tasks = [asyncio.create_task(self._arm_loop())]
+            cloud = threading.Thread(target=self._cloud_loop, name="xr-cloud", daemon=True)
+            self._ready.set()
+            cloud.start()
+            await self._stopping.wait()
+            for t in tasks:
+                t.cancel()
+        await asyncio.to_thread(cloud.join, 10.0)
+
+    def _http(self, connection: Any, request: Any) -> Any:
+        path = request.path.split("?", 1)[0]
+        if path == "/xr/ws":
+            return None
+        return http_response(path, self.config.static_dir, self.arm)
+
+    # ------------------------------------------------------------------ clients
+    async def _serve_ws(self, ws: Any) -> None:
+        c = Client(self.session, f"xr-{next(self._ids)}", ws)
+        self.clients[c.id] = c
+        log.info("xr client %s connected from %s", c.id, ws.remote_address)
+        c.push(set(messages.SESSION_KIND_TO_MESSAGE.values()),
+               {"type": "welcome", "protocol": protocol.PROTOCOL_VERSION, "client_id": c.id,
+                "mesh_url": "arm.bin", "mesh_names": self.arm.names,
+                "needs_token": self.session.control.token is not None,
+                "max_points": self.config.max_points})
+        writer = asyncio.create_task(self._writer(c))
+        try:
+            async for raw in ws:
+                self._dispatch(c, raw)
+        except Exception as e:  # a broken connection is a disconnect
+            log.info("xr client %s: connection error %s", c.id, e)
+        finally:
+            writer.cancel()
+            c.closed = True  # its queued gizmo updates are dropped
+            self.clients.pop(c.id, None)
+            await asyncio.wrap_future(self._jobs.submit(c.handle.disconnect))
+            log.info("xr client %s disconnected", c.id)
+
+    async def _writer(self, c: Client) -> None:
+        while True:
+            await c.wake.wait()
+            c.wake.clear()
+            out, c.outbox = c.outbox, []
+            kinds, c.dirty = c.dirty, set()
+            for kind in sorted(kinds):
+                msg = build_message(kind, self.session, self.arm, c)
+                if msg is not None:
+                    out.append(protocol.dumps(msg))
+            for text in out:
+                await c.ws.send(text)
+            cloud, c.cloud = c.cloud, None
+            if cloud is not None:
+                await c.ws.send(cloud)
+                self.cloud_frames_sent += 1
+
+    def _reject(self, c: Client, why: str, ref: str | None = None) -> None:
+        c.rejected += 1
+        self.rejected_total += 1
+        log.warning("xr client %s: rejected message: %s", c.id, why)
+        c.push(message={"type": "error", "message": why, "rejected": ref})
+
+    def _dispatch(self, c: Client, raw: str | bytes) -> None:
+        try:
+            msg = protocol.parse(raw, self.config.max_message_bytes)
+        except InvalidInputError as e:
+            self._reject(c, str(e))
+            return
+        h, s = c.handle, self.session
+        gated = msg.type in protocol.GATED and not (msg.type == "action"
+                                                     and msg.get("name") == "stop")
+        if gated and not s.control.may_act(c.id):
+            holder = s.control.holder
+            why = (f"{msg.type} refused: client {c.id} does not hold control"
+                   + (f" (client {holder} has it)" if holder else " (take control first)"))
+            s.refuse(why, c.id)
+            self._reject(c, why, msg.type)
+            return
+        if msg.type == "hello":
+            version = msg.get("protocol", protocol.PROTOCOL_VERSION)
+            if version != protocol.PROTOCOL_VERSION:
+                self._reject(c, f"protocol version {version} is not served (this bridge speaks "
+                                f"{protocol.PROTOCOL_VERSION})", "hello")
+                return
+            if msg.get("token") is not None:
+                h.authenticate(msg.get("token"))
+            c.push({"state"})
+        elif msg.type == "auth":
+            h.authenticate(msg.get("token"))
+            c.push({"state"})
+        elif msg.type == "take_control":
+            h.take_control()
+        elif msg.type == "release_control":
+            h.release_control()
+        elif msg.type == "ping":
+            c.push(message={"type": "pong", "t": msg.get("t"), "server_time": time.time()})
+        elif msg.type == "pose":
+            with c.lock:
+                if c.pose_slot is not None and c.last_job_was_pose:
+                    c.pose_slot[0] = msg  # not started yet: only the newest pose counts
+                    return
+                c.pose_slot = [msg]
+                c.last_job_was_pose = True
+                self._jobs.submit(self._apply_pose, c, c.pose_slot)
+        else:
+            with c.lock:
+                c.last_job_was_pose = False
+            self._jobs.submit(act, c, msg)
+
+    def _apply_pose(self, c: Client, slot: list[Any]) -> None:
+        """Session worker: apply the newest pose of ``slot`` (messages run in arrival order
+        on one thread; poses that arrive while one waits replace it)."""
+        with c.lock:
+            msg = slot[0]
+            if c.pose_slot is slot:
+                c.pose_slot = None
+        if c.closed:
+            return
+        c.pose_busy = True
+        try:
+            c.handle.set_target_pose(msg.get("position"), msg.get("wxyz"))
+        except Exception:
+            log.exception("xr client %s: gizmo update failed", c.id)
+        finally:
+            c.pose_busy = False
+        loop = self._loop
+        if loop is not None and not loop.is_closed():
+            loop.call_soon_threadsafe(self._ack_pose, c, msg.get("seq"))
+
+    def _ack_pose(self, c: Client, seq: int) -> None:
+        c.acked_seq = seq
+        c.push({"preview"})
+
+    def _on_event(self, ev: SessionEvent) -> None:
+        loop = self._loop
+        kind = messages.SESSION_KIND_TO_MESSAGE.get(ev.kind)
+        if loop is None or kind is None or loop.is_closed():
+            return
+        try:
+            loop.call_soon_threadsafe(self._mark, kind, ev.source)
+        except RuntimeError:  # the loop closed meanwhile
+            pass
+
+    def _mark(self, kind: str, source: str | None) -> None:
+        for c in list(self.clients.values()):
+            if kind == "preview" and source == c.id and c.pose_busy:
+                continue  # its own pose reply follows with its sequence number
+            c.push({kind})
+
+    # ------------------------------------------------------------------ live loops
+    async def _arm_loop(self) -> None:
+        last: list[float] | None = None
+        period = 1.0 / max(self.config.arm_hz, 0.1)
+        while True:
+            await asyncio.sleep(period)
+            if not self.clients:
+                continue
+            msg = await asyncio.to_thread(messages.arm_state, self.session, self.arm)
+            if msg is not None and (last is None or max(
+                    abs(a - b) for a, b in zip(msg["q"] + [msg["gripper_width"]], last)) > 1e-4):
+                last = msg["q"] + [msg["gripper_width"]]
+                for c in list(self.clients.values()):
+                    c.push({"arm"})
+
+    def publish_cloud(self, frame: bytes) -> None:
+        """Queue a binary cloud frame for every page (a slow page skips frames). Any thread."""
+        loop = self._loop
+        if loop is not None and not loop.is_closed():
+            loop.call_soon_threadsafe(self._post_cloud, frame)
+
+    def _post_cloud(self, frame: bytes) -> None:
+        for c in list(self.clients.values()):
+            c.cloud = frame
+            c.wake.set()
+
+    def _cloud_loop(self) -> None:
+        import numpy as np
+
+        from webteleop.drawing import cloud_from_frame
+
+        rng = np.random.default_rng(self._rng_seed)
+        period = 1.0 / max(self.config.cloud_hz, 0.1)
+        while not self._halt.is_set():
+            t0 = time.perf_counter()
+            if self.cloud_camera is not None and self.clients:
+                try:
+                    pts, cols = cloud_from_frame(self.cloud_camera.capture(),
+                                                 self.config.max_points, rng)
+                    self.publish_cloud(messages.cloud_frame(pts, cols))
+                except Exception:
+                    log.exception("xr point-cloud update failed")
+            busy = time.perf_counter() - t0
+            self._halt.wait(max(period - busy, busy, 0.02))
+
+    def stop(self) -> None:
+        """Close every connection, stop the loops, free the port."""
+        self._unsubscribe()
+        self._halt.set()
+        loop, stopping = self._loop, self._stopping
+        if loop is not None and stopping is not None and not loop.is_closed():
+            loop.call_soon_threadsafe(stopping.set)
+        self._thread.join(15.0)
+        self._jobs.shutdown(wait=True, cancel_futures=True)
+
+
+def start_bridge(session: TeleopSession, host: str = "127.0.0.1", port: int = 8443, *,
+                 cloud_camera: Camera | None = None, **options: Any) -> XRBridge:
+    """Serve the WebXR page and its websocket over ``session`` on ``host:port``; returns the
+    running bridge (``.url``, ``.stop()``). ``options``: the other :class:`BridgeConfig`
+    fields (``cert``, ``key``, ``self_signed``, ``cloud_hz``, ``max_points``, ...)."""
+    return XRBridge(session, cloud_camera, BridgeConfig(host=host, port=port, **options))

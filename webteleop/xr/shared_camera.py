@@ -1,0 +1,47 @@
+"""One camera, several live views: :class:`SharedCamera` hands every caller the same capture
+while it is fresh, so the viser app's cloud loop and the XR bridge's do not render the twin's
+user camera twice (a software render takes a large share of a core)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from grasping.errors import InvalidInputError
+from grasping.frame import RGBDFrame
+from webteleop.ports import Camera
+
+
+class SharedCamera:
+    """A :class:`~webteleop.ports.Camera` that captures from ``camera`` at most once per
+    ``max_age`` seconds; concurrent callers wait for the capture in progress.
+
+    Args:
+        camera: the camera to share.
+        max_age: how long (s) a capture is handed out again.
+    """
+
+    def __init__(self, camera: Camera, max_age: float = 0.25) -> None:
+        if not max_age >= 0:
+            raise InvalidInputError(f"max_age must be >= 0 s, got {max_age}")
+        self.camera = camera
+        self.max_age = float(max_age)
+        self.captures = 0
+        self._lock = threading.Lock()
+        self._frame: RGBDFrame | None = None
+        self._stamp = -float("inf")
+
+    def capture(self) -> RGBDFrame:
+        with self._lock:
+            now = time.monotonic()
+            if self._frame is None or now - self._stamp > self.max_age:
+                self._frame = self.camera.capture()
+                self._stamp = time.monotonic()
+                self.captures += 1
+            return self._frame
+
+    def close(self) -> None:
+        """Close the shared camera (if it has a ``close``)."""
+        close = getattr(self.camera, "close", None)
+        if callable(close):
+            close()
