@@ -1,0 +1,262 @@
+"""Benchmark the operator app on the MuJoCo twin, server side.
+
+1. Gizmo update -> mink IK solved -> preview arm pose queued to the browser: median and p95 over
+   N updates (a browser connected, the update entering where a drag message would).
+2. Point-cloud updates at 50k and 200k points: updates per second delivered to a websocket
+   client on loopback (each sent once the previous arrived), with and without the render.
+3. CPU use while idle (nobody touching anything): with no browser, and with one browser
+   connected (the live cloud streaming at the configured rate).
+4. A screenshot of the app on the twin (after Initialize, Search and a few waypoints) for the
+   README: ``docs/img/webteleop.png``.
+
+    python scripts/bench_webteleop.py --size smoke     # ~30 s
+    python scripts/bench_webteleop.py --size full      # 1000 gizmo updates, ~2 min
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import shutil
+import socket
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import tyro
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+from grasping.transforms import R_to_quat_wxyz, make_T, rot_x, rot_z  # noqa: E402
+from webteleop.app import AppConfig, TeleopApp  # noqa: E402
+from webteleop.drawing import cloud_from_frame  # noqa: E402
+from webteleop.wiring import build_twin_rig, session_for  # noqa: E402
+
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """Attributes:
+        size: smoke (quick) or full (1000 gizmo updates, longer idle windows).
+        screenshot: where to write the app screenshot (empty: none).
+        seed: scene seed.
+    """
+
+    size: Literal["smoke", "full"] = "smoke"
+    screenshot: Path = HERE.parent / "docs" / "img" / "webteleop.png"
+    seed: int = 0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def cpu_seconds() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def wait_for(pred, timeout: float) -> bool:
+    t_end = time.time() + timeout
+    while time.time() < t_end:
+        if pred():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def bench_gizmo(app: TeleopApp, viser_id: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-update wall latency (s) of a dragged gizmo, as the browser's drag message would
+    enter, and the CPU time (s) the update thread spent (load-independent)."""
+    s = app.session
+    T0 = s.T_target
+    rng = np.random.default_rng(0)
+    out = np.empty(n)
+    cpu = np.empty(n)
+    for i in range(n):
+        a = 2 * np.pi * i / 200
+        d = np.array([0.05 * np.sin(a), 0.05 * np.cos(a) - 0.05, 0.03 * np.sin(2 * a)])
+        R = T0[:3, :3] @ rot_z(0.2 * np.sin(a)) @ rot_x(0.1 * np.cos(a))
+        T = make_T(R, T0[:3, 3] + d + rng.normal(0, 1e-4, 3))
+        n_before = app.preview_updates
+        t0, c0 = time.perf_counter(), time.thread_time()
+        app.gizmo_moved(viser_id, T[:3, 3], R_to_quat_wxyz(T[:3, :3]))
+        out[i], cpu[i] = time.perf_counter() - t0, time.thread_time() - c0
+        assert app.preview_updates == n_before + 1, s.status
+    return out, cpu
+
+
+class WsCounter:
+    """A websocket client speaking viser's subprotocol that only counts received bytes: the
+    stand-in for a browser when timing delivery (a real browser's socket lives in a worker
+    that playwright cannot observe)."""
+
+    def __init__(self, port: int) -> None:
+        import asyncio
+        import threading
+
+        import viser
+        import websockets
+        from websockets.typing import Subprotocol
+
+        self.bytes = 0
+        self._stop = threading.Event()
+
+        proto = [Subprotocol(f"viser-v{viser.__version__}")]
+
+        async def run() -> None:
+            async with websockets.connect(f"ws://127.0.0.1:{port}", max_size=None,
+                                          subprotocols=proto) as ws:
+                while not self._stop.is_set():
+                    try:
+                        m = await asyncio.wait_for(ws.recv(), 0.1)
+                    except asyncio.TimeoutError:
+                        continue
+                    self.bytes += len(m)
+
+        self._thread = threading.Thread(target=lambda: asyncio.run(run()), daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+
+def bench_cloud(app: TeleopApp, n_points: int, reps: int) -> dict[str, float]:
+    """Capture, downsample and deliver ``n_points`` clouds one after another (each sent once
+    the previous one has arrived at a websocket client on loopback)."""
+    cam = app.user_camera
+    assert cam is not None
+    t0 = time.perf_counter()
+    frame = cam.capture()
+    t_capture = time.perf_counter() - t0
+    valid = int(frame.valid.sum())
+    rng = np.random.default_rng(0)
+    base_pts, base_cols = cloud_from_frame(frame, min(valid, n_points), rng)
+    k = int(np.ceil(n_points / len(base_pts)))  # a frame with fewer valid pixels: jittered copies
+    pts = np.concatenate([base_pts + rng.normal(0, 1e-3, base_pts.shape).astype(np.float32)
+                          for _ in range(k)])[:n_points]
+    cols = np.concatenate([base_cols] * k)[:n_points]
+    app.cloud_paused = True
+    time.sleep(2.0 / app.config.cloud_hz)
+    counter = WsCounter(app.port)
+    wait_for(lambda: counter.bytes > 0, 10)
+    time.sleep(1.0)
+    t_down = []
+    payload = n_points * (3 * 2 + 3)
+    t_start = time.perf_counter()
+    for i in range(reps):
+        t0 = time.perf_counter()
+        if valid >= n_points:
+            cloud_from_frame(frame, n_points, rng)
+        t_down.append(time.perf_counter() - t0)
+        before = counter.bytes
+        jitter = np.float32(1e-4 * (i + 1))
+        with app.server.atomic():  # a fresh cloud: new points and new colours
+            app.cloud.points = pts + jitter
+            app.cloud.colors = cols if i % 2 else cols[::-1].copy()
+        wait_for(lambda: counter.bytes - before >= payload, 30)
+    per = (time.perf_counter() - t_start) / reps
+    counter.close()
+    app.cloud_paused = False
+    down = float(np.median(t_down))
+    return {"points": n_points, "valid_pixels": valid, "capture_ms": 1e3 * t_capture,
+            "downsample_ms": 1e3 * down, "deliver_ms": 1e3 * (per - down),
+            "rate_hz": 1.0 / per, "rate_hz_incl_capture": 1.0 / (per + t_capture),
+            "bytes_per_update": payload}
+
+
+def main(cfg: BenchConfig) -> None:
+    full = cfg.size == "full"
+    n_gizmo = 1000 if full else 200
+    idle_s = 10.0 if full else 4.0
+    t_build = time.perf_counter()
+    rig = build_twin_rig(cfg.seed, 5)
+    session = session_for(rig)
+    app = TeleopApp(session, rig.user_camera, rig.wrist_camera, AppConfig(port=free_port()))
+    print(f"twin + app built in {time.perf_counter() - t_build:.1f} s at {app.url}")
+    exe = shutil.which("chromium")
+    try:
+        # --- idle CPU without any browser
+        c0, w0 = cpu_seconds(), time.perf_counter()
+        time.sleep(idle_s)
+        idle_none = 100 * (cpu_seconds() - c0) / (time.perf_counter() - w0)
+        if exe is None:
+            print("chromium not found: browser-side parts skipped")
+            return
+        from playwright.sync_api import sync_playwright
+
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.goto(app.url)
+            # The panel's own client handle drives the session (clicks in a starved headless
+            # browser can take tens of seconds; the tests click for real).
+            wait_for(lambda: len(app.panels) > 0, 180)
+            viser_id = next(iter(app.panels))
+            handle = app.panels[viser_id].handle
+            handle.take_control()
+            handle.initialize()
+            wait_for(lambda: session.busy is None and "detection pose" in session.status, 90)
+            # --- idle CPU with one browser connected (cloud streaming)
+            c0, w0 = cpu_seconds(), time.perf_counter()
+            time.sleep(idle_s)
+            idle_one = 100 * (cpu_seconds() - c0) / (time.perf_counter() - w0)
+            # --- gizmo latency
+            lat, cpu = bench_gizmo(app, viser_id, n_gizmo)
+            print(f"gizmo -> IK -> preview sent, {n_gizmo} updates: wall median "
+                  f"{1e3 * np.median(lat):.2f} ms, p95 {1e3 * np.percentile(lat, 95):.2f} ms; "
+                  f"CPU median {1e3 * np.median(cpu):.2f} ms, p95 "
+                  f"{1e3 * np.percentile(cpu, 95):.2f} ms (aim < 10 ms); machine load "
+                  f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+            # --- point cloud sizes
+            for n in (50_000, 200_000):
+                r = bench_cloud(app, n, 10 if full else 4)
+                print(f"point cloud {n // 1000}k points: {r['rate_hz']:.1f} updates/s delivered "
+                      f"({r['bytes_per_update'] / 1e6:.2f} MB each: downsample "
+                      f"{r['downsample_ms']:.1f} ms + deliver {r['deliver_ms']:.1f} ms); with a "
+                      f"fresh render each time ({r['capture_ms']:.0f} ms, "
+                      f"{r['valid_pixels']} valid px): {r['rate_hz_incl_capture']:.1f} Hz")
+            print(f"CPU while idle: {idle_none:.1f}% of one core with no browser, "
+                  f"{idle_one:.1f}% with one browser connected (cloud at "
+                  f"{app.config.cloud_hz:.0f} Hz, {app.config.max_points // 1000}k points)")
+            # --- screenshot
+            if str(cfg.screenshot):
+                session.set_target(session.T_target)
+                handle.search()
+                wait_for(lambda: session.busy is None and "grasp" in session.status, 90)
+                T = session.T_target
+                for dz in (0.0, -0.05, -0.10):
+                    Ti = T.copy()
+                    Ti[:3, 3] += [0.03, 0.02, dz]
+                    session.set_target(Ti)
+                    session.record_waypoint()
+                time.sleep(2.0 / app.config.cloud_hz + 1.0)
+                for close in page.locator("[class*=Notification] button").all():
+                    try:  # the "software WebGL" notice of a headless browser
+                        close.click(timeout=5_000)
+                    except Exception:
+                        pass
+                time.sleep(1.0)
+                cfg.screenshot.parent.mkdir(parents=True, exist_ok=True)
+                page.screenshot(path=str(cfg.screenshot))
+                print(f"screenshot: {cfg.screenshot}")
+            browser.close()
+    finally:
+        session.stop()
+        session.wait_idle(5.0)
+        app.stop()
+        rig.close()
+
+
+if __name__ == "__main__":
+    main(tyro.cli(BenchConfig))

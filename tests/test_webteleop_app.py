@@ -1,0 +1,209 @@
+"""The viser app: in a real browser on the twin, start-stop, side-by-side servers, garbage."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import shutil
+import socket
+import time
+import urllib.request
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from robots.xarm6 import constants as C  # noqa: E402
+from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
+from tests.test_webteleop_support import InstantArm  # noqa: E402
+from webteleop import motion  # noqa: E402
+from webteleop.app import AppConfig, TeleopApp  # noqa: E402
+from webteleop.session import TeleopSession  # noqa: E402
+
+VIEWPORT = {"width": 960, "height": 640}
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def port_is_free(port: int) -> bool:
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+def wait_for(pred, timeout: float, what: str) -> None:
+    t_end = time.time() + timeout
+    while time.time() < t_end:
+        if pred():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def light_app() -> TeleopApp:
+    kin = XArm6Kinematics()
+    session = TeleopSession(InstantArm(XArm6Kinematics()), kin)
+    return TeleopApp(session, config=AppConfig(port=free_port()))
+
+
+def test_start_stop_frees_port_and_two_instances_side_by_side():
+    a, b = light_app(), light_app()
+    try:
+        assert a.port != b.port
+        for app in (a, b):
+            with urllib.request.urlopen(app.url, timeout=10) as r:
+                assert r.status == 200
+        port_a = a.port
+        a.stop()
+        wait_for(lambda: port_is_free(port_a), 10.0, "the stopped server's port to be free")
+        with urllib.request.urlopen(b.url, timeout=10) as r:  # the other keeps serving
+            assert r.status == 200
+    finally:
+        b.stop()
+    wait_for(lambda: port_is_free(b.port), 10.0, "the second port to be free")
+
+
+def test_survives_garbage_on_the_websocket():
+    import websockets
+
+    app = light_app()
+    try:
+        async def junk() -> None:
+            uri = f"ws://127.0.0.1:{app.port}"
+            for payload in (b"\x00\xff garbage", "not msgpack", b"\x93\x01\x02"):
+                try:
+                    async with websockets.connect(uri, open_timeout=5) as ws:
+                        await ws.send(payload)
+                        await asyncio.sleep(0.2)
+                except Exception:  # the server may drop us: that is fine
+                    pass
+
+        asyncio.run(junk())
+        with urllib.request.urlopen(app.url, timeout=10) as r:
+            assert r.status == 200
+    finally:
+        app.stop()
+
+
+@pytest.fixture(scope="module")
+def twin_app():
+    from webteleop.wiring import build_twin_rig, session_for
+
+    rig = build_twin_rig(seed=1, num_objects=5)
+    session = session_for(rig)
+    app = TeleopApp(session, rig.user_camera, rig.wrist_camera,
+                    AppConfig(port=free_port(), cloud_hz=1.0, max_points=10_000))
+    yield rig, session, app
+    session.stop()
+    session.wait_idle(5.0)
+    app.stop()
+    rig.close()
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    exe = shutil.which("chromium")
+    if exe is None:
+        pytest.skip("Debian chromium not found (apt-get install -y chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
+        yield browser
+        browser.close()
+
+
+def logged(session, text: str) -> bool:
+    """Whether the session's log says ``text`` (the status line may have moved on)."""
+    return any(text in ln.message for ln in session.log_lines(200))
+
+
+def click(page, name: str) -> None:
+    page.get_by_role("button", name=name, exact=True).click(timeout=120_000)
+
+
+@pytest.mark.browser
+def test_browser_initialize_search_and_viewer_refused(twin_app, chromium):
+    rig, session, app = twin_app
+    op = chromium.new_context(viewport=VIEWPORT).new_page()
+    viewer = chromium.new_context(viewport=VIEWPORT).new_page()
+    op.goto(app.url)
+    viewer.goto(app.url)  # both load at once (the page's first load is the slow part)
+    click(op, "Take control")
+    wait_for(lambda: session.control.holder is not None, 20, "the operator to get control")
+    operator_id = session.control.holder
+
+    click(op, "Initialize")
+    wait_for(lambda: logged(session, "at the detection pose") and session.busy is None, 90,
+             "Initialize to finish")
+    T_cam = motion.camera_from_tcp(rig.arm.get_state().T_world_tcp)
+    assert abs(T_cam[2, 3] - (C.TABLE_Z + C.DETECTION_HEIGHT)) < 0.01
+    assert T_cam[:3, 2] @ np.array([0.0, 0.0, -1.0]) > np.cos(np.deg2rad(3.0))
+    assert app.cloud_updates > 0  # the live cloud reached the scene
+
+    click(op, "Search")
+    wait_for(lambda: session.busy is None and (logged(session, "grasp(s) proposed")
+                                               or logged(session, "nothing detected")), 90,
+             "Search to finish")
+    assert session.grasps, [ln.message for ln in session.log_lines(5)]
+    names = {n.name for n in app.grasp_nodes}
+    assert len(names) == len(session.grasps)
+    assert all(app.server.scene._handle_from_node_name.get(n) is not None  # noqa: SLF001
+               for n in names)
+
+    wait_for(lambda: len(app.panels) == 2, 60, "the second browser to connect")
+    q_before = rig.arm.get_state().q.copy()
+    click(viewer, "Execute")
+    wait_for(lambda: logged(session, "Execute refused"), 120, "the viewer to be refused")
+    time.sleep(0.5)
+    assert session.busy is None
+    np.testing.assert_allclose(rig.arm.get_state().q, q_before, atol=1e-3)
+    assert session.control.holder == operator_id
+
+    # Dropping the operator's connection releases control; a reconnect gets the view back.
+    op.context.close()
+    wait_for(lambda: session.control.holder is None, 20, "control to be released")
+    again = chromium.new_context(viewport=VIEWPORT).new_page()
+    again.goto(app.url)
+    wait_for(lambda: len(app.panels) == 2, 60, "the reconnect")
+    panel = max(app.panels.values(), key=lambda p: p.client.client_id)
+    np.testing.assert_allclose(panel.gizmo.position, session.T_target[:3, 3], atol=1e-6)
+    again.context.close()
+    viewer.context.close()
+
+
+def test_cli_serves_the_twin_and_frees_its_port_on_stop(capsys):
+    import threading
+
+    from webteleop.cli import WebteleopConfig, run
+
+    port = free_port()
+    stop = threading.Event()
+    t = threading.Thread(target=run, args=(WebteleopConfig(port=port, num_objects=2,
+                                                           realtime=False), stop))
+    t.start()
+    try:
+        def serving() -> bool:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}", timeout=2) as r:
+                    return r.status == 200
+            except OSError:
+                return False
+        wait_for(serving, 60, "the CLI's server to answer")
+    finally:
+        stop.set()
+        t.join(30)
+    assert not t.is_alive()
+    assert f"http://localhost:{port}" in capsys.readouterr().out
+    wait_for(lambda: port_is_free(port), 10, "the CLI's port to be free")

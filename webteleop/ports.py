@@ -1,0 +1,154 @@
+"""The small interfaces :class:`~webteleop.session.TeleopSession` is built on.
+
+The session never imports MuJoCo, mink, the perception stack or viser: it receives objects that
+satisfy these protocols. :mod:`webteleop.wiring` builds the real ones (the MuJoCo twin, mink IK,
+the wrist and user cameras, the grasp engine and the demonstration library); tests may pass
+small fakes where a real part is not the point of the test.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.frame import RGBDFrame
+from grasping.grasp import Grasp
+
+
+@runtime_checkable
+class IKResultLike(Protocol):
+    """What ``XArm6Kinematics.ik`` returns (``robots.xarm6.kinematics.IKResult``)."""
+
+    @property
+    def q(self) -> NDArray[np.float64]: ...
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def pos_err(self) -> float: ...
+    @property
+    def rot_err(self) -> float: ...
+
+
+class Kinematics(Protocol):
+    """Forward and inverse kinematics of the arm (``robots.xarm6.kinematics.XArm6Kinematics``)."""
+
+    def fk(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``T_world_tcp`` (4, 4) at joint configuration ``q`` (6,)."""
+        ...
+
+    def ik(self, T_world_tcp_target: NDArray[np.float64], q_init: NDArray[np.float64],
+           position_only: bool = False) -> Any:
+        """Joint configuration reaching ``T_world_tcp_target`` (4, 4), warm-started at
+        ``q_init`` (6,); returns an :class:`IKResultLike`."""
+        ...
+
+
+class Camera(Protocol):
+    """A camera of aligned RGB-D frames (``scenes.cameras.WristCamera`` / ``UserCamera``)."""
+
+    def capture(self) -> RGBDFrame: ...
+
+
+class DetectionLike(Protocol):
+    """One detected object (``grasping.perception.Detection``)."""
+
+    @property
+    def object_id(self) -> int: ...
+    @property
+    def mask(self) -> NDArray[np.bool_]: ...
+    @property
+    def score(self) -> float: ...
+    @property
+    def points_camera(self) -> NDArray[np.float64]: ...
+    @property
+    def initial_grasp(self) -> Grasp | None: ...
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """What Search found in one frame.
+
+    Attributes:
+        detections: the detected objects (:class:`DetectionLike`), index = object id.
+        grasps: proposed grasps (``Grasp.object_id`` = detection index), initial or
+            demonstration-adjusted (``Grasp.provenance`` says which).
+        reason: why nothing was found, or None.
+        timings: stage timings (s).
+    """
+
+    detections: list[Any]
+    grasps: list[Grasp]
+    reason: str | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+Searcher = Callable[[RGBDFrame, NDArray[np.float64]], SearchResult]
+"""``(frame, q_at_capture) -> SearchResult``: detection alone, or the grasp engine
+(:mod:`webteleop.search` builds both)."""
+
+
+@dataclass(frozen=True)
+class RecordedWaypoint:
+    """One recorded point of a demonstration trajectory.
+
+    Attributes:
+        T_world_tcp: (4, 4) TCP pose.
+        gripper_closed: gripper command at this waypoint.
+        stamp: wall-clock time of recording (s).
+        q: (6,) joint configuration the IK preview found for it (rad).
+    """
+
+    T_world_tcp: NDArray[np.float64]
+    gripper_closed: bool
+    stamp: float
+    q: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DemoDraft:
+    """Everything the session knows when the operator presses Save demonstration.
+
+    Attributes:
+        label: the object kind the operator named.
+        frame: the RGB-D frame captured at the start (detection) pose.
+        mask: (H, W) bool mask of the selected object in ``frame``.
+        points_camera: (N, 3) the object's points, camera frame.
+        waypoints: the recorded trajectory, start pose to grasp pose.
+        initial_grasp: the grasp the system had proposed for the object, if any.
+        object_id: index of the selected detection.
+        operator: who recorded it (client id or ``"script"``).
+    """
+
+    label: str
+    frame: RGBDFrame
+    mask: NDArray[np.bool_]
+    points_camera: NDArray[np.float64]
+    waypoints: tuple[RecordedWaypoint, ...]
+    initial_grasp: Grasp | None
+    object_id: int
+    operator: str = "script"
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class DemoEntry:
+    """One line of the panel's demonstration list."""
+
+    name: str
+    label: str
+    num_waypoints: int
+
+
+class DemoStore(Protocol):
+    """Where Save demonstration writes (``grasping.demos.DemoLibrary`` behind an adapter)."""
+
+    def add(self, draft: DemoDraft) -> str:
+        """Persist ``draft``; returns the new demonstration's name."""
+        ...
+
+    def entries(self) -> list[DemoEntry]: ...
+
+    def remove(self, name: str) -> None: ...

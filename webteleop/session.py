@@ -1,0 +1,451 @@
+"""``TeleopSession``: the state and logic of one operator session, with no UI inside.
+
+The viser app (:mod:`webteleop.app`) and the WebXR bridge bind widgets and messages to one shared
+session; headless tests script it directly ("gizmo scripting"). State changes are announced to
+subscribers as :class:`SessionEvent` s, so two UIs on one session see each other's changes.
+Long actions (initialize, search, execute, simulate all) run on one worker thread; ``stop()``
+works from any thread at any time.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from typing import Any, Callable, Literal, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.errors import InvalidInputError, TeleograspError
+from grasping.frame import RGBDFrame
+from grasping.grasp import Grasp
+from grasping.transforms import check_transform, make_T
+from robots.arm import Arm
+from robots.xarm6 import constants as C
+from webteleop import motion
+from webteleop.control import ControlArbiter
+from webteleop.ports import (
+    Camera,
+    DemoDraft,
+    DemoEntry,
+    DemoStore,
+    Kinematics,
+    RecordedWaypoint,
+    Searcher,
+)
+from webteleop.session_actions import SessionActions
+from webteleop.state import (
+    FOLLOW_MODES,
+    LogLine,
+    PreviewUpdate,
+    SessionConfig,
+    SessionEvent,
+    _State,
+)
+
+__all__ = ["FOLLOW_MODES", "SessionConfig", "SessionEvent", "TeleopSession"]
+
+log = logging.getLogger(__name__)
+
+
+class LockedKinematics:
+    """Serialises FK/IK calls (the mink solver is not thread-safe, and the gizmo, the worker
+    and a second UI may all ask at once)."""
+
+    def __init__(self, kin: Kinematics, shoulder: tuple[float, float, float] = (0.0, 0.0, 0.267),
+                 reach: float = C.REACH + 0.17) -> None:
+        self.inner = kin
+        self._lock = threading.Lock()
+        self._shoulder = np.asarray(shoulder)
+        self._reach = reach
+
+    def fk(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        with self._lock:
+            return np.asarray(self.inner.fk(q), dtype=np.float64)
+
+    def ik(self, T_world_tcp_target: NDArray[np.float64], q_init: NDArray[np.float64],
+           position_only: bool = False) -> Any:
+        with self._lock:
+            return self.inner.ik(T_world_tcp_target, q_init, position_only=position_only)
+
+    def reach_error(self, T_world_tcp: NDArray[np.float64]) -> str | None:
+        """Why the target is geometrically out of reach (the kinematics' own test if it has
+        one, else the TCP's distance from the shoulder), or None."""
+        own = getattr(self.inner, "reach_error", None)
+        if callable(own):
+            with self._lock:
+                out = own(T_world_tcp)
+            return None if out is None else str(out)
+        d = float(np.linalg.norm(T_world_tcp[:3, 3] - self._shoulder))
+        if d > self._reach:
+            return f"the TCP would be {d:.2f} m from the shoulder (reach {self._reach:.2f} m)"
+        return None
+
+
+class TeleopSession(SessionActions):
+    """One operator session over an arm, IK, the wrist camera, a searcher and a
+    demonstration store (see :mod:`webteleop.ports`).
+
+    Args:
+        arm: the arm Execute and Initialize drive (twin or real); connected by the caller.
+        kinematics: IK/FK for the virtual (preview) arm.
+        wrist_camera: the robot camera Search captures from (None: Search says so).
+        searcher: detection (+ the grasp engine) for Search (:mod:`webteleop.search`;
+            None: Search says so).
+        demos: where Save demonstration writes (None: Save says so).
+        config: see :class:`SessionConfig`.
+        token: if set, a client must present it before it may take control.
+        detection_joints: the arm's own detection pose (default: IK of the camera 0.45 m above
+            ``config.detection_xy`` looking down).
+    """
+
+    def __init__(self, arm: Arm, kinematics: Kinematics, *, wrist_camera: Camera | None = None,
+                 searcher: Searcher | None = None,
+                 demos: DemoStore | None = None, config: SessionConfig | None = None,
+                 token: str | None = None,
+                 detection_joints: Callable[[], NDArray[np.float64]] | None = None) -> None:
+        self.arm = arm
+        self.detection_joints_fn = detection_joints
+        self.kin = LockedKinematics(kinematics)
+        self.wrist_camera = wrist_camera
+        self.searcher = searcher
+        self.demos = demos
+        self.config = config or SessionConfig()
+        self.control = ControlArbiter(token)
+        self._lock = threading.RLock()
+        self._listeners: list[Callable[[SessionEvent], None]] = []
+        self._log: deque[LogLine] = deque(maxlen=200)
+        self._stop = threading.Event()
+        self._worker: threading.Thread | None = None
+        self._motion_owner: str | None = None
+        q0 = np.asarray(arm.get_state().q, dtype=np.float64).copy()
+        T0 = np.asarray(self.kin.fk(q0), dtype=np.float64)
+        self._s = _State(T_target=T0, q_preview=q0, R_fixed=T0[:3, :3].copy())
+
+    # ----------------------------------------------------------------- observers and state
+    def subscribe(self, listener: Callable[[SessionEvent], None]) -> Callable[[], None]:
+        """Call ``listener(event)`` on every state change; returns an unsubscribe function."""
+        with self._lock:
+            self._listeners.append(listener)
+
+        def unsubscribe() -> None:
+            with self._lock:
+                if listener in self._listeners:
+                    self._listeners.remove(listener)
+        return unsubscribe
+
+    def _emit(self, kind: str, source: str | None = None, message: str = "") -> None:
+        with self._lock:
+            listeners = list(self._listeners)
+        ev = SessionEvent(kind, source, message)
+        for fn in listeners:
+            try:
+                fn(ev)
+            except Exception:  # a broken UI must not break the session or the other UI
+                log.exception("session listener failed on %s", kind)
+
+    def _say(self, message: str, level: Literal["info", "refused", "error"] = "info",
+             source: str | None = None) -> None:
+        with self._lock:
+            self._s.status = message
+            self._log.append(LogLine(time.time(), level, message))
+        log.info("%s: %s", level, message)
+        self._emit("status", source, message)
+
+    def refuse(self, message: str, source: str | None = None) -> None:
+        """Report a refused request in the status line and the log."""
+        self._say(message, "refused", source)
+
+    @property
+    def status(self) -> str:
+        with self._lock:
+            return self._s.status
+
+    def log_lines(self, n: int = 50) -> list[LogLine]:
+        with self._lock:
+            return list(self._log)[-n:]
+
+    @property
+    def T_target(self) -> NDArray[np.float64]:
+        with self._lock:
+            return self._s.T_target.copy()
+
+    @property
+    def q_preview(self) -> NDArray[np.float64]:
+        with self._lock:
+            return self._s.q_preview.copy()
+
+    @property
+    def target_ok(self) -> bool:
+        with self._lock:
+            return self._s.target_ok
+
+    @property
+    def follow_mode(self) -> str:
+        with self._lock:
+            return self._s.follow_mode
+
+    @property
+    def gripper_closed(self) -> bool:
+        with self._lock:
+            return self._s.gripper_closed
+
+    @property
+    def preview_gripper_closed(self) -> bool:
+        with self._lock:
+            return self._s.preview_gripper_closed
+
+    @property
+    def waypoints(self) -> list[RecordedWaypoint]:
+        with self._lock:
+            return list(self._s.waypoints)
+
+    @property
+    def detections(self) -> list[Any]:
+        with self._lock:
+            return list(self._s.detections)
+
+    @property
+    def grasps(self) -> list[Grasp]:
+        with self._lock:
+            return list(self._s.grasps)
+
+    @property
+    def frame(self) -> RGBDFrame | None:
+        with self._lock:
+            return self._s.frame
+
+    @property
+    def selected(self) -> int | None:
+        with self._lock:
+            return self._s.selected
+
+    @property
+    def busy(self) -> str | None:
+        with self._lock:
+            return self._s.busy
+
+    # ------------------------------------------------------------------------- the gizmo
+    def set_follow_mode(self, mode: str, source: str | None = None) -> None:
+        """``"position"`` (orientation held at the current target's) or ``"pose"``."""
+        if mode not in FOLLOW_MODES:
+            raise InvalidInputError(f"follow mode must be one of {FOLLOW_MODES}, got {mode!r}")
+        with self._lock:
+            self._s.follow_mode = mode
+            self._s.R_fixed = self._s.T_target[:3, :3].copy()
+        self._emit("mode", source)
+        self._say(f"follow mode: {mode}", source=source)
+
+    def set_target(self, T_world_tcp: NDArray, source: str | None = None) -> PreviewUpdate:
+        """Move the gizmo target to ``T_world_tcp`` (4, 4) and solve IK for the preview arm
+        (warm-started at the last preview). The target is clamped into the workspace; an
+        unreachable target leaves the preview where it was, and the status says why.
+
+        Raises:
+            InvalidInputError: ``T_world_tcp`` is not a finite rigid transform.
+        """
+        T = check_transform(T_world_tcp, "gizmo target T_world_tcp").copy()
+        cfg = self.config
+        with self._lock:
+            if self._s.follow_mode == "position":
+                T[:3, :3] = self._s.R_fixed
+            q_init = self._s.q_preview.copy()
+        p = T[:3, 3].copy()
+        p_c = cfg.workspace.clamp(p)
+        clamped = bool(np.any(np.abs(p_c - p) > 1e-9))
+        T[:3, 3] = p_c
+        reason: str | None = None
+        q_new = q_init
+        far = self.kin.reach_error(T)
+        if far is not None:
+            reason = f"unreachable target: {far}; the preview stays where it was"
+        else:
+            res = self.kin.ik(T, q_init)
+            q = np.asarray(res.q, dtype=np.float64)
+            ok = bool(res.converged) or (res.pos_err <= cfg.pos_tol and res.rot_err <= cfg.rot_tol)
+            if not ok:
+                reason = (f"IK did not converge (position error {res.pos_err * 1000:.1f} mm, "
+                          f"rotation error {np.rad2deg(res.rot_err):.1f} deg); the preview "
+                          "stays where it was")
+            elif not motion.within_limits(q):
+                reason = "IK left the joint limits; the preview stays where it was"
+            else:
+                q_new = q
+        with self._lock:
+            self._s.T_target = T
+            self._s.target_ok = reason is None
+            self._s.q_preview = q_new.copy()
+            self._s.preview_gripper_closed = self._s.gripper_closed
+        self._emit("target", source)
+        self._emit("preview", source)
+        if clamped:
+            self.refuse(f"target outside the workspace limit: clamped to "
+                        f"{np.round(p_c, 3).tolist()} m", source)
+        if reason is not None:
+            self.refuse(reason, source)
+        return PreviewUpdate(reason is None, T.copy(), q_new.copy(), clamped, reason)
+
+    def set_gripper(self, closed: bool, source: str | None = None) -> None:
+        """Gripper state the next recorded waypoint carries (and the preview shows)."""
+        with self._lock:
+            self._s.gripper_closed = bool(closed)
+            self._s.preview_gripper_closed = bool(closed)
+        self._emit("gripper", source)
+
+    # ---------------------------------------------------------------------- waypoints
+    def record_waypoint(self, source: str | None = None) -> RecordedWaypoint | None:
+        """Append the current target (with the gripper state and its IK configuration)."""
+        with self._lock:
+            if not self._s.target_ok:
+                wp = None
+                why = "cannot record: the current target is unreachable"
+            elif len(self._s.waypoints) >= self.config.max_waypoints:
+                wp = None
+                why = (f"cannot record: the trajectory already has "
+                       f"{self.config.max_waypoints} waypoints")
+            else:
+                wp = RecordedWaypoint(self._s.T_target.copy(), self._s.gripper_closed, time.time(),
+                                      self._s.q_preview.copy())
+                self._s.waypoints.append(wp)
+                why = f"recorded waypoint {len(self._s.waypoints)}"
+        if wp is None:
+            self.refuse(why, source)
+            return None
+        self._emit("waypoints", source)
+        self._say(why, source=source)
+        return wp
+
+    def back(self, source: str | None = None) -> None:
+        """Drop the last recorded waypoint."""
+        with self._lock:
+            n = len(self._s.waypoints)
+            if n:
+                self._s.waypoints.pop()
+                self._s.playback_index = min(self._s.playback_index, n - 1)
+        if not n:
+            self.refuse("nothing to remove: no waypoints recorded", source)
+            return
+        self._emit("waypoints", source)
+        self._say(f"removed waypoint {n}; {n - 1} left", source=source)
+
+    def clear_waypoints(self, source: str | None = None) -> None:
+        with self._lock:
+            self._s.waypoints.clear()
+            self._s.playback_index = 0
+        self._emit("waypoints", source)
+        self._say("trajectory cleared", source=source)
+
+    def move(self, source: str | None = None) -> int | None:
+        """Step the virtual arm to the next recorded waypoint (wrapping to the first after the
+        last); returns the index reached."""
+        with self._lock:
+            wps = self._s.waypoints
+            if not wps:
+                i = None
+            else:
+                i = self._s.playback_index % len(wps)
+                wp = wps[i]
+                self._s.playback_index = i + 1
+                self._s.q_preview = wp.q.copy()
+                self._s.T_target = wp.T_world_tcp.copy()
+                self._s.R_fixed = wp.T_world_tcp[:3, :3].copy()
+                self._s.target_ok = True
+                self._s.preview_gripper_closed = wp.gripper_closed
+                n = len(wps)
+        if i is None:
+            self.refuse("nothing to move along: no waypoints recorded", source)
+            return None
+        self._emit("target", source)
+        self._emit("preview", source)
+        self._say(f"virtual arm at waypoint {i + 1}/{n}", source=source)
+        return i
+
+    def select(self, index: int | None, source: str | None = None) -> None:
+        """Select the detected object ``index`` (None: no selection)."""
+        with self._lock:
+            n = len(self._s.detections)
+            if index is not None and not (0 <= int(index) < n):
+                raise InvalidInputError(f"object index {index} out of range (0..{n - 1})")
+            self._s.selected = None if index is None else int(index)
+        self._emit("selection", source)
+
+    # -------------------------------------------------------------------- demonstrations
+    def demo_entries(self) -> list[DemoEntry]:
+        return [] if self.demos is None else self.demos.entries()
+
+    def save_demonstration(self, label: str, source: str | None = None) -> str | None:
+        """Save the recorded trajectory as a demonstration of the selected object, labelled
+        ``label``; returns its name (None if refused, with the reason in the status)."""
+        label = str(label).strip()
+        with self._lock:
+            frame, sel, dets = self._s.frame, self._s.selected, list(self._s.detections)
+            wps = tuple(self._s.waypoints)
+        why = None
+        if self.demos is None:
+            why = "cannot save: no demonstration library (start with --demos DIR)"
+        elif not label:
+            why = "cannot save: give the demonstration a label"
+        elif frame is None or not dets:
+            why = "cannot save: Search first (a demonstration needs a detected object)"
+        elif sel is None:
+            why = "cannot save: select a detected object"
+        elif not wps:
+            why = "cannot save: record at least one waypoint"
+        if why is not None or self.demos is None or frame is None or sel is None:
+            self.refuse(why or "cannot save", source)
+            return None
+        det = dets[sel]
+        draft = DemoDraft(label, frame, np.asarray(det.mask, dtype=bool),
+                          np.asarray(det.points_camera, dtype=np.float64), wps,
+                          getattr(det, "initial_grasp", None), sel, source or "script")
+        try:
+            name = self.demos.add(draft)
+        except TeleograspError as e:
+            self._say(f"save failed: {e}", "error", source)
+            return None
+        self._emit("demos", source)
+        self._say(f"saved demonstration {name!r} ({len(wps)} waypoints, label {label!r})",
+                  source=source)
+        return name
+
+    def delete_demonstration(self, name: str, source: str | None = None) -> None:
+        if self.demos is None:
+            self.refuse("no demonstration library", source)
+            return
+        try:
+            self.demos.remove(name)
+        except TeleograspError as e:
+            self.refuse(f"cannot delete {name!r}: {e}", source)
+            return
+        self._emit("demos", source)
+        self._say(f"deleted demonstration {name!r}", source=source)
+
+    # ----------------------------------------------------------------- clients (UIs)
+    def client_dropped(self, client_id: str) -> None:
+        """A UI connection went away: release its control and stop any motion it started."""
+        was_holder = self.control.unregister(client_id)
+        with self._lock:
+            owner = self._motion_owner
+        if owner is not None and owner == client_id:
+            self.stop(source=client_id, why=f"client {client_id} disconnected")
+        if was_holder:
+            self._emit("control", client_id)
+            self._say(f"client {client_id} disconnected; control released")
+
+    def grasps_for(self, index: int) -> Sequence[Grasp]:
+        return [g for g in self.grasps if g.object_id == index]
+
+    def _set_preview_to(self, q: NDArray, gripper_closed: bool | None = None,
+                        source: str | None = None) -> None:
+        T = np.asarray(self.kin.fk(q), dtype=np.float64)
+        with self._lock:
+            self._s.q_preview = np.asarray(q, dtype=np.float64).copy()
+            self._s.T_target = make_T(T[:3, :3], T[:3, 3])
+            self._s.R_fixed = T[:3, :3].copy()
+            self._s.target_ok = True
+            if gripper_closed is not None:
+                self._s.preview_gripper_closed = gripper_closed
+        self._emit("target", source)
+        self._emit("preview", source)

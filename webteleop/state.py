@@ -1,0 +1,98 @@
+"""The value types of :class:`~webteleop.session.TeleopSession`: its settings, the events it
+announces, its log lines and the outcome of a gizmo update."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.frame import RGBDFrame
+from grasping.grasp import Grasp
+from robots.safety import DEFAULT_WORKSPACE, Workspace
+from robots.xarm6 import constants as C
+from webteleop.ports import RecordedWaypoint
+
+FollowMode = Literal["position", "pose"]
+FOLLOW_MODES: tuple[str, ...] = ("position", "pose")
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """Settings of a session.
+
+    Attributes:
+        workspace: the safety box the gizmo is clamped into.
+        detection_xy: (x, y) world point (m) the detection pose looks down on.
+        detection_height: camera height above the table at the detection pose (m).
+        pregrasp_distance: pre-grasp offset along the approach (m).
+        lift_height: how far Execute lifts a grasped object (m).
+        pos_tol / rot_tol: IK result accepted within these (m, rad).
+        max_waypoints: the most waypoints a trajectory may hold.
+        simulate_steps: interpolation steps per segment for Simulate all.
+        simulate_rate_hz: playback rate of Simulate all (0 = as fast as possible).
+        joint_speed: joint speed for Execute (rad/s).
+        tcp_speed: TCP speed for straight moves in Execute (m/s).
+    """
+
+    workspace: Workspace = DEFAULT_WORKSPACE
+    detection_xy: tuple[float, float] = C.DETECTION_CAMERA_XY
+    detection_height: float = C.DETECTION_HEIGHT
+    pregrasp_distance: float = C.PREGRASP_DISTANCE
+    lift_height: float = 0.12
+    pos_tol: float = 0.003
+    rot_tol: float = 0.03
+    max_waypoints: int = 32
+    simulate_steps: int = 15
+    simulate_rate_hz: float = 30.0
+    joint_speed: float = 1.5
+    tcp_speed: float = 0.15
+
+
+@dataclass(frozen=True)
+class SessionEvent:
+    """A state change. ``kind``: target, preview, gripper, mode, waypoints, detections,
+    selection, demos, busy, status, arm. ``source``: the client that caused it (or None)."""
+
+    kind: str
+    source: str | None = None
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class LogLine:
+    stamp: float
+    level: Literal["info", "refused", "error"]
+    message: str
+
+
+@dataclass(frozen=True)
+class PreviewUpdate:
+    """Result of a gizmo update: whether the preview moved, and why not."""
+
+    accepted: bool
+    T_world_tcp: NDArray[np.float64]
+    q: NDArray[np.float64]
+    clamped: bool
+    reason: str | None = None
+
+
+@dataclass
+class _State:
+    T_target: NDArray[np.float64]
+    q_preview: NDArray[np.float64]
+    target_ok: bool = True
+    follow_mode: str = "pose"
+    R_fixed: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
+    gripper_closed: bool = False
+    preview_gripper_closed: bool = False
+    waypoints: list[RecordedWaypoint] = field(default_factory=list)
+    playback_index: int = 0
+    frame: RGBDFrame | None = None
+    detections: list[Any] = field(default_factory=list)
+    grasps: list[Grasp] = field(default_factory=list)
+    selected: int | None = None
+    busy: str | None = None
+    status: str = "ready"
