@@ -4,7 +4,10 @@ loopback). Ctrl-C stops the arm and the server and frees the port.
 
     webteleop                                  # http://localhost:8080, twin, 5 objects
     webteleop --demos ~/demos --seed 3 --num-objects 8
-    webteleop --host 0.0.0.0 --port 8443       # prints a token to enter in the browser
+    webteleop --host 0.0.0.0 --port 8080 --xr-self-signed   # token + HTTPS headset page
+    webteleop --robot-server tcp/10.0.0.2:7447 --grasp-service tcp/10.0.0.5:7448
+
+The headset (WebXR) page is served by the same process on ``--xr-port`` (see docs/webxr.md).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import signal
 import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import tyro
 
@@ -33,6 +36,13 @@ class WebteleopConfig:
         cloud_hz: point-cloud refresh rate (Hz).
         max_points: points per cloud update (downsampled).
         realtime: run the twin's physics no faster than wall-clock time.
+        xr_port: port of the WebXR headset page and its websocket (None = no headset page).
+        xr_cert / xr_key: TLS certificate and key (PEM) for the headset page (WebXR needs a
+            secure context beyond localhost).
+        xr_self_signed: generate a self-signed certificate (needs the ``openssl`` CLI).
+        robot_server: Zenoh endpoint of a robot server (e.g. ``tcp/10.0.0.2:7447``): drive its
+            arm and cameras instead of an in-process twin.
+        grasp_service: Zenoh endpoint of a remote grasp service; None = detection in process.
     """
 
     host: str = "127.0.0.1"
@@ -43,6 +53,12 @@ class WebteleopConfig:
     cloud_hz: float = 4.0
     max_points: int = 50_000
     realtime: bool = True
+    xr_port: int | None = 8443
+    xr_cert: Path | None = None
+    xr_key: Path | None = None
+    xr_self_signed: bool = False
+    robot_server: str | None = None
+    grasp_service: str | None = None
 
 
 def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None:
@@ -51,14 +67,41 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
     from webteleop.wiring import build_twin_rig, session_for
 
     token = new_token() if needs_token(cfg.host) else None
-    print(f"webteleop: building the twin (seed {cfg.seed}, {cfg.num_objects} objects) ...",
-          flush=True)
-    rig = build_twin_rig(cfg.seed, cfg.num_objects, cfg.demos, realtime=cfg.realtime)
+    rig: Any
+    if cfg.robot_server is not None:
+        from webteleop.remote import build_remote_rig
+
+        print(f"webteleop: connecting to the robot server at {cfg.robot_server} ...", flush=True)
+        rig = build_remote_rig(cfg.robot_server, cfg.grasp_service, cfg.demos)
+    else:
+        print(f"webteleop: building the twin (seed {cfg.seed}, {cfg.num_objects} objects) ...",
+              flush=True)
+        rig = build_twin_rig(cfg.seed, cfg.num_objects, cfg.demos, realtime=cfg.realtime)
+        if cfg.grasp_service is not None:
+            from grasping.service import RemoteGraspService
+            from webteleop.remote import remote_searcher
+
+            rig.searcher = remote_searcher(RemoteGraspService(cfg.grasp_service))
     session = session_for(rig, token)
-    app = TeleopApp(session, rig.user_camera, rig.wrist_camera,
+    # One user-camera capture serves both the viser cloud and the headset cloud.
+    cloud_camera = None
+    if rig.user_camera is not None:
+        from webteleop.xr.shared_camera import SharedCamera
+
+        cloud_camera = SharedCamera(rig.user_camera, 0.25)
+    app = TeleopApp(session, cloud_camera, rig.wrist_camera,
                     AppConfig(host=cfg.host, port=cfg.port, cloud_hz=cfg.cloud_hz,
                               max_points=cfg.max_points))
+    xr = None
+    if cfg.xr_port is not None:
+        from webteleop.xr import start_bridge
+
+        xr = start_bridge(session, cfg.host, cfg.xr_port, cloud_camera=cloud_camera,
+                          cert=cfg.xr_cert, key=cfg.xr_key, self_signed=cfg.xr_self_signed,
+                          max_points=min(cfg.max_points, 30_000))
     print(f"webteleop: open {app.url}", flush=True)
+    if xr is not None:
+        print(f"webteleop: headset (WebXR) page {xr.url}", flush=True)
     if token is not None:
         print(f"webteleop: access token (enter it in the panel before taking control): {token}",
               flush=True)
@@ -73,6 +116,8 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
         print("webteleop: stopping", flush=True)
         session.stop(why="server shutting down")
         session.wait_idle(5.0)
+        if xr is not None:
+            xr.stop()
         app.stop()
         rig.close()
 

@@ -74,7 +74,7 @@ def build_twin_rig(seed: int = 0, num_objects: int = 5, demos_dir: Path | None =
     scene = TabletopScene.build(TabletopConfig(n_objects=num_objects, seed=seed))
     arm = MujocoArm(scene.model, scene.data, TwinConfig(realtime=realtime))
     arm.connect()
-    lock = arm._lock  # noqa: SLF001  (the twin steps physics under it; snapshots take it)
+    lock = arm.lock  # the twin steps physics under it; snapshots take it
     render = RenderThread()
     m, d = scene.model, scene.data
     wrist = SnapshotCamera(render, lambda m, d: WristCamera(m, d, noise=noise, seed=seed),
