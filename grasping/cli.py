@@ -4,6 +4,7 @@
     grasping build-shapes    build the contrastive pre-training shape set (cached on disk)
     grasping train-encoder   SimCLR training of the point-cloud encoder
     grasping eval-encoder    retrieval / similarity evaluation of the encoder
+    grasping demos           list, remove or export (robomimic HDF5) a demonstration library
     grasping bench           the simulated benchmark (the paper's three tables)
 
 Each subcommand is a tyro CLI of its own: ``grasping SUBCOMMAND --help``.
@@ -19,6 +20,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "build-shapes": ("grasping.encoder.shapeset", "Build the pre-training shape set."),
     "train-encoder": ("grasping.encoder.train", "Train the contrastive point-cloud encoder."),
     "eval-encoder": ("grasping.encoder.evaluate", "Evaluate the encoder (retrieval, similarity)."),
+    "demos": ("grasping.demos.cli", "List, remove or export a demonstration library."),
     "bench": ("grasping.bench.cli", "Run the simulated benchmark."),
 }
 

@@ -1,0 +1,65 @@
+"""``grasping demos``: look after a demonstration library folder.
+
+    grasping demos list ~/demos                 one line per demonstration, problems reported
+    grasping demos remove ~/demos DEMO_ID
+    grasping demos export ~/demos demos.hdf5    robomimic-layout HDF5 (needs h5py)
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Literal
+
+import tyro
+
+from grasping.demos.library import DemoLibrary
+from grasping.errors import TeleograspError
+
+
+@dataclass(frozen=True)
+class Config:
+    """Demonstration library maintenance."""
+
+    action: Annotated[Literal["list", "remove", "export"], tyro.conf.Positional]
+    library: Annotated[Path, tyro.conf.Positional]
+    target: Annotated[str | None, tyro.conf.Positional] = None
+    """demo id (remove) or output file (export)."""
+
+
+def run(cfg: Config) -> int:
+    try:
+        if not cfg.library.is_dir():
+            raise TeleograspError(f"{cfg.library}: no such library folder")
+        lib = DemoLibrary(cfg.library)
+        if cfg.action == "list":
+            for d in lib:
+                print(f"{d.demo_id}  {d.label:<24} {d.num_waypoints:2d} waypoints  "
+                      f"{d.operator}  frame={'yes' if d.frame is not None else 'no'}")
+            print(f"{len(lib)} demonstrations, labels {lib.labels()}")
+        elif cfg.action == "remove":
+            if not cfg.target:
+                raise TeleograspError("remove needs a demo id")
+            lib.remove(cfg.target)
+            print(f"removed {cfg.target}")
+        else:
+            from grasping.demos.export import export_robomimic
+
+            if not cfg.target:
+                raise TeleograspError("export needs an output file")
+            print(f"wrote {export_robomimic(lib, cfg.target)}")
+        for path, msg in lib.problems:
+            print(f"skipped {path}: {msg}", file=sys.stderr)
+        return 0
+    except TeleograspError as e:
+        print(f"grasping demos: {e}", file=sys.stderr)
+        return 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(tyro.cli(Config, args=argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

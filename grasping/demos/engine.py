@@ -1,0 +1,231 @@
+"""``GraspEngine``: one RGB-D frame + the demonstration library -> a final grasp per object.
+
+    engine = GraspEngine(DemoLibrary("~/demos"))
+    result = engine.propose(frame)                  # EngineResult
+    for obj in result.objects:
+        obj.grasp, obj.waypoints, obj.rule, obj.similarity_per_label, obj.detection.mask
+
+Stages (each timed in ``EngineResult.timings``, seconds): ``detection`` (segmentation, key points,
+initial grasps), ``embed`` (the encoder over every detected object in one batch), ``similarity``
+(against the library's embeddings, cached until the library changes), ``analysis`` (the paper's
+rules, :mod:`grasping.demos.analysis`, with IK reachability checks) and ``total``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from grasping.demos.analysis import (
+    Adjustment,
+    AnalysisConfig,
+    ObjectView,
+    adjust,
+    similarity_index,
+)
+from grasping.demos.geometry import MIN_POINTS
+from grasping.demos.library import DemoLibrary
+from grasping.errors import InvalidInputError
+from grasping.frame import RGBDFrame
+from grasping.grasp import Grasp
+from grasping.transforms import inv_T, transform_points
+from robots.xarm6 import constants as C
+
+
+class Encoder(Protocol):
+    """What the engine needs of an encoder (:class:`grasping.encoder.api.PointCloudEncoder`)."""
+
+    def embed(self, clouds: Sequence[ArrayLike], invalid: Any = ...) -> NDArray: ...
+
+    def similarity_matrix(self, query: Any, library: Any) -> NDArray: ...
+
+
+class Kinematics(Protocol):
+    """What the engine needs of IK (:class:`robots.xarm6.kinematics.XArm6Kinematics`)."""
+
+    def reach_error(self, T_world_tcp: NDArray, position_only: bool = False) -> str | None: ...
+
+    def ik(self, T_world_tcp_target: ArrayLike, q_init: ArrayLike | None = None,
+           position_only: bool = False, max_iters: int | None = None) -> Any: ...
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    """Settings of the engine: the analysis thresholds, whether candidates are IK-checked."""
+
+    analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
+    check_reachability: bool = True
+    ik_max_iters: int = 40
+
+
+@dataclass(frozen=True)
+class ObjectResult:
+    """One object: its detection (mask, key points, initial grasp), the final grasp and why."""
+
+    detection: Any
+    grasp: Grasp | None
+    waypoints: NDArray[np.float64] | None
+    rule: str
+    label: str | None
+    similarity: float | None
+    similarity_per_label: dict[str, float]
+    candidates: list[dict[str, Any]]
+
+    @property
+    def object_id(self) -> int:
+        return int(self.detection.object_id)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready (no mask or points)."""
+        return {"object_id": self.object_id, "rule": self.rule, "label": self.label,
+                "similarity": self.similarity, "similarity_per_label": self.similarity_per_label,
+                "grasp": None if self.grasp is None else self.grasp.to_dict(),
+                "num_waypoints": 0 if self.waypoints is None else len(self.waypoints),
+                "detection": self.detection.to_dict(), "candidates": self.candidates}
+
+
+@dataclass(frozen=True)
+class EngineResult:
+    """Everything :meth:`GraspEngine.propose` found in one frame."""
+
+    objects: list[ObjectResult]
+    timings: dict[str, float]
+    T_world_tcp_start: NDArray[np.float64]
+    reason: str | None = None
+
+    @property
+    def grasps(self) -> list[Grasp]:
+        """The final grasps, best score first."""
+        gs = [o.grasp for o in self.objects if o.grasp is not None]
+        return sorted(gs, key=lambda g: -g.score)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"objects": [o.to_dict() for o in self.objects], "reason": self.reason,
+                "timings_ms": {k: 1000.0 * v for k, v in self.timings.items()}}
+
+
+def start_pose_from_frame(frame: RGBDFrame) -> NDArray[np.float64]:
+    """``T_world_tcp`` when the wrist camera took ``frame`` (through the eye-in-hand pose)."""
+    return frame.T_world_camera @ inv_T(C.T_LINK6_CAMERA) @ C.T_LINK6_TCP
+
+
+class GraspEngine:
+    """Perception + encoder + library + the paper's rules.
+
+    Args:
+        library: the demonstrations (may be empty: then every grasp is the initial one).
+        encoder: defaults to the shipped encoder (loaded only once a demonstration exists).
+        segmenter: passed to :func:`grasping.perception.detect.detect` (default geometric).
+        kinematics: IK for the reachability check (default :class:`XArm6Kinematics`, built on
+            first use; ``EngineConfig.check_reachability=False`` skips the check).
+    """
+
+    def __init__(self, library: DemoLibrary, encoder: Encoder | None = None,
+                 segmenter: Any = None, kinematics: Kinematics | None = None,
+                 config: EngineConfig | None = None) -> None:
+        if not isinstance(library, DemoLibrary):
+            raise InvalidInputError(f"library must be a DemoLibrary, got {type(library).__name__}")
+        self.library = library
+        self.segmenter = segmenter
+        self.config = config or EngineConfig()
+        self._encoder = encoder
+        self._kinematics = kinematics
+        self._cache_key: tuple[int, int] | None = None
+        self._lib_embeddings: NDArray | None = None
+        self._lib_demos: list = []
+
+    @property
+    def encoder(self) -> Encoder:
+        if self._encoder is None:
+            from grasping.encoder.api import load_default_encoder
+
+            self._encoder = load_default_encoder()
+        return self._encoder
+
+    @property
+    def kinematics(self) -> Kinematics:
+        if self._kinematics is None:
+            from robots.xarm6.kinematics import XArm6Kinematics
+
+            self._kinematics = XArm6Kinematics()
+        return self._kinematics
+
+    def library_embeddings(self) -> tuple[NDArray, list]:
+        """(L, D) embeddings of the library's clouds and the L demonstrations, recomputed only
+        when the library changed."""
+        key = (id(self.library), self.library.version)
+        if key != self._cache_key or self._lib_embeddings is None:
+            demos = self.library.list()
+            emb = (self.encoder.embed([d.points_camera for d in demos], invalid="low") if demos
+                   else np.zeros((0, 1), np.float32))
+            self._lib_embeddings, self._lib_demos, self._cache_key = emb, demos, key
+        return self._lib_embeddings, self._lib_demos
+
+    def _reachable(self, q_init: NDArray | None):
+        kin, iters = self.kinematics, self.config.ik_max_iters
+
+        def check(T: NDArray) -> bool:
+            if kin.reach_error(T) is not None:
+                return False
+            return bool(kin.ik(T, q_init, max_iters=iters).converged)
+
+        return check
+
+    def propose(self, frame: RGBDFrame, q_start: ArrayLike | None = None,
+                T_world_tcp_start: NDArray | None = None) -> EngineResult:
+        """Detect every object in ``frame`` and give each its final grasp and waypoints.
+
+        Args:
+            frame: the RGB-D frame at the start (detection) pose.
+            q_start: arm joints (6,) at capture, the IK warm start (default: home).
+            T_world_tcp_start: TCP pose at capture (default: from the frame's camera pose).
+        """
+        from grasping.perception.detect import detect
+
+        if not isinstance(frame, RGBDFrame):
+            raise InvalidInputError(f"frame must be an RGBDFrame, got {type(frame).__name__}")
+        t0 = time.perf_counter()
+        det = detect(frame, self.segmenter)
+        t1 = time.perf_counter()
+        T_start = start_pose_from_frame(frame) if T_world_tcp_start is None else np.asarray(
+            T_world_tcp_start, dtype=np.float64)
+        usable = [d for d in det.detections if len(d.points_camera) >= MIN_POINTS]
+        sims = np.zeros((len(usable), 0))
+        demos: list = []
+        t2 = t3 = t1
+        if len(self.library) and usable:
+            lib_emb, demos = self.library_embeddings()
+            t2 = time.perf_counter()
+            q_emb = self.encoder.embed([d.points_camera for d in usable], invalid="low")
+            t3 = time.perf_counter()
+            sims = np.asarray(self.encoder.similarity_matrix(q_emb, lib_emb), dtype=np.float64)
+        t4 = time.perf_counter()
+        reach = None
+        if self.config.check_reachability:
+            reach = self._reachable(None if q_start is None else np.asarray(q_start, float))
+        by_id = {d.object_id: i for i, d in enumerate(usable)}
+        objects: list[ObjectResult] = []
+        for d in det.detections:
+            i = by_id.get(d.object_id)
+            matches = similarity_index(sims[i], demos) if i is not None and demos else {}
+            if i is None:
+                adj = Adjustment(d.object_id, d.initial_grasp, None,
+                                 "initial" if d.initial_grasp is not None else "none", None, None)
+            else:
+                pts_world = transform_points(frame.T_world_camera, d.points_camera)
+                view = ObjectView(d.object_id, pts_world, T_start, d.initial_grasp, d.mask, frame)
+                adj = adjust(view, matches, self.config.analysis, reach)
+            objects.append(ObjectResult(d, adj.grasp, adj.waypoints, adj.rule, adj.label,
+                                        adj.similarity,
+                                        {k: m.similarity for k, m in matches.items()},
+                                        adj.candidates))
+        t5 = time.perf_counter()
+        timings = {"detection": t1 - t0, "library": t2 - t1, "embed": t3 - t2,
+                   "similarity": t4 - t3, "analysis": t5 - t4, "total": t5 - t0}
+        timings.update({f"detection_{k}": v for k, v in det.timings.items()})
+        return EngineResult(objects, timings, T_start, det.reason)

@@ -1,0 +1,183 @@
+"""How an object moved on the table between a demonstration and now: planar registration.
+
+Seen from above, an object's cloud is a filled region; its outline carries the pose. The
+registration (:func:`estimate_planar_motion`) works on the table plane:
+
+1. Centre both clouds on their horizontal centroids and divide the new one by the size ratio
+   (:class:`~grasping.demos.geometry.ObjectShape` radii).
+2. Global yaw search: circular cross-correlation (FFT) of the two clouds' radius-weighted polar
+   histograms gives the two best yaws (:func:`yaw_candidates`).
+3. Refinement: point-to-line ICP of the new outline (:func:`outline_points`) onto the demonstrated
+   one, whose tangent normals are precomputed (:class:`PlanarModel`, cached per demonstration):
+   each step solves the linearised 3-parameter (yaw, x, y) least squares in closed form. Two
+   iterations from each start, then the better one to convergence.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+from scipy.spatial import KDTree
+
+from grasping.demos.geometry import (
+    MIN_POINTS,
+    ObjectShape,
+    PlanarMotion,
+    check_cloud,
+    object_shape,
+    subsample,
+)
+from grasping.errors import InvalidInputError
+
+Array = NDArray[np.float64]
+
+
+def outline_points(xy: Array, cell: float) -> Array:
+    """The points of a filled planar cloud (N, 2) that lie on its outline.
+
+    The points are binned into a grid of ``cell`` metres, closed (holes of sparse sampling
+    filled) and the occupied cells that touch an empty one form the outline; the points in those
+    cells are returned (sub-cell accurate, unlike the cell centres).
+    """
+    lo = xy.min(axis=0) - 2 * cell
+    ij = np.floor((xy - lo) / cell).astype(np.intp)
+    shape = tuple(int(v) for v in ij.max(axis=0) + 3)
+    if max(shape) > 4096:
+        raise InvalidInputError(f"outline grid {shape} too large; cell {cell} m too fine")
+    occ = np.zeros(shape, bool)
+    occ[ij[:, 0], ij[:, 1]] = True
+    kernel = np.ones((3, 3), bool)
+    occ = ndimage.binary_closing(occ, kernel)
+    edge = np.logical_and(occ, np.logical_not(ndimage.binary_erosion(occ, kernel)))
+    sel = edge[ij[:, 0], ij[:, 1]].astype(bool)
+    return xy[sel] if np.count_nonzero(sel) >= MIN_POINTS else xy
+
+
+def _normals(points: Array, tree: KDTree, k: int = 8) -> Array:
+    """Unit normals (N, 2) of a planar curve sampled by ``points`` (local PCA of k neighbours)."""
+    _, idx = tree.query(points, k=min(k, len(points)))
+    nb = points[np.asarray(idx, dtype=np.intp)]  # (N, k, 2)
+    d = nb - nb.mean(axis=1, keepdims=True)
+    cxx, cyy = (d[..., 0] ** 2).sum(1), (d[..., 1] ** 2).sum(1)
+    cxy = (d[..., 0] * d[..., 1]).sum(1)
+    theta = 0.5 * np.arctan2(2 * cxy, cxx - cyy)  # tangent direction
+    return np.stack([-np.sin(theta), np.cos(theta)], axis=1)
+
+
+def _polar_signature(xy: Array, bins: int) -> Array:
+    """Radius-weighted angular histogram of centred points (bins,), sums to one."""
+    ang = np.arctan2(xy[:, 1], xy[:, 0])
+    idx = ((ang + np.pi) / (2 * np.pi) * bins).astype(np.intp) % bins
+    h = np.bincount(idx, weights=np.linalg.norm(xy, axis=1), minlength=bins)
+    return h / max(h.sum(), 1e-12)
+
+
+def yaw_candidates(src: Array, dst: Array, bins: int = 180, num: int = 2) -> list[float]:
+    """The ``num`` best yaws turning centred ``src`` (N, 2) onto centred ``dst`` by circular
+    cross-correlation of their polar signatures (peaks at least 20 degrees apart)."""
+    a, b = _polar_signature(src, bins), _polar_signature(dst, bins)
+    corr = np.real(np.fft.ifft(np.conj(np.fft.fft(a)) * np.fft.fft(b)))  # b ~ roll(a, s)
+    sep = max(int(round(bins * 20 / 360)), 1)
+    out: list[int] = []
+    for s in np.argsort(-corr):
+        if all(min(abs(s - o), bins - abs(s - o)) >= sep for o in out):
+            out.append(int(s))
+        if len(out) == num:
+            break
+    return [2 * np.pi * s / bins for s in out]
+
+
+@dataclass(frozen=True)
+class PlanarModel:
+    """An object's cloud prepared for registration: its shape, a subsample of its horizontal
+    points (``fill``) and of its outline, centred on ``shape.centre``; the outline's search tree
+    and tangent normals are built on first use (only a registration target needs them)."""
+
+    shape: ObjectShape
+    fill: Array
+    outline: Array
+
+    @cached_property
+    def tree(self) -> KDTree:
+        return KDTree(self.outline)
+
+    @cached_property
+    def normals(self) -> Array:
+        """(L, 2) unit normals of the outline."""
+        return _normals(self.outline, self.tree)
+
+
+def planar_model(points_world: NDArray, table_z: float = 0.0, max_points: int = 250,
+                 shape: ObjectShape | None = None) -> PlanarModel:
+    """Prepare a cloud (N, 3), world frame, for :func:`estimate_planar_motion` (``shape``: its
+    :func:`object_shape`, when already known)."""
+    p = check_cloud(points_world, "object cloud")
+    sh = shape or object_shape(p, table_z)
+    xy = subsample(p[:, :2], 8 * max_points, 1) - sh.centre[:2]
+    outline = subsample(outline_points(xy, sh.radius / 30.0), max_points, 2)
+    return PlanarModel(sh, subsample(xy, 4 * max_points, 3), outline)
+
+
+def _icp_point_to_line(src: Array, dst: Array, normals: Array, tree: KDTree, yaw0: float,
+                       t0: Array, iterations: int) -> tuple[float, Array, float]:
+    """Align ``src`` (N, 2) onto the curve ``dst`` with normals: yaw, shift, rms residual."""
+    yaw, t = float(yaw0), np.asarray(t0, dtype=np.float64).copy()
+    rms = np.inf
+    k = max(int(0.9 * len(src)) - 1, 0)
+    for _ in range(iterations):
+        c, s = np.cos(yaw), np.sin(yaw)
+        moved = src @ np.array([[c, s], [-s, c]]) + t
+        dist, idx = tree.query(moved)
+        dist, idx = np.asarray(dist, dtype=np.float64), np.asarray(idx, dtype=np.intp)
+        keep = dist <= np.partition(dist, k)[k] + 1e-12  # trim the worst 10 % (partial views)
+        m, q, n = moved[keep], dst[idx[keep]], normals[idx[keep]]
+        r = np.einsum("ij,ij->i", n, m - q)
+        new_rms = float(np.sqrt(np.mean(r**2)))
+        # update R <- rot(d) R, t <- rot(d) t + dt; to first order moved <- moved + d J moved
+        # + dt with J = rot(90 deg), so each residual is linear in (d, dt)
+        A = np.stack([n[:, 1] * m[:, 0] - n[:, 0] * m[:, 1], n[:, 0], n[:, 1]], axis=1)
+        x = np.linalg.lstsq(A, -r, rcond=None)[0]
+        yaw += float(x[0])
+        c2, s2 = np.cos(x[0]), np.sin(x[0])
+        t = np.array([[c2, -s2], [s2, c2]]) @ t + x[1:]
+        rms = new_rms
+        if abs(x[0]) < 2e-4 and float(np.abs(x[1:]).max()) < 2e-5:  # 0.01 deg, 0.02 mm
+            break
+    return yaw, t, rms
+
+
+def estimate_planar_motion(old: NDArray | PlanarModel, new: NDArray | PlanarModel,
+                           table_z: float = 0.0, iterations: int = 6) -> PlanarMotion:
+    """How an object moved on the table between two views of it (see the module docstring).
+
+    Args:
+        old: the demonstrated object's cloud (N, 3), world frame, or its :func:`planar_model`.
+        new: the detected object's cloud, or its model.
+
+    Returns:
+        The motion old -> new, with ``scale`` = size ratio new/old and ``rms`` the residual (m).
+    """
+    ma = old if isinstance(old, PlanarModel) else planar_model(old, table_z)
+    mb = new if isinstance(new, PlanarModel) else planar_model(new, table_z)
+    sa, sb = ma.shape, mb.shape
+    scale = sb.radius / sa.radius
+    src = subsample(mb.outline, 150, 5) / scale  # new -> old: the demonstration keeps its tree
+    starts = [-y for y in yaw_candidates(ma.fill, mb.fill / scale)]
+    coarse = [_icp_point_to_line(src, ma.outline, ma.normals, ma.tree, y0, np.zeros(2), 2)
+              for y0 in starts]
+    y0, t0, _ = min(coarse, key=lambda r: r[2])
+    yaw_no, t_no, rms = _icp_point_to_line(src, ma.outline, ma.normals, ma.tree, y0, t0,
+                                           iterations)
+    # old = R_no new + t_no  =>  new = R_no^T (old - t_no)
+    c, s = np.cos(yaw_no), np.sin(yaw_no)
+    t = -(np.array([[c, s], [-s, c]]) @ t_no)
+    centre_new = sb.centre.copy()
+    centre_new[:2] += scale * t
+    yaw = -yaw_no
+    return PlanarMotion(centre_old=sa.centre, centre_new=centre_new,
+                        yaw=float(np.arctan2(np.sin(yaw), np.cos(yaw))), scale=scale,
+                        height_ratio=sb.height / sa.height, rms=rms * scale)

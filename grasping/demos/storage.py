@@ -1,0 +1,181 @@
+"""On-disk format of one demonstration, and atomic file writes.
+
+Format version 1 (one folder per demonstration, ``<library>/demos/<demo_id>/``):
+
+- ``arrays.npz`` (numpy, no pickles): ``points_camera`` (N, 3) float64, ``T_world_camera``
+  (4, 4), ``waypoints`` (M, 4, 4), ``T_world_tcp_grasp_raw`` (4, 4); when the start frame is kept
+  also ``frame_rgb`` (H, W, 3) uint8, ``frame_depth`` (H, W) float32 m, ``frame_K`` (3, 3),
+  ``frame_size`` (2,) = (W, H), ``frame_T_world_camera`` (4, 4), ``frame_stamp`` ().
+- ``meta.json``: ``{"format": "teleograsp-demo", "version": 1, "demo_id", "label", "operator",
+  "created", "gripper": [M], "timestamps": [M], "initial_grasp": Grasp.to_dict() | null,
+  "info": {...}, "has_frame", "num_waypoints", "num_points", "normalization": {"centre_camera",
+  "scale"} (informational: recomputed from the cloud on load), "arrays_sha256"}``; the
+  checksum covers ``arrays.npz`` byte for byte, so a truncated or altered array file is caught.
+
+A folder is complete when ``meta.json`` exists: it is written last, and the whole folder is built
+under a temporary name and renamed into place (:func:`write_demo_folder`), so a reader never sees a
+half-written demonstration.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grasping.demos.demonstration import Demonstration
+from grasping.errors import DemoFormatError, InvalidInputError, TeleograspError
+from grasping.frame import CameraIntrinsics, RGBDFrame
+from grasping.grasp import Grasp
+
+DEMO_FORMAT = "teleograsp-demo"
+DEMO_VERSION = 1
+META_NAME = "meta.json"
+ARRAYS_NAME = "arrays.npz"
+
+
+def fsync_dir(path: Path) -> None:
+    """Flush a directory entry (after a rename or a new file) to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_bytes_durable(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` (a new file) and fsync it."""
+    with open(path, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Replace ``path`` atomically: temp file in the same folder, fsync, ``os.replace``, fsync
+    the folder. A crash leaves either the old or the new file, never a mix."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    write_bytes_durable(tmp, data)
+    os.replace(tmp, path)
+    fsync_dir(path.parent)
+
+
+def _arrays_bytes(demo: Demonstration) -> bytes:
+    arrays: dict[str, np.ndarray] = {
+        "points_camera": demo.points_camera, "T_world_camera": demo.T_world_camera,
+        "waypoints": demo.waypoints, "T_world_tcp_grasp_raw": demo.T_world_tcp_grasp_raw}
+    if demo.frame is not None:
+        f = demo.frame
+        arrays.update(frame_rgb=f.rgb, frame_depth=f.depth, frame_K=f.intrinsics.K,
+                      frame_size=np.array([f.intrinsics.width, f.intrinsics.height]),
+                      frame_T_world_camera=f.T_world_camera, frame_stamp=np.array(f.stamp))
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)  # pyright: ignore[reportArgumentType]
+    return buf.getvalue()
+
+
+def demo_meta(demo: Demonstration, arrays_sha256: str) -> dict[str, Any]:
+    centre, scale = demo.normalization
+    return {
+        "format": DEMO_FORMAT, "version": DEMO_VERSION, "demo_id": demo.demo_id,
+        "label": demo.label, "operator": demo.operator, "created": demo.created,
+        "gripper": demo.gripper.tolist(), "timestamps": demo.timestamps.tolist(),
+        "initial_grasp": None if demo.initial_grasp is None else demo.initial_grasp.to_dict(),
+        "info": demo.info, "has_frame": demo.frame is not None,
+        "num_waypoints": demo.num_waypoints, "num_points": int(demo.points_camera.shape[0]),
+        "normalization": {"centre_camera": centre.tolist(), "scale": scale},
+        "arrays_sha256": arrays_sha256,
+    }
+
+
+def write_demo_folder(demos_dir: Path, demo: Demonstration) -> Path:
+    """Write ``demo`` (with its ``demo_id`` set) as ``demos_dir/<demo_id>/``, atomically.
+
+    The folder is built as ``.tmp-<demo_id>-<pid>`` (arrays first, ``meta.json`` last, each
+    fsynced), then renamed into place and the parent fsynced.
+    """
+    if demo.demo_id is None:
+        raise InvalidInputError("a demonstration needs a demo_id before it is written")
+    final = demos_dir / demo.demo_id
+    if final.exists():
+        raise InvalidInputError(f"demonstration {demo.demo_id} already exists in {demos_dir}")
+    tmp = demos_dir / f".tmp-{demo.demo_id}-{os.getpid()}"
+    tmp.mkdir(parents=False)
+    data = _arrays_bytes(demo)
+    write_bytes_durable(tmp / ARRAYS_NAME, data)
+    meta = demo_meta(demo, hashlib.sha256(data).hexdigest())
+    try:
+        text = json.dumps(meta, indent=1, allow_nan=False)
+    except ValueError as e:
+        raise InvalidInputError(f"demonstration {demo.demo_id}: info is not plain JSON ({e})") \
+            from e
+    write_bytes_durable(tmp / META_NAME, text.encode())
+    fsync_dir(tmp)
+    os.replace(tmp, final)
+    fsync_dir(demos_dir)
+    return final
+
+
+def _get(meta: dict[str, Any], key: str, path: Path) -> Any:
+    if key not in meta:
+        raise DemoFormatError(f"{path}: meta.json has no {key!r}")
+    return meta[key]
+
+
+def read_demo_folder(folder: Path) -> Demonstration:
+    """Load and validate one demonstration folder.
+
+    Raises:
+        DemoFormatError: missing or corrupt files, a foreign or newer format, a checksum
+            mismatch, or contents that fail the :class:`Demonstration` validation (the message
+            names the folder and the problem).
+    """
+    meta_path, arrays_path = folder / META_NAME, folder / ARRAYS_NAME
+    try:
+        meta = json.loads(meta_path.read_text())
+    except FileNotFoundError as e:
+        raise DemoFormatError(f"{folder}: no meta.json (incomplete or foreign folder)") from e
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise DemoFormatError(f"{meta_path}: unreadable ({e})") from e
+    if not isinstance(meta, dict) or meta.get("format") != DEMO_FORMAT:
+        raise DemoFormatError(f"{meta_path}: not a teleograsp demonstration")
+    if meta.get("version") != DEMO_VERSION:
+        raise DemoFormatError(f"{meta_path}: format version {meta.get('version')!r}, this "
+                              f"build reads version {DEMO_VERSION}")
+    try:
+        data = arrays_path.read_bytes()
+    except OSError as e:
+        raise DemoFormatError(f"{arrays_path}: unreadable ({e})") from e
+    if hashlib.sha256(data).hexdigest() != _get(meta, "arrays_sha256", meta_path):
+        raise DemoFormatError(f"{arrays_path}: checksum mismatch (truncated or altered)")
+    if meta.get("demo_id") != folder.name:
+        raise DemoFormatError(f"{meta_path}: demo_id {meta.get('demo_id')!r} does not match the "
+                              f"folder name {folder.name!r}")
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            arr = {k: z[k] for k in z.files}
+        frame = None
+        if meta.get("has_frame"):
+            size = arr["frame_size"]
+            K = CameraIntrinsics.from_K(arr["frame_K"], int(size[0]), int(size[1]))
+            frame = RGBDFrame(arr["frame_rgb"], arr["frame_depth"], K,
+                              arr["frame_T_world_camera"], float(arr["frame_stamp"]))
+        g = meta.get("initial_grasp")
+        return Demonstration(
+            label=_get(meta, "label", meta_path), points_camera=arr["points_camera"],
+            T_world_camera=arr["T_world_camera"], waypoints=arr["waypoints"],
+            gripper=np.asarray(_get(meta, "gripper", meta_path), dtype=np.float64),
+            timestamps=np.asarray(_get(meta, "timestamps", meta_path), dtype=np.float64),
+            T_world_tcp_grasp_raw=arr["T_world_tcp_grasp_raw"], frame=frame,
+            initial_grasp=None if g is None else Grasp.from_dict(g),
+            operator=str(meta.get("operator", "unknown")), created=float(meta["created"]),
+            demo_id=folder.name, info=dict(meta.get("info") or {}))
+    except DemoFormatError:
+        raise
+    except (TeleograspError, KeyError, ValueError, TypeError, OSError) as e:
+        raise DemoFormatError(f"{folder}: invalid contents ({type(e).__name__}: {e})") from e
