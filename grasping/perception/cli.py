@@ -1,0 +1,120 @@
+"""``grasping detect``: one RGB-D frame -> initial grasps as JSON, plus an overlay PNG.
+
+Examples::
+
+    grasping detect --frame capture.npz
+    grasping detect --frame rgb.png --depth depth.png --camera camera.json --overlay out.png
+    grasping detect --scene-seed 3 --num-objects 6          # the MuJoCo twin's wrist camera
+    grasping detect --synthetic-seed 3 --num-objects 6      # primitive test scene, no robot
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import tyro
+
+from grasping.errors import TeleograspError
+from grasping.frame import RGBDFrame
+from grasping.perception.detect import DetectionConfig, detect
+from grasping.perception.frame_io import load_frame
+from grasping.perception.overlay import save_overlay
+from grasping.perception.segmentation import Segmenter
+
+
+@dataclass
+class DetectArgs:
+    """Detect objects in one RGB-D frame and propose initial 4-DoF grasps.
+
+    Give exactly one source: ``--frame`` (an .npz, or a colour PNG with ``--depth`` and
+    ``--camera``), ``--scene-seed`` or ``--synthetic-seed``.
+    """
+
+    frame: Path | None = None
+    """A frame file: .npz (RGBDFrame.save_npz) or a colour PNG."""
+    depth: Path | None = None
+    """16-bit depth PNG in millimetres (with a PNG --frame)."""
+    camera: Path | None = None
+    """Camera JSON: intrinsics, T_world_camera, depth_scale (with a PNG --frame)."""
+    scene_seed: int | None = None
+    """Build a TabletopScene with this seed, move the arm to the detection pose, capture."""
+    synthetic_seed: int | None = None
+    """Render the primitive synthetic tabletop with this seed (no robot)."""
+    num_objects: int = 5
+    """Objects in a generated scene."""
+    noise: bool = True
+    """Depth noise in a generated scene."""
+    overlay: Path | None = None
+    """Overlay PNG to write (default: beside --frame, or in the temp folder)."""
+    output: Path | None = None
+    """Write the JSON here instead of printing it."""
+    save_frame: Path | None = None
+    """Also save the frame used as .npz (handy with generated scenes)."""
+    fastsam_weights: Path | None = None
+    """Use FastSAM with these weights (needs the 'fastsam' extra) instead of the geometric
+    segmenter."""
+
+
+def _frame_from(args: DetectArgs) -> tuple[RGBDFrame, str]:
+    sources = [args.frame is not None, args.scene_seed is not None,
+               args.synthetic_seed is not None]
+    if sum(sources) != 1:
+        raise TeleograspError("give exactly one of --frame, --scene-seed, --synthetic-seed")
+    if args.frame is not None:
+        return load_frame(args.frame, args.depth, args.camera), args.frame.stem
+    if args.scene_seed is not None:
+        from grasping.perception.scene_capture import capture_detection_frame
+
+        frame = capture_detection_frame(args.scene_seed, args.num_objects, noise=args.noise)
+        return frame, f"scene{args.scene_seed}"
+    from grasping.perception.synthetic import make_scene
+
+    assert args.synthetic_seed is not None
+    scene = make_scene(args.synthetic_seed, args.num_objects,
+                       noise_std=0.002 if args.noise else 0.0)
+    return scene.frame, f"synthetic{args.synthetic_seed}"
+
+
+def run(args: DetectArgs) -> dict:
+    """Run detection as the CLI does; returns the JSON-ready result."""
+    frame, name = _frame_from(args)
+    if args.save_frame is not None:
+        frame.save_npz(args.save_frame)
+    segmenter: Segmenter | None = None
+    if args.fastsam_weights is not None:
+        from grasping.perception.fastsam import FastSAMConfig, FastSAMSegmenter
+
+        segmenter = FastSAMSegmenter(FastSAMConfig(args.fastsam_weights))
+    result = detect(frame, segmenter, DetectionConfig())
+    overlay = args.overlay
+    if overlay is None:
+        folder = args.frame.parent if args.frame is not None else Path(tempfile.gettempdir())
+        overlay = folder / f"{name}_detect_overlay.png"
+    save_overlay(overlay, frame, result)
+    out = result.to_dict()
+    out["grasps"] = [g.to_dict() for g in result.grasps]
+    out["overlay"] = str(overlay)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = tyro.cli(DetectArgs, args=argv, prog="grasping detect")
+    try:
+        out = run(args)
+    except TeleograspError as e:
+        print(f"grasping detect: error: {e}", file=sys.stderr)
+        return 2
+    text = json.dumps(out, indent=1)
+    if args.output is not None:
+        args.output.write_text(text)
+    else:
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

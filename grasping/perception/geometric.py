@@ -1,0 +1,273 @@
+"""The default segmenter: geometry and colour, no learned weights.
+
+Steps, all vectorised (OpenCV / numpy, no loop over pixels):
+
+1. fit the table plane (RANSAC on a downsampled cloud, :mod:`grasping.perception.plane`);
+2. foreground = pixels standing between ``min_height`` and ``max_height`` above it and farther
+   than ``min_range`` from the camera (the gripper's own fingers, if in view, are nearer than
+   that and dropped);
+3. cut the foreground along depth discontinuities (height jumps between neighbours) and colour
+   edges (chromaticity), so that touching objects of different height or colour part;
+4. connected components of what is left (the cores); the cut pixels are handed to the
+   neighbouring cores (dilation confined to the foreground);
+5. merge touching regions of one colour (an object cut by its own folds) or of one hue (its
+   lit top and shaded side), and slivers into their neighbour;
+6. back at full resolution, re-test every pixel with depth against the plane, and score each
+   instance from its quality (share with depth, fill of its box, cut by the border).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from grasping.frame import CameraIntrinsics, RGBDFrame
+from grasping.perception.plane import PlaneFitConfig, fit_table_plane, height_map
+from grasping.perception.regions import MergeParams, grow_labels, merge_regions
+from grasping.perception.segmentation import Segmentation, Segmenter
+
+
+@dataclass(frozen=True)
+class GeometricSegmenterConfig:
+    """Settings of :class:`GeometricSegmenter` (lengths in metres, areas in pixels at 640x480).
+
+    Attributes:
+        plane: the table-plane fit.
+        min_height: least height above the plane of an object pixel (keeps 1.5 cm screws).
+        max_height: greatest height (taller is the robot, not an object on the table).
+        min_range: pixels nearer the camera than this are the robot's own parts (the xArm
+            fingertips are about 0.14 m in front of the wrist camera).
+        depth_jump: neighbours whose heights differ by more than this (plus ``depth_jump_rel``
+            times the depth) are cut apart.
+        depth_jump_rel: range-proportional part of the depth-jump threshold.
+        chroma_edge: chromaticity step (0..1 units per pixel, Sobel of the blurred image) that
+            cuts two regions apart.
+        intensity_edge: intensity step (0..255 per pixel) that cuts two regions apart; 0 = off
+            (the default: the shaded side and the lit top of one object differ in intensity,
+            not in chromaticity).
+        min_area: instances smaller than this (pixels, scaled by image area) are dropped;
+            cores smaller than it are merged into their neighbour.
+        open_kernel: size of the morphological opening that removes speckle from the foreground.
+        wall_slope: surfaces steeper than this (height over horizontal run) are walls, where
+            colour edges do not cut (see :func:`_edge_maps`); 0 (default) = colour cuts
+            everywhere. Setting it (e.g. 1.5) keeps many-coloured objects whole (toy car, doll)
+            but then touching objects of different colours merge where a side meets the other
+            object; the default keeps them apart and splits many-coloured objects into parts.
+        merge_chroma: touching regions whose mean chromaticity differs by less than this are
+            merged (one object cut by self-occlusion); 0 = no colour merges at all.
+        merge_intensity_ratio: ... and whose mean intensities differ by less than this factor.
+        merge_hue_deg: touching saturated regions whose hues differ by less than this (degrees)
+            are merged (shading of one object).
+        merge_min_contact: regions merge only if they touch along at least this many
+            (full-resolution) pixels.
+        stride: the instance split runs on every ``stride``-th pixel (2: 320x240 for 640x480).
+    """
+
+    plane: PlaneFitConfig = field(default_factory=PlaneFitConfig)
+    min_height: float = 0.0025
+    max_height: float = 0.32
+    min_range: float = 0.16
+    depth_jump: float = 0.008
+    depth_jump_rel: float = 0.01
+    chroma_edge: float = 0.05
+    intensity_edge: float = 0.0
+    min_area: int = 60
+    open_kernel: int = 1
+    wall_slope: float = 0.0
+    merge_chroma: float = 0.03
+    merge_intensity_ratio: float = 1.6
+    merge_hue_deg: float = 15.0
+    merge_min_contact: int = 8
+    stride: int = 2
+
+
+def _edge_maps(rgb: NDArray[np.uint8], height: NDArray[np.float32], depth: NDArray[np.float32],
+               valid: NDArray[np.bool_], focal: float,
+               cfg: GeometricSegmenterConfig) -> NDArray[np.bool_]:
+    """(H, W) bool: the cuts between instances.
+
+    A cut is a depth discontinuity (only pairs of pixels that both have depth are compared: a
+    hole is not an edge) or a colour edge (chromaticity) away from walls. Walls are surfaces
+    steeper than ``wall_slope``: the sides of objects, where the lit top turns into the shaded
+    side and where the parts of a many-coloured object (a toy car's wheels, a doll's limbs) meet;
+    colour edges there are ignored. ``focal`` is the focal length (pixels) of the image given,
+    for the metric slope."""
+    thr = cfg.depth_jump + cfg.depth_jump_rel * depth
+    dx = (np.abs(np.diff(height, axis=1)) > thr[:, 1:]) & valid[:, 1:] & valid[:, :-1]
+    dy = (np.abs(np.diff(height, axis=0)) > thr[1:, :]) & valid[1:, :] & valid[:-1, :]
+    edge = np.zeros(height.shape, bool)
+    edge[:, 1:] |= dx
+    edge[:, :-1] |= dx
+    edge[1:, :] |= dy
+    edge[:-1, :] |= dy
+    # Colour: chromaticity (shading-invariant) and, optionally, intensity gradients.
+    r, g, b = (c.astype(np.float32) for c in cv2.split(cv2.GaussianBlur(rgb, (3, 3), 0)))
+    s = r + g + b + 1.0  # (numpy's sum over a last axis of 3 is several times slower)
+    colour = np.zeros(height.shape, bool)
+    for ch in (r / s, g / s):
+        grad = np.abs(cv2.Sobel(ch, cv2.CV_32F, 1, 0, ksize=3)) + np.abs(
+            cv2.Sobel(ch, cv2.CV_32F, 0, 1, ksize=3))
+        colour |= grad > 4.0 * cfg.chroma_edge  # a 3x3 Sobel weighs a unit step by 4
+    if cfg.intensity_edge > 0:
+        inten = s / 3.0
+        grad = np.abs(cv2.Sobel(inten, cv2.CV_32F, 1, 0, ksize=3)) + np.abs(
+            cv2.Sobel(inten, cv2.CV_32F, 0, 1, ksize=3))
+        colour |= grad > 4.0 * cfg.intensity_edge
+    if cfg.wall_slope > 0:
+        vf = valid.astype(np.float32)
+        hb = cv2.blur(height * vf, (3, 3)) / np.maximum(cv2.blur(vf, (3, 3)), 1e-3)
+        gx = np.abs(cv2.Sobel(hb, cv2.CV_32F, 1, 0, ksize=1))  # central difference, 2 px
+        gy = np.abs(cv2.Sobel(hb, cv2.CV_32F, 0, 1, ksize=1))
+        wall = np.maximum(gx, gy) * (0.5 * focal) > cfg.wall_slope * np.maximum(depth, 1e-3)
+        wall = cv2.dilate((wall & valid).view(np.uint8), np.ones((5, 5), np.uint8)).view(bool)
+        colour &= ~wall
+    return edge | colour
+
+
+class GeometricSegmenter(Segmenter):
+    """Table-plane + connectivity + colour-edge segmenter (see the module docstring).
+
+    The instance split runs at ``1 / stride`` resolution (pixel-exact subsampling); the labels are
+    then brought back to full resolution, where every pixel with depth is re-tested against the
+    plane, so mask outlines stay full-resolution where the depth is known.
+    """
+
+    def __init__(self, config: GeometricSegmenterConfig | None = None) -> None:
+        self.config = config or GeometricSegmenterConfig()
+
+    def segment(self, frame: RGBDFrame) -> Segmentation:
+        cfg = self.config
+        depth = frame.depth
+        hw = frame.shape
+        valid = depth > 0
+        n_valid = int(np.count_nonzero(valid))
+        if n_valid < 0.05 * depth.size:
+            return Segmentation.empty(
+                hw, f"depth image has almost no valid pixels ({n_valid} of {depth.size})")
+        plane = fit_table_plane(depth, frame.intrinsics, cfg.plane)
+        if plane is None:
+            return Segmentation.empty(hw, "no table plane found in the depth image")
+        info = {"plane_normal_camera": plane.normal.tolist(), "plane_offset": plane.offset,
+                "plane_inlier_fraction": plane.inlier_fraction}
+        s = max(1, cfg.stride)
+        k = frame.intrinsics
+        depth_s, rgb_s, k_s = _downsample(frame, s)
+        valid_s = depth_s > 0
+        height_s = height_map(depth_s, k_s, plane)
+        fg = valid_s & (height_s > cfg.min_height) & (height_s < cfg.max_height) & (
+            depth_s > cfg.min_range)
+        if cfg.open_kernel > 1:
+            ker = np.ones((cfg.open_kernel, cfg.open_kernel), np.uint8)
+            fg = cv2.morphologyEx(fg.view(np.uint8), cv2.MORPH_OPEN, ker).view(bool)
+        # Close small depth holes inside objects (missing depth is not an edge).
+        fg = cv2.morphologyEx(fg.view(np.uint8), cv2.MORPH_CLOSE,
+                              np.ones((3, 3), np.uint8)).view(bool)
+        if not fg.any():
+            return Segmentation.empty(hw, "nothing stands above the table plane", info)
+        edge = _edge_maps(rgb_s, np.where(valid_s, height_s, 0.0).astype(np.float32), depth_s,
+                          valid_s, 0.5 * (k_s.fx + k_s.fy), cfg)
+        core = fg & ~edge & valid_s
+        min_area_s = max(2, int(cfg.min_area * depth.size / (640 * 480) / (s * s)))
+        _, lab_cc, stats, _ = cv2.connectedComponentsWithStats(core.view(np.uint8),
+                                                               connectivity=4)
+        lab = np.asarray(lab_cc, np.int32)
+        tiny = stats[:, cv2.CC_STAT_AREA] < 2  # single pixels: noise
+        tiny[0] = True
+        lab[tiny[lab]] = 0
+        if not (lab > 0).any():
+            return Segmentation.empty(hw, "no object region large enough above the table", info)
+        lab = grow_labels(lab, fg)
+        lab = merge_regions(lab, rgb_s, _merge_params(cfg), max(2, cfg.merge_min_contact // s),
+                            min_area_s)
+        # Back to full resolution; where depth is known, the plane test decides the outline.
+        lab_full = np.zeros(hw, np.uint16)
+        up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)
+        lab_full[: up.shape[0], : up.shape[1]] = up[: hw[0], : hw[1]]
+        height = height_map(depth, k, plane)
+        not_fg = valid & ((height <= cfg.min_height) | (height >= cfg.max_height))
+        lab_full[not_fg] = 0
+        # Boxes from the low-resolution labels (scaled, then tightened per crop).
+        slices = [None if sl is None else
+                  (slice(sl[0].start * s, min(hw[0], sl[0].stop * s)),
+                   slice(sl[1].start * s, min(hw[1], sl[1].stop * s)))
+                  for sl in ndimage.find_objects(lab)]
+        return self._instances(lab_full, slices, valid,
+                               int(cfg.min_area * depth.size / (640 * 480)), info)
+
+    @staticmethod
+    def _instances(lab: NDArray[np.integer], slices: list, valid: NDArray[np.bool_],
+                   min_area: int, info: dict) -> Segmentation:
+        hw = lab.shape
+        keep_l, boxes_l, masks_l, area_l, valid_l = [], [], [], [], []
+        for i, sl in enumerate(slices, start=1):
+            if sl is None:
+                continue
+            m = lab[sl] == i  # one box crop per instance, not the whole image
+            area = int(np.count_nonzero(m))
+            if area < max(1, min_area):
+                continue
+            rows = np.flatnonzero(m.any(axis=1))
+            cols = np.flatnonzero(m.any(axis=0))
+            r0, r1 = sl[0].start + rows[0], sl[0].start + rows[-1] + 1
+            c0, c1 = sl[1].start + cols[0], sl[1].start + cols[-1] + 1
+            m = m[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+            tight = (slice(r0, r1), slice(c0, c1))
+            keep_l.append(i)
+            boxes_l.append((c0, r0, c1, r1))
+            masks_l.append((tight, m))
+            area_l.append(area)
+            valid_l.append(int(np.count_nonzero(m & valid[tight])))
+        if not keep_l:
+            return Segmentation.empty((hw[0], hw[1]),
+                                      "no object region large enough above the table", info)
+        boxes = np.asarray(boxes_l, np.float64)
+        masks = np.zeros((len(keep_l), hw[0], hw[1]), bool)
+        for j, (sl, m) in enumerate(masks_l):
+            masks[j][sl] = m
+        area = np.asarray(area_l, np.float64)
+        fill = area / ((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]))
+        valid_frac = np.asarray(valid_l, np.float64) / area
+        border = ((boxes[:, 0] <= 0) | (boxes[:, 1] <= 0) | (boxes[:, 2] >= hw[1])
+                  | (boxes[:, 3] >= hw[0]))
+        # Mask confidence: the share of the mask with depth. Box confidence: how well the mask
+        # fills its box (relative to a disc, 0.785; a mask spread thinly over its box is likely
+        # two things), halved when the box is cut by the image border.
+        scores = 0.5 + 0.5 * valid_frac
+        box_scores = (0.5 + 0.5 * np.minimum(1.0, fill / 0.785)) * np.where(border, 0.5, 1.0)
+        return Segmentation(masks, boxes, scores, box_scores, None, info)
+
+
+def _merge_params(cfg: GeometricSegmenterConfig) -> MergeParams:
+    return MergeParams(cfg.merge_chroma, cfg.merge_intensity_ratio, cfg.merge_hue_deg)
+
+
+def _downsample(frame: RGBDFrame, s: int) -> tuple[NDArray[np.float32], NDArray[np.uint8],
+                                                   CameraIntrinsics]:
+    """Block-average ``s`` x ``s`` pixels: depth over the valid ones only (a block keeps a depth
+    while any of its pixels has one), colour over all; then fill one-block holes from their
+    valid neighbours. Returns depth (H/s, W/s), rgb and the matching intrinsics."""
+    k = frame.intrinsics
+    h, w = (k.height // s) * s, (k.width // s) * s
+    k_s = CameraIntrinsics(w // s, h // s, k.fx / s, k.fy / s, (k.cx - (s - 1) / 2) / s,
+                           (k.cy - (s - 1) / 2) / s)
+    if s == 1:
+        return frame.depth, frame.rgb, k_s
+    d = frame.depth[:h, :w]
+    vf = (d > 0).astype(np.float32)
+    size = (w // s, h // s)
+    dsum = cv2.resize(d, size, interpolation=cv2.INTER_AREA)
+    vsum = cv2.resize(vf, size, interpolation=cv2.INTER_AREA)
+    depth_s = np.asarray(dsum / np.maximum(vsum, np.float32(1e-6)), np.float32)  # 0: no depth
+    # Fill remaining one-block holes with the mean of their valid 3x3 neighbours.
+    v_s = (depth_s > 0).astype(np.float32)
+    nsum = cv2.blur(depth_s, (3, 3))
+    ncount = cv2.blur(v_s, (3, 3))
+    holes = (v_s == 0) & (ncount >= 3.0 / 9.0)
+    depth_s[holes] = nsum[holes] / ncount[holes]
+    rgb_s = np.asarray(cv2.resize(frame.rgb[:h, :w], size, interpolation=cv2.INTER_AREA),
+                       np.uint8)
+    return depth_s, rgb_s, k_s

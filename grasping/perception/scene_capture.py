@@ -1,0 +1,120 @@
+"""Capture the detection frame in the MuJoCo twin: build a :class:`scenes.tabletop.TabletopScene`,
+drive the arm (real physics, :class:`robots.xarm6.twin.MujocoArm`) to the detection pose and take
+the wrist camera's RGB-D frame. Used by ``grasping detect --scene-seed`` and the scene tests.
+
+Only the frame goes to perception; the scene (with its ground truth) is returned for scoring.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from grasping.frame import RGBDFrame
+from grasping.grasp import Grasp
+
+# Where objects must lie to be fully seen from the detection pose (camera 0.45 m above
+# (0.40, 0), D435i 640x480: the view is about 0.35 m x 0.47 m on the table), less ~5 cm for the
+# objects' own size (objects near the edge may be partly out of view).
+VIEW_X_RANGE = (0.25, 0.55)
+VIEW_Y_RANGE = (-0.2, 0.2)
+
+
+@dataclass
+class DetectionCapture:
+    """A scene at the detection pose.
+
+    Attributes:
+        scene: the :class:`scenes.tabletop.TabletopScene` (ground truth for scoring only).
+        arm: the connected :class:`robots.xarm6.twin.MujocoArm` driving it.
+        camera: the :class:`scenes.cameras.WristCamera` (close it when done).
+        frame: the captured frame.
+    """
+
+    scene: object
+    arm: object
+    camera: object
+    frame: RGBDFrame
+
+    def close(self) -> None:
+        """Free the camera's renderer."""
+        self.camera.close()  # type: ignore[attr-defined]
+
+
+def capture_at_detection_pose(seed: int, num_objects: int, *, noise: bool = True,
+                              objects: tuple[str, ...] | None = None,
+                              categories: tuple[str, ...] | None = None,
+                              graspable_only: bool = False,
+                              x_range: tuple[float, float] = VIEW_X_RANGE,
+                              y_range: tuple[float, float] = VIEW_Y_RANGE) -> DetectionCapture:
+    """Build a seeded tabletop, move the arm to the detection pose and capture.
+
+    Args:
+        seed: the scene's seed (objects, poses, camera noise).
+        num_objects: how many objects (ignored when ``objects`` is given).
+        noise: the D435i depth-noise model (False = exact depth).
+        objects: explicit object type names, or None = random from the library.
+        categories: restrict the random choice to these categories.
+        graspable_only: only objects that fit the gripper.
+        x_range, y_range: where the objects' centres are placed (default: inside the view).
+
+    Raises:
+        TeleograspError: the scene cannot be built or the pose not reached.
+    """
+    from robots.xarm6.twin import MujocoArm, detection_pose_joints
+    from scenes.cameras import WristCamera
+    from scenes.tabletop import TabletopConfig, TabletopScene
+
+    scene = TabletopScene.build(TabletopConfig(n_objects=num_objects, seed=seed, objects=objects,
+                                               categories=categories,
+                                               graspable_only=graspable_only,
+                                               x_range=x_range, y_range=y_range))
+    arm = MujocoArm(scene.model, scene.data)
+    arm.connect()
+    arm.move_to_joints(detection_pose_joints(arm.kin))
+    camera = WristCamera(scene.model, scene.data, noise=noise, seed=seed,
+                         geom_object=scene.geom_object)
+    return DetectionCapture(scene, arm, camera, camera.capture())
+
+
+def capture_detection_frame(seed: int, num_objects: int, *, noise: bool = True) -> RGBDFrame:
+    """Just the frame of :func:`capture_at_detection_pose`."""
+    cap = capture_at_detection_pose(seed, num_objects, noise=noise)
+    try:
+        return cap.frame
+    finally:
+        cap.close()
+
+
+def execute_topdown(cap: DetectionCapture, grasp: Grasp, lift: float = 0.15,
+                    hold_s: float = 2.0, object_index: int | None = None) -> float:
+    """Execute a 4-DoF grasp on the twin with real contact physics: open to the grasp's
+    width (+1 cm), go to the pre-grasp, descend, close with full force, lift ``lift`` m back
+    along the approach and hold ``hold_s`` seconds.
+
+    Args:
+        cap: the scene at the detection pose.
+        grasp: the grasp to execute.
+        lift: how far to lift (m).
+        hold_s: simulated seconds to hold before measuring.
+        object_index: the object to measure (ground truth, for scoring); None = the highest.
+
+    Returns:
+        How far the object rose (m) (for scoring only: ground truth object positions).
+
+    Raises:
+        TeleograspError: a motion was refused (unreachable, outside the workspace).
+    """
+    from robots.xarm6 import constants as C
+
+    arm: Any = cap.arm
+    scene: Any = cap.scene
+    z0 = scene.object_positions()[:, 2].copy()
+    arm.set_gripper(min(C.GRIPPER_STROKE, grasp.width + 0.01))
+    arm.move_cartesian([grasp.pregrasp(lift)])
+    arm.move_cartesian([grasp.T_world_tcp], speed=0.1)
+    arm.set_gripper(0.0)
+    arm.move_cartesian([grasp.pregrasp(lift)], speed=0.1)
+    arm.step(int(hold_s / scene.model.opt.timestep))
+    rise = scene.object_positions()[:, 2] - z0
+    return float(rise.max() if object_index is None else rise[object_index])

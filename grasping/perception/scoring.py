@@ -1,0 +1,96 @@
+"""Scoring segmentations against simulator ground truth (tests and benchmarks only).
+
+Everything here reads ground truth (segmentation renders, object poses and meshes); nothing in
+the detection pipeline imports it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.transforms import inv_T, transform_points
+
+
+def mask_iou(a: NDArray[np.bool_], b: NDArray[np.bool_]) -> float:
+    """Intersection over union of two (H, W) masks (0 when both are empty)."""
+    return float(np.count_nonzero(a & b) / max(1, np.count_nonzero(a | b)))
+
+
+def best_ious(gt_masks: list[NDArray[np.bool_]] | NDArray[np.bool_],
+              masks: list[NDArray[np.bool_]] | NDArray[np.bool_]) -> NDArray[np.float64]:
+    """For each ground-truth mask, the best IoU among the predicted masks, (G,)."""
+    return np.array([max((mask_iou(g, m) for m in masks), default=0.0) for g in gt_masks])
+
+
+def visible_fraction(capture: Any, index: int, gt_labels: NDArray[np.integer],
+                     rng: np.random.Generator, samples: int = 1500) -> float:
+    """Share of object ``index``'s upward-facing surface that the frame shows.
+
+    Samples the object's library mesh at its ground-truth pose, keeps the points facing up,
+    projects them into the capture's frame and counts those landing on the object's own
+    ground-truth pixels (in the image and not hidden by another object).
+
+    Args:
+        capture: a :class:`grasping.perception.scene_capture.DetectionCapture`.
+        index: the object's index in the scene.
+        gt_labels: (H, W) ground-truth object index per pixel (``WristCamera.segmentation``).
+        rng: for the surface samples.
+        samples: surface points sampled.
+    """
+    scene = capture.scene
+    mesh = scene.library.get(scene.object_types[index]).trimesh()
+    pts, faces = mesh.sample(samples, return_index=True, seed=int(rng.integers(1 << 30)))
+    T_world_object = list(scene.object_poses().values())[index]
+    normals = mesh.face_normals[faces] @ T_world_object[:3, :3].T
+    p_world = transform_points(T_world_object, pts)[normals[:, 2] > 0.2]
+    frame = capture.frame
+    p_cam = transform_points(inv_T(frame.T_world_camera), p_world)
+    k = frame.intrinsics
+    z = np.maximum(p_cam[:, 2], 1e-6)
+    u = np.round(k.fx * p_cam[:, 0] / z + k.cx).astype(int)
+    v = np.round(k.fy * p_cam[:, 1] / z + k.cy).astype(int)
+    inside = (u >= 0) & (u < k.width) & (v >= 0) & (v < k.height) & (p_cam[:, 2] > 0)
+    if p_world.shape[0] == 0 or not inside.any():
+        return 0.0
+    seen = np.zeros(len(u), bool)
+    seen[inside] = gt_labels[v[inside], u[inside]] == index
+    return float(seen.mean())
+
+
+@dataclass(frozen=True)
+class SegmentationScore:
+    """Scores over many objects: ``ious`` (N,) best IoU per scored object."""
+
+    ious: NDArray[np.float64]
+    threshold: float = 0.5
+
+    @property
+    def recall(self) -> float:
+        """Share of objects found (best IoU above ``threshold``)."""
+        return float((self.ious > self.threshold).mean()) if self.ious.size else 0.0
+
+    @property
+    def mean_iou(self) -> float:
+        """Mean IoU over the found objects."""
+        found = self.ious[self.ious > self.threshold]
+        return float(found.mean()) if found.size else 0.0
+
+
+def score_capture(capture: Any, masks: list[NDArray[np.bool_]] | NDArray[np.bool_],
+                  rng: np.random.Generator, min_visible: float = 0.5,
+                  min_pixels: int = 50) -> tuple[NDArray[np.float64], list[str]]:
+    """Best IoUs (and names) of the objects of a capture that are at least ``min_visible``
+    visible and cover at least ``min_pixels`` pixels."""
+    gt = capture.camera.segmentation()
+    ious, names = [], []
+    for i, name in enumerate(capture.scene.object_names):
+        g = gt == i
+        if np.count_nonzero(g) < min_pixels or visible_fraction(capture, i, gt, rng) < min_visible:
+            continue
+        ious.append(max((mask_iou(g, m) for m in masks), default=0.0))
+        names.append(name)
+    return np.asarray(ious, np.float64), names

@@ -1,0 +1,74 @@
+"""Perception on the MuJoCo twin's tabletop scenes (scenes.TabletopScene + the wrist camera at the
+detection pose), and the initial grasps executed with real contact physics.
+
+Ground truth (segmentation, object poses and meshes) is read only here, to score."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grasping.perception import detect
+from grasping.perception.scene_capture import (
+    capture_at_detection_pose,
+    execute_topdown,
+)
+from grasping.perception.scoring import SegmentationScore, score_capture
+from robots.xarm6 import constants as C
+
+
+@pytest.fixture(scope="module")
+def captures():
+    caps = []
+    # Twelve scenes with 1 to 8 objects (about 60 objects at least half visible).
+    for seed in range(20, 32):
+        n = 1 + seed % 8
+        cap = capture_at_detection_pose(seed, n, graspable_only=n > 4)
+        caps.append((cap, cap.camera.segmentation()))  # type: ignore[attr-defined]
+    yield caps
+    for cap, _ in caps:
+        cap.close()
+
+
+def test_masks_match_ground_truth_on_tabletop_scenes(captures) -> None:
+    rng = np.random.default_rng(0)
+    ious = []
+    for cap, _ in captures:
+        result = detect(cap.frame)
+        assert result.timings["total"] > 0
+        scored, _names = score_capture(cap, [d.mask for d in result.detections], rng)
+        ious.append(scored)
+    score = SegmentationScore(np.concatenate(ious))
+    assert score.ious.size >= 50
+    assert score.recall >= 0.95, f"recall {score.recall:.3f} over {score.ious.size} objects"
+    assert score.mean_iou >= 0.85, f"mean IoU {score.mean_iou:.3f}"
+
+
+def test_grasps_are_above_the_table_and_in_the_stroke(captures) -> None:
+    for cap, _ in captures:
+        result = detect(cap.frame)
+        for g in result.grasps:
+            assert g.position[2] >= 0.002
+            assert 0 < g.width <= C.GRIPPER_STROKE + 1e-9
+            np.testing.assert_allclose(g.approach, [0, 0, -1], atol=1e-9)
+            assert g.pregrasp(0.15)[2, 3] == pytest.approx(g.position[2] + 0.15)
+        for d in result.detections:
+            assert (d.initial_grasp is None) != (d.rejection is None)
+
+
+def test_initial_grasps_lift_single_objects() -> None:
+    """Four random graspable objects, one at a time: at least three lifted >= 10 cm and held.
+    (Misses are many-coloured objects the geometric segmenter splits into parts, e.g. a toy car
+    grasped by a wheel.)"""
+    lifted = []
+    for seed in (0, 1, 3, 6):
+        cap = capture_at_detection_pose(seed, 1, graspable_only=True, x_range=(0.3, 0.5),
+                                        y_range=(-0.12, 0.12))
+        try:
+            result = detect(cap.frame)
+            assert result.grasps, result.reason
+            rise = execute_topdown(cap, result.grasps[0], hold_s=0.5, object_index=0)
+            lifted.append((cap.scene.object_names[0], round(rise, 3)))  # type: ignore[attr-defined]
+        finally:
+            cap.close()
+    assert sum(r > 0.10 for _, r in lifted) >= 3, lifted
