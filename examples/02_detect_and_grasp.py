@@ -38,8 +38,9 @@ def main(cfg: Config) -> None:
         grasps = [d.initial_grasp for d in result.detections if d.initial_grasp is not None]
         for d in result.detections:
             g = d.initial_grasp
-            print(f"  object {d.object_id}: " + (f"grasp at {g.position.round(3)} yaw "
-                  f"{g.yaw:+.2f} width {1000 * g.width:.0f} mm" if g else f"no grasp: {d.rejection}"))
+            what = (f"grasp at {g.position.round(3)} yaw {g.yaw:+.2f} width "
+                    f"{1000 * g.width:.0f} mm" if g else f"no grasp: {d.rejection}")
+            print(f"  object {d.object_id}: {what}")
         if not grasps:
             print("nothing to grasp:", result.reason)
             return
