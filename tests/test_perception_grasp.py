@@ -70,7 +70,13 @@ def test_grasp_height_is_between_table_and_top(scenes) -> None:
             top = obj.position[2] + obj.half_size[2]
             assert g.position[2] >= 0.004 - 1e-3  # never into the table
             assert g.position[2] < top
-            assert g.position[2] >= top - min(0.025, top / 2) - 0.004
+            # Pads (40 mm above the TCP from 2.5 mm below it) centred at mid-height, at most
+            # 4 cm below the top, never into the table.
+            expected = max(top - min(0.04, top / 2 + 0.0175), 0.004)
+            assert abs(g.position[2] - expected) < 0.004
+            pad_lo, pad_hi = g.position[2] - 0.0025, g.position[2] + 0.0375
+            assert pad_lo - 0.004 <= top / 2 <= pad_hi + 0.004 or top > 0.045
+            assert min(pad_hi, top) - max(pad_lo, 0.0) >= min(top, 0.04) - 0.006
             np.testing.assert_allclose(g.pregrasp(C.PREGRASP_DISTANCE)[:3, 3],
                                        g.position + [0, 0, C.PREGRASP_DISTANCE])
             assert g.provenance == "initial" and 0 < g.score <= 1

@@ -156,7 +156,10 @@ def execute_grasp(arm: MujocoArm, scene: TabletopScene, planner: GraspPlanner, g
     arm.step(int(round(cfg.hold_time / scene.model.opt.timestep)))
     low_hold = lowest_points(scene)
     held_now = touching(scene, grip)
-    lifted = [i for i in range(len(low0)) if low_lift[i] >= LIFT_SUCCESS]
+    # Only objects this attempt raised count: ones already off the table (picked earlier and
+    # parked in the drop-off, resting on something high) would otherwise read as "lifted".
+    lifted = [i for i in range(len(low0))
+              if low0[i] < LIFT_SUCCESS and low_lift[i] >= LIFT_SUCCESS]
     held = [i for i in lifted if low_hold[i] >= LIFT_SUCCESS and i in held_now]
     picked = (target if target in held else held[0]) if held else -1
     if held and (target < 0 or target in held):

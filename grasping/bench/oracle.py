@@ -16,7 +16,8 @@ from grasping.transforms import make_T, topdown_R
 from robots.xarm6 import constants as C
 
 FINGER_HALF_WIDTH = 0.011  # m, half the pad width across the closing axis
-FINGER_DEPTH = 0.035  # m, how far below the top the pads may reach
+FINGER_DEPTH = 0.04  # m, deepest TCP below the top (the pads' length: the necks stay above)
+PAD_CENTRE_ABOVE_TCP = 0.0175  # m, the 40 mm pads start 2.5 mm below the TCP
 MIN_TCP_Z = 0.003  # m, lowest fingertip (TCP) height above the table
 MAX_WIDTH = C.GRIPPER_STROKE - 0.015  # m, widest span the open fingers straddle with margin
 
@@ -44,7 +45,8 @@ def centre_grasp(vertices_world: NDArray, yaw_steps: int = 36,
                  offsets: int = 17) -> GeometricGrasp | None:
     """Best top-down grasp across the object's body: over yaws and over points along its long
     axis (a bottle's neck, a tool's handle), the narrowest span under the fingers (they close
-    across it), preferring points near the centre; None when nothing fits the gripper.
+    across it), preferring points near the centre and surfaces that face the pads squarely
+    (the same span under both halves of a pad); None when nothing fits the gripper.
 
     Args:
         vertices_world: (N, 3) the object's surface points, world frame.
@@ -64,7 +66,10 @@ def centre_grasp(vertices_world: NDArray, yaw_steps: int = 36,
         if len(near) < 3:
             continue
         top = float(near[:, 2].max())
-        z = float(np.clip(top - FINGER_DEPTH, MIN_TCP_Z, max(MIN_TCP_Z, top - 0.003)))
+        # The pads' centre at the part's mid-height (a ball's equator), at most FINGER_DEPTH.
+        depth = min(FINGER_DEPTH, 0.5 * (top - C.TABLE_Z) + PAD_CENTRE_ABOVE_TCP)
+        z = float(np.clip(top - depth, C.TABLE_Z + MIN_TCP_Z,
+                          max(C.TABLE_Z + MIN_TCP_Z, top - 0.003)))
         band = _band(v, z)
         rel_all = band[:, :2] - c
         for yaw in np.linspace(0.0, np.pi, yaw_steps, endpoint=False):
@@ -78,7 +83,13 @@ def centre_grasp(vertices_world: NDArray, yaw_steps: int = 36,
             width = float(s.max() - s.min())
             if width > MAX_WIDTH:
                 continue
-            cost = width + 0.5 * abs(off)
+            # A surface that slopes across the pads (a chord of a ball, a box's corner) pushes
+            # the object sideways out of the grip: compare the span under each half of a pad.
+            side = under @ n
+            lo, hi = s[side < 0], s[side >= 0]
+            skew = (abs(float(np.ptp(lo)) - float(np.ptp(hi)))
+                    if len(lo) >= 2 and len(hi) >= 2 else width)
+            cost = width + 0.5 * abs(off) + skew
             if cost < best_cost - 1e-4:
                 mid = c + a * 0.5 * (s.max() + s.min())
                 best_cost = cost

@@ -9,8 +9,11 @@ From the mask, its key points and the table plane fitted to the same frame:
 * **x/y**: the rectangle's centre across the short side (the fingers close symmetrically) and
   the centre of mass of the object's top surface along the long side.
 * **z**: from the depth of the key points and the mask: the object's top (a high percentile of
-  the heights above the plane, robust to noise and holes); the TCP goes ``grasp_depth`` below it,
-  at most half the object's height, never lower than ``min_tcp_height`` above the table.
+  the heights above the plane, robust to noise and holes). The xArm TCP is at the fingertips
+  and the 4 cm pads lie above it, so the TCP goes low enough to put the pads' centre at the
+  object's mid-height (where a ball or a lying can is widest and its surface faces the pads
+  squarely), at most ``grasp_depth`` (the pad length) below the top for tall objects, never
+  lower than ``min_tcp_height`` above the table.
 * **width**: the rectangle's short side plus ``width_margin``.
 
 Rejections (each with its reason string): too few depth points, the object cut by the image
@@ -40,12 +43,15 @@ class InitialGraspConfig:
     """Settings of the initial grasp (metres).
 
     Attributes:
-        grasp_depth: how far below the object's top the TCP goes. The xArm TCP sits at the
-            bottom of the 4 cm finger pads, so the pads then cover the top 2.5 cm.
+        grasp_depth: the deepest the TCP goes below the object's top (tall objects): the
+            xArm TCP sits at the bottom of the 4 cm finger pads, so the pads then lie on the
+            object over their whole length, and the finger necks stay above its top.
         min_tcp_height: least TCP height above the measured table plane (the closed pads reach
             2.5 mm below the TCP).
         min_grip: the closed pads must overlap at least this much of the object's height.
         pad_below_tcp: how far the closed pads reach below the TCP (xArm gripper: 2.5 mm).
+        pad_centre_above_tcp: height of the pads' centre above the TCP (xArm gripper: the
+            40 mm pads from 2.5 mm below the TCP, so 17.5 mm).
         width_margin: added to the object's extent across the closing axis.
         max_width: the gripper's stroke; wider objects are rejected.
         pregrasp_distance: pre-grasp offset back along the approach.
@@ -59,10 +65,11 @@ class InitialGraspConfig:
         workspace: the safety workspace grasps and pre-grasps must lie in.
     """
 
-    grasp_depth: float = 0.025
+    grasp_depth: float = 0.04
     min_tcp_height: float = 0.004
     min_grip: float = 0.002
     pad_below_tcp: float = 0.0025
+    pad_centre_above_tcp: float = 0.0175
     width_margin: float = 0.02
     max_width: float = C.GRIPPER_STROKE
     pregrasp_distance: float = C.PREGRASP_DISTANCE
@@ -193,7 +200,9 @@ def initial_grasp(frame: RGBDFrame, mask: NDArray[np.bool_], box: NDArray, kp: K
         return None, "table plane is not horizontal in the world frame (check T_world_camera)", info
     table_z = -(off_w + n_w[0] * centre[0] + n_w[1] * centre[1]) / n_w[2]
     top_z = table_z + top
-    z = max(top_z - min(cfg.grasp_depth, 0.5 * top), table_z + cfg.min_tcp_height)
+    # Pads' centre at mid-height (z + pad_centre = table + top / 2), at most grasp_depth deep.
+    depth = min(cfg.grasp_depth, 0.5 * top + cfg.pad_centre_above_tcp)
+    z = max(top_z - depth, table_z + cfg.min_tcp_height)
     info.update(table_z=float(table_z), top_z=float(top_z))
     if width - cfg.width_margin > cfg.max_width:
         return None, (f"object is {1000 * (width - cfg.width_margin):.0f} mm across its short "

@@ -9,7 +9,11 @@
 <mujoco model="xarm6">
   <compiler angle="radian" autolimits="true" balanceinertia="true"/>
 
-  <option integrator="implicitfast" cone="elliptic" impratio="10" timestep="0.002"/>
+  <!-- noslip_iterations: MuJoCo's soft friction lets a contact under a sustained tangential
+       load creep (a pinched ball crept 17 mm down the pads in 3.6 s and squeezed out); the
+       noslip post-pass removes that creep, so a grasp holds while |f_t| < mu f_n. -->
+  <option integrator="implicitfast" cone="elliptic" impratio="10" timestep="0.002"
+          noslip_iterations="5"/>
 
   <default>
     <default class="xarm6">
