@@ -21,6 +21,13 @@ every demonstration:
 - No initial grasp for the object: only orientation is learned, whatever ``i_s > t_r`` is: the
   pseudo grasp rule, labelled "orientation-only".
 
+Size consistency (our addition; the paper's thresholds and rules above stay as written): only
+demonstrations whose object is plausibly of this object's size and proportions take part in the
+similarity index (:func:`~grasping.demos.transfer.size_mismatch`, the reasons in
+``Grasp.info["size_gate"]``, the raw index per label still in ``info["similarity_per_label"]``);
+when none is, the object keeps its initial grasp (rule "initial"). See
+:mod:`grasping.demos.transfer` for why and for the bounds.
+
 Waypoints: the initial trajectory split into M points, M = the demonstration's waypoint count,
 shaped like it (:mod:`grasping.demos.trajectory`).
 """
@@ -38,6 +45,7 @@ from grasping.demos.demonstration import Demonstration
 from grasping.demos.geometry import ObjectShape, PlanarMotion, check_cloud, object_shape
 from grasping.demos.registration import PlanarModel, estimate_planar_motion, planar_model
 from grasping.demos.trajectory import initial_waypoints, shaped_waypoints
+from grasping.demos.transfer import size_mismatch
 from grasping.errors import InvalidInputError
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
@@ -60,6 +68,8 @@ class AnalysisConfig:
     table_clearance: float = 0.002
     mask_tolerance_px: int = 6
     pregrasp_distance: float = C.PREGRASP_DISTANCE
+    max_size_ratio: float | None = 2.0  # None: no size-consistency gate (the paper as written)
+    max_proportion_change: float | None = 2.0  # (height ratio / radius ratio), either way
 
 
 @dataclass(frozen=True)
@@ -69,6 +79,7 @@ class LabelMatch:
     label: str
     similarity: float
     demo: Demonstration
+    candidates: tuple[tuple[float, Demonstration], ...] = ()  # every (similarity, demo) of label
 
 
 def similarity_index(similarities: NDArray, demos: Sequence[Demonstration]) -> dict[str,
@@ -83,12 +94,43 @@ def similarity_index(similarities: NDArray, demos: Sequence[Demonstration]) -> d
         raise InvalidInputError(f"{s.shape[0]} similarities for {len(demos)} demonstrations")
     if not np.all(np.isfinite(s)):
         raise InvalidInputError("similarities contain NaN or inf")
-    out: dict[str, LabelMatch] = {}
+    per_label: dict[str, list[tuple[float, Demonstration]]] = {}
     for sim, demo in zip(s, demos):
-        best = out.get(demo.label)
-        if best is None or sim > best.similarity:
-            out[demo.label] = LabelMatch(demo.label, float(sim), demo)
+        per_label.setdefault(demo.label, []).append((float(sim), demo))
+    out: dict[str, LabelMatch] = {}
+    for label, cands in per_label.items():
+        best_sim, best_demo = cands[0]
+        for sim, demo in cands[1:]:
+            if sim > best_sim:
+                best_sim, best_demo = sim, demo
+        out[label] = LabelMatch(label, best_sim, best_demo, tuple(cands))
     return out
+
+
+def size_consistent_matches(matches: dict[str, LabelMatch], shape: ObjectShape,
+                            max_ratio: float | None, max_proportion: float | None = None
+                            ) -> tuple[dict[str, LabelMatch], dict[str, str]]:
+    """The similarity index per label over the size-consistent demonstrations only.
+
+    Returns:
+        (matches whose best demonstration is the most similar size-consistent one, label -> why
+        a demonstration of that label was left out, for each label that lost its best one).
+    """
+    out: dict[str, LabelMatch] = {}
+    gated: dict[str, str] = {}
+    for label, m in matches.items():
+        cands = m.candidates or ((m.similarity, m.demo),)
+        ok = []
+        for sim, demo in cands:
+            why = size_mismatch(demo, shape, max_ratio, max_proportion)
+            if why is None:
+                ok.append((sim, demo))
+            elif demo is m.demo:
+                gated[label] = f"demo {demo.demo_id} (similarity {sim:.3f}): {why}"
+        if ok:
+            sim, demo = max(ok, key=lambda c: c[0])
+            out[label] = LabelMatch(label, sim, demo, tuple(ok))
+    return out, gated
 
 
 @dataclass(frozen=True)
@@ -204,9 +246,14 @@ def adjust(view: ObjectView, matches: dict[str, LabelMatch], config: AnalysisCon
     cfg = config or AnalysisConfig()
     check_cloud(view.points_world, f"object {view.object_id} cloud")
     sims = {lab: m.similarity for lab, m in matches.items()}
+    shape = object_shape(view.points_world, cfg.table_z)
+    matches, gated = size_consistent_matches(matches, shape, cfg.max_size_ratio,
+                                             cfg.max_proportion_change)
     best = max(matches.values(), key=lambda m: m.similarity, default=None)
     init = view.initial_grasp
     base_info: dict[str, Any] = {"similarity_per_label": sims, "label": None, "similarity": None}
+    if gated:
+        base_info["size_gate"] = gated
     if best is not None:
         base_info.update(label=best.label, similarity=best.similarity, demo_id=best.demo.demo_id)
     if best is None or best.similarity <= cfg.t_r:
@@ -220,7 +267,6 @@ def adjust(view: ObjectView, matches: dict[str, LabelMatch], config: AnalysisCon
         return Adjustment(view.object_id, g, W, "initial", g.info.get("label"),
                           g.info.get("similarity"))
     demo, log = best.demo, []
-    shape = object_shape(view.points_world, cfg.table_z)
     info = {**base_info, "t_r": cfg.t_r, "t_l": cfg.t_l}
     T_final: Array | None = None
     rule = "pseudo" if init is not None else "orientation-only"
