@@ -18,7 +18,8 @@ import numpy as np
 from grasping.errors import ServiceUnavailableError
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
-from grasping.service.detections import RemoteDetection, decode_detections
+from grasping.perception.detect import Detection
+from grasping.service.detections import decode_detections
 from robots.server import codec
 from robots.server.transport import check_endpoint, grasp_key, open_session, request
 
@@ -30,7 +31,7 @@ class GraspReply:
     grasps: list[Grasp]
     info: dict[str, Any] = field(default_factory=dict)
     round_trip_s: float = 0.0
-    detections: list[RemoteDetection] = field(default_factory=list)
+    detections: list[Detection] = field(default_factory=list)
 
     @property
     def reason(self) -> str | None:

@@ -1,46 +1,19 @@
 """Detections on the wire: what a remote Search needs to show the objects it found.
 
 Each detection's mask travels bit-packed (``np.packbits``), its points as float32; the rest
-(box, score, key points, initial grasp, rejection, info) in the JSON header.
+(box, score, key points, initial grasp, rejection, info) in the JSON header. Decoded, they are
+perception :class:`~grasping.perception.detect.Detection` s again.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.grasp import Grasp
+from grasping.perception.detect import Detection
 from robots.server import codec
-
-
-@dataclass(frozen=True)
-class RemoteDetection:
-    """A detection received from the grasp service (the fields of a perception ``Detection``).
-
-    Attributes:
-        object_id: index of the detection in its frame.
-        mask: (H, W) bool.
-        box: (4,) ``x0, y0, x1, y1`` pixels.
-        score: mask confidence.
-        keypoints_uv: (5, 2) pixel key points; keypoint_conf: (5,).
-        points_camera: (N, 3) float64, camera frame.
-        initial_grasp: the 4-DoF grasp, or None; rejection: why not, when None.
-        info: the service's measurements.
-    """
-
-    object_id: int
-    mask: NDArray[np.bool_]
-    box: NDArray[np.float64]
-    score: float
-    keypoints_uv: NDArray[np.float64]
-    keypoint_conf: NDArray[np.float64]
-    points_camera: NDArray[np.float64]
-    initial_grasp: Grasp | None
-    rejection: str | None = None
-    info: dict[str, Any] = field(default_factory=dict)
 
 
 def _arr(d: Any, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
@@ -67,14 +40,15 @@ def encode_detections(dets: list[Any]) -> tuple[list[dict[str, Any]], dict[str, 
 
 
 def decode_detections(entries: list[dict[str, Any]],
-                      arrays: dict[str, NDArray]) -> list[RemoteDetection]:
+                      arrays: dict[str, NDArray]) -> list[Detection]:
+    """The inverse of :func:`encode_detections`: perception :class:`Detection` s again."""
     out = []
     for i, e in enumerate(entries):
         shape = tuple(e["mask_shape"])
         bits = np.unpackbits(arrays[f"mask{i}"], count=int(np.prod(shape)))
         g = e.get("initial_grasp")
         grasp = None if g is None else codec.grasp_from_dict(g)
-        out.append(RemoteDetection(
+        out.append(Detection(
             int(e["object_id"]), bits.astype(bool).reshape(shape), np.asarray(e["box"]),
             float(e["score"]), np.asarray(e["keypoints_uv"]), np.asarray(e["keypoint_conf"]),
             arrays[f"points{i}"].astype(np.float64), grasp, e.get("rejection"),
