@@ -29,7 +29,13 @@ from dataclasses import replace
 from pathlib import Path
 
 from grasping.demos.demonstration import Demonstration, validate_label
-from grasping.demos.storage import fsync_dir, read_demo_folder, write_atomic, write_demo_folder
+from grasping.demos.storage import (
+    fsync_dir,
+    read_demo_folder,
+    read_versioned_json,
+    write_atomic,
+    write_demo_folder,
+)
 from grasping.errors import DemoFormatError, InvalidInputError
 
 log = logging.getLogger(__name__)
@@ -96,15 +102,8 @@ class DemoLibrary:
                 {"format": LIBRARY_FORMAT, "version": LIBRARY_VERSION}).encode())
             self._write_index()
             return
-        try:
-            m = json.loads(marker.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise DemoFormatError(f"{marker}: unreadable library marker ({e})") from e
-        if not isinstance(m, dict) or m.get("format") != LIBRARY_FORMAT:
-            raise DemoFormatError(f"{marker}: not a teleograsp demonstration library marker")
-        if m.get("version") != LIBRARY_VERSION:
-            raise DemoFormatError(f"{marker}: library format version {m.get('version')!r}; this "
-                                  f"build reads version {LIBRARY_VERSION}")
+        read_versioned_json(marker, LIBRARY_FORMAT, LIBRARY_VERSION,
+                            "a teleograsp demonstration library marker")
         self._load_all()
 
     def _load_all(self) -> None:

@@ -127,6 +127,24 @@ def _get(meta: dict[str, Any], key: str, path: Path) -> Any:
     return meta[key]
 
 
+def read_versioned_json(path: Path, fmt: str, version: int, what: str) -> dict:
+    """Read a JSON header carrying ``format`` and ``version`` fields and check both.
+
+    Raises:
+        DemoFormatError: unreadable, not ``what`` (wrong format marker), or another version.
+    """
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise DemoFormatError(f"{path}: unreadable ({e})") from e
+    if not isinstance(d, dict) or d.get("format") != fmt:
+        raise DemoFormatError(f"{path}: not {what}")
+    if d.get("version") != version:
+        raise DemoFormatError(f"{path}: format version {d.get('version')!r}; this build reads "
+                              f"version {version}")
+    return d
+
+
 def read_demo_folder(folder: Path) -> Demonstration:
     """Load and validate one demonstration folder.
 
@@ -136,17 +154,10 @@ def read_demo_folder(folder: Path) -> Demonstration:
             names the folder and the problem).
     """
     meta_path, arrays_path = folder / META_NAME, folder / ARRAYS_NAME
-    try:
-        meta = json.loads(meta_path.read_text())
-    except FileNotFoundError as e:
-        raise DemoFormatError(f"{folder}: no meta.json (incomplete or foreign folder)") from e
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise DemoFormatError(f"{meta_path}: unreadable ({e})") from e
-    if not isinstance(meta, dict) or meta.get("format") != DEMO_FORMAT:
-        raise DemoFormatError(f"{meta_path}: not a teleograsp demonstration")
-    if meta.get("version") != DEMO_VERSION:
-        raise DemoFormatError(f"{meta_path}: format version {meta.get('version')!r}, this "
-                              f"build reads version {DEMO_VERSION}")
+    if not meta_path.exists():
+        raise DemoFormatError(f"{folder}: no meta.json (incomplete or foreign folder)")
+    meta = read_versioned_json(meta_path, DEMO_FORMAT, DEMO_VERSION,
+                               "a teleograsp demonstration")
     try:
         data = arrays_path.read_bytes()
     except OSError as e:
