@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from grasping.errors import InvalidInputError
 from grasping.transforms import R_to_quat_wxyz, check_transform, make_T, quat_wxyz_to_R
 
 # Where a grasp came from. "initial" = the 4-DoF grasp from segmentation key points;
@@ -30,6 +31,9 @@ class Grasp:
         object_id: index of the detected object it belongs to (-1 if none).
         provenance: which rule produced it (see ``PROVENANCES``).
         info: free-form details (similarity, label, key points), JSON-serialisable.
+        waypoints: (M, 4, 4) ``T_world_tcp`` from the start pose to this grasp when the grasp
+            came from a demonstration (its approach, shaped like the demonstrated one: the
+            pick runs through them), else None.
     """
 
     T_world_tcp: NDArray[np.float64]
@@ -38,9 +42,22 @@ class Grasp:
     object_id: int = -1
     provenance: str = "initial"
     info: dict[str, Any] = field(default_factory=dict)
+    waypoints: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T_world_tcp", check_transform(self.T_world_tcp, "T_world_tcp"))
+        if self.waypoints is not None:
+            W = np.asarray(self.waypoints, dtype=np.float64)
+            if W.ndim != 3 or W.shape[1:] != (4, 4) or len(W) == 0:
+                raise InvalidInputError(f"grasp waypoints must be (M, 4, 4), got {W.shape}")
+            W = np.stack([check_transform(T, f"grasp waypoint {i}") for i, T in enumerate(W)])
+            object.__setattr__(self, "waypoints", W)
+
+    def with_(self, **changes: Any) -> Grasp:
+        """A copy with some fields changed (``object_id``, ``score``, ``info``, ...)."""
+        from dataclasses import replace
+
+        return replace(self, **changes)
 
     @property
     def position(self) -> NDArray[np.float64]:
@@ -72,10 +89,13 @@ class Grasp:
             "object_id": int(self.object_id),
             "provenance": self.provenance,
             "info": self.info,
+            "waypoints": None if self.waypoints is None else self.waypoints.tolist(),
         }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Grasp:
         T = make_T(quat_wxyz_to_R(d["quat_wxyz"]), d["position"])
+        W = d.get("waypoints")
         return cls(T, float(d["width"]), float(d.get("score", 1.0)), int(d.get("object_id", -1)),
-                   str(d.get("provenance", "initial")), dict(d.get("info", {})))
+                   str(d.get("provenance", "initial")), dict(d.get("info", {})),
+                   None if W is None else np.asarray(W, dtype=np.float64))

@@ -13,6 +13,8 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from robots.trajectory import JointTrajectory
+
 
 @dataclass(frozen=True)
 class GripperState:
@@ -71,6 +73,20 @@ class Arm(abc.ABC):
     def move_cartesian(self, waypoints: Sequence[NDArray], speed: float | None = None) -> None:
         """Move the TCP through the poses ``waypoints`` (each (4, 4) ``T_world_tcp``), TCP
         speed capped at ``speed`` m/s. The whole path is solved before any motion."""
+
+    @abc.abstractmethod
+    def follow_trajectory(self, trajectory: JointTrajectory) -> None:
+        """Follow a timed joint trajectory (:mod:`robots.trajectory`) from its first knot,
+        which must be where the arm is now (within a few mrad). The whole trajectory is checked
+        (joint limits, speed cap, safety workspace) before any motion; returns when the arm has
+        reached the last knot, or at once after :meth:`stop`."""
+
+    def hold(self, duration: float) -> None:
+        """Keep the current command (position and gripper) for ``duration`` seconds (the twin
+        steps its physics for that long; a real arm waits)."""
+        import time
+
+        time.sleep(max(0.0, float(duration)))
 
     @abc.abstractmethod
     def set_gripper(self, width: float, force: float | None = None) -> GripperState:

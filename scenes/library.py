@@ -141,6 +141,18 @@ class ObjectSpec:
             self._cache["radius"] = r
         return self._cache["radius"]
 
+    def scaled(self, factor: float) -> ObjectSpec:
+        """Another instance of this type: uniformly scaled by ``factor`` (mass by its cube),
+        named ``<name>_x<percent>`` (e.g. ``bowl_small_x080``)."""
+        f = float(factor)
+        if not (np.isfinite(f) and 0.2 <= f <= 5.0):
+            raise InvalidInputError(f"object {self.name!r}: scale must be in [0.2, 5], got {f}")
+        parts = self.parts
+        return ObjectSpec(f"{self.name}_x{int(round(100 * f)):03d}", self.category,
+                          self.mass * f**3, self.friction, self.rgba,
+                          lambda: [p.scaled(f) for p in parts()], self.rest_quats, self.soft,
+                          f"{self.source} x{f:g}")
+
     # --- MuJoCo ------------------------------------------------------------------------
     def add_to(self, spec: mujoco.MjSpec, body: mujoco._specs.MjsBody) -> None:
         """Add this object's geoms (visual + collision) to ``body`` of ``spec``.

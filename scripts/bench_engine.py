@@ -4,7 +4,8 @@ For 10 objects on a rendered table (``grasping.perception.synthetic``) and demon
 libraries of 3, 30 and 300 demonstrations (clouds of other rendered objects, rim grasps), the
 whole :meth:`GraspEngine.propose` (detection, one batched encoder call, similarity, the rules with
 IK checks) is timed per frame, median and p95, with the stage breakdown; then the planner
-(:class:`GraspPlanner`) on every final grasp's waypoints from the detection pose. The paper:
+(:meth:`GraspPlanner.plan_pick`, the whole pick that Execute runs) on every final grasp from
+the detection pose. The paper:
 under 1 s per trial after demonstrations and 2.9 s average planning.
 
     python scripts/bench_engine.py --size smoke
@@ -125,11 +126,11 @@ def main(argv: list[str] | None = None) -> None:
                 stages.setdefault(k, []).append(v)
             for o in res.objects:
                 rules[o.rule] = rules.get(o.rule, 0) + 1
-                if o.waypoints is None or o.grasp is None:
+                if o.grasp is None:
                     continue
                 q0 = planner.kin.ik(res.T_world_tcp_start).q
-                try:
-                    _, w, c = _timed(planner.plan, o.waypoints, q0, o.grasp.width)
+                try:  # the whole pick that Execute runs: approach, descent, lift, retreat
+                    _, w, c = _timed(planner.plan_pick, o.grasp, q0)
                     plans.append(w)
                     plan_cpu.append(c)
                 except TeleograspError:

@@ -171,7 +171,7 @@ def clutter_trials(args: BenchArgs, n_scenes: int) -> None:
                 except TeleograspError:
                     rise = 0.0
                 successes += rise > 0.10
-                try:
+                try:  # the pick ends back at the detection pose holding the object
                     arm.move_cartesian([drop])  # type: ignore[attr-defined]
                     arm.set_gripper(C.GRIPPER_STROKE)  # type: ignore[attr-defined]
                     arm.move_to_joints(q_detect)  # type: ignore[attr-defined]

@@ -3,8 +3,9 @@ grasps in a tabletop scene with N library objects, and the sim-time length of on
 
 Each trial builds ``scenes.tabletop`` with ``--objects`` objects (seeded), drives the arm to the
 detection pose, then picks the object nearest the table centre with a top-down grasp at its
-ground-truth centre (an oracle grasp: this measures the simulator, not perception), lifts 10 cm,
-holds 2 s and releases. It prints, per trial and overall, the stepping speed (sim s / wall s),
+ground-truth centre (an oracle grasp: this measures the simulator, not perception) through the
+product's pick (``grasping.planning.pick.execute_pick``: pre-grasp, descend, close, lift, hold
+2 s, retreat) and releases. It prints, per trial and overall, the stepping speed (sim s / wall s),
 the pick's simulated duration (-> picks per sim hour), and whether it held.
 
     python scripts/bench_twin.py --size smoke     # 2 trials
@@ -20,6 +21,9 @@ from typing import Literal
 import numpy as np
 import tyro
 
+from grasping.grasp import Grasp
+from grasping.planning.pick import execute_pick
+from grasping.planning.planner import GraspPlanner
 from grasping.transforms import make_T, topdown_R
 from robots.xarm6 import constants as C
 from robots.xarm6.kinematics import XArm6Kinematics
@@ -37,7 +41,7 @@ class BenchConfig:
 
 
 @dataclass(frozen=True)
-class PickResult:
+class TwinPick:
     sim_s: float
     wall_s: float
     cpu_s: float
@@ -50,7 +54,14 @@ class PickResult:
         return self.sim_s / self.wall_s
 
 
-def pick_once(seed: int, n_objects: int, kin: XArm6Kinematics) -> PickResult:
+def _pick(arm: MujocoArm, kin: XArm6Kinematics, T_grasp, width: float, on_stage) -> None:  # noqa: ANN001
+    """The product's pick (plan + :func:`execute_pick`: pre-grasp, descend, close, lift, hold 2 s,
+    retreat)."""
+    plan = GraspPlanner(kin).plan_pick(Grasp(T_grasp, width), arm.get_state().q)
+    execute_pick(arm, plan, on_stage=on_stage)
+
+
+def pick_once(seed: int, n_objects: int, kin: XArm6Kinematics) -> TwinPick:
     from scenes.tabletop import TabletopConfig, TabletopScene
 
     t_build = time.perf_counter()
@@ -69,19 +80,14 @@ def pick_once(seed: int, n_objects: int, kin: XArm6Kinematics) -> PickResult:
     yaw = 0.0 if ext[0] <= ext[1] else np.pi / 2  # close across the shorter side
     sim0, wall0, cpu0 = arm.sim_time, arm.wall_time, time.process_time()
     T_grasp = make_T(topdown_R(yaw), [centres[i, 0], centres[i, 1], max(centres[i, 2], 0.004)])
-    T_pre = T_grasp.copy()
-    T_pre[2, 3] += C.PREGRASP_DISTANCE
-    arm.move_cartesian([T_pre, T_grasp], speed=0.5)
-    arm.close_gripper()
-    T_lift = T_grasp.copy()
-    T_lift[2, 3] += 0.10
-    arm.move_cartesian([T_lift], speed=0.5)
-    arm.step(int(2.0 / scene.model.opt.timestep))
-    held = float(body.xpos[2]) - z0 > 0.095
+    rise: dict[str, float] = {}
+    _pick(arm, kin, T_grasp, float(min(ext[:2])),
+          lambda s: rise.setdefault(s, float(body.xpos[2]) - z0) if s == "held" else None)
+    held = rise.get("held", 0.0) > 0.095
     arm.open_gripper()
     sim = arm.sim_time - sim0
     wall = arm.wall_time - wall0
-    return PickResult(sim, wall, time.process_time() - cpu0, held, t_build,
+    return TwinPick(sim, wall, time.process_time() - cpu0, held, t_build,
                       scene.object_types[i])
 
 
@@ -99,15 +105,7 @@ def bare_pick_speed(kin: XArm6Kinematics) -> tuple[float, float]:
     arm.connect()
     arm.move_to_joints(detection_pose_joints(kin))
     sim0, wall0, cpu0 = arm.sim_time, arm.wall_time, time.process_time()
-    T_grasp = make_T(topdown_R(0.0), [0.4, 0.0, 0.02])
-    T_pre = T_grasp.copy()
-    T_pre[2, 3] += C.PREGRASP_DISTANCE
-    arm.move_cartesian([T_pre, T_grasp], speed=0.5)
-    arm.close_gripper()
-    T_lift = T_grasp.copy()
-    T_lift[2, 3] += 0.10
-    arm.move_cartesian([T_lift], speed=0.5)
-    arm.step(int(2.0 / model.opt.timestep))
+    _pick(arm, kin, make_T(topdown_R(0.0), [0.4, 0.0, 0.02]), 0.04, None)
     arm.open_gripper()
     sim = arm.sim_time - sim0
     return sim / (arm.wall_time - wall0), sim / (time.process_time() - cpu0)

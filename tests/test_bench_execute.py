@@ -8,8 +8,10 @@ import os
 import numpy as np
 import pytest
 
-from grasping.bench.execute import execute_grasp
+from grasping.bench.execute import execute_and_score
 from grasping.bench.oracle import best_topdown, centre_grasp, rim_grasp
+from grasping.bench.scoring import on_table, surface_world
+from grasping.bench.world import library_for
 from grasping.grasp import Grasp
 from grasping.transforms import make_T, topdown_R
 
@@ -23,7 +25,7 @@ def cube_world():
 
     cfg = TabletopConfig(objects=("steel_cube_15mm",), seed=4, x_range=HARD_AREA[0],
                          y_range=HARD_AREA[1])
-    world = World.build(cfg, noise=False, width=320)
+    world = World.build(cfg, library_for(None), noise=False, width=320)
     yield world
     world.close()
 
@@ -51,15 +53,14 @@ def test_centre_grasp_closes_across_the_short_side() -> None:
 
 def test_oracle_grasp_lifts_the_cube_by_contact(cube_world) -> None:
     w = cube_world
-    gg = best_topdown(w.surface_world(0))
+    gg = best_topdown(surface_world(w, 0))
     assert gg is not None
-    out = execute_grasp(w.arm, w.scene, w.planner, gg.grasp("oracle-topdown", 0), 0,
-                        w.q_detection)
+    out = execute_and_score(w, gg.grasp("oracle-topdown", 0), 0)
     assert out.success and out.failure == "none", out
     assert out.picked == 0 and out.lift_height >= 0.10
     assert 0.005 < out.width_closed < 0.02  # the fingers stopped on the 15 mm cube
     assert out.sim_time > 2.0 and out.planning > 0
-    assert not w.on_table(0)  # a picked object leaves the workspace
+    assert not on_table(w, 0)  # a picked object leaves the workspace
 
 
 def test_grasp_beside_the_object_misses_and_far_grasp_is_unreachable() -> None:
@@ -68,14 +69,14 @@ def test_grasp_beside_the_object_misses_and_far_grasp_is_unreachable() -> None:
 
     cfg = TabletopConfig(objects=("jenga_block",), seed=5, x_range=HARD_AREA[0],
                          y_range=HARD_AREA[1])
-    w = World.build(cfg, noise=False, width=320)
+    w = World.build(cfg, library_for(None), noise=False, width=320)
     try:
         p = w.scene.object_positions()[0]
         beside = Grasp(make_T(topdown_R(0.0), [p[0], p[1] + 0.12, 0.01]), 0.05)
-        out = execute_grasp(w.arm, w.scene, w.planner, beside, 0, w.q_detection)
+        out = execute_and_score(w, beside, 0)
         assert out.failure == "missed" and not out.success
         far = Grasp(make_T(topdown_R(0.0), [1.4, 0.0, 0.02]), 0.05)
-        out = execute_grasp(w.arm, w.scene, w.planner, far, 0, w.q_detection)
+        out = execute_and_score(w, far, 0)
         assert out.failure == "unreachable" and out.sim_time == 0.0 and "error" in out.info
     finally:
         w.close()

@@ -8,14 +8,16 @@ import os
 
 import numpy as np
 
-from grasping.bench.execute import (
+from grasping.bench.execute import execute_and_score
+from grasping.bench.oracle import PAD_CENTRE_ABOVE_TCP, centre_grasp
+from grasping.bench.scoring import (
     LIFT_SUCCESS,
-    execute_grasp,
     gripper_geoms,
     lowest_points,
+    surface_world,
     touching,
 )
-from grasping.bench.oracle import PAD_CENTRE_ABOVE_TCP, centre_grasp
+from grasping.bench.world import library_for
 from grasping.grasp import Grasp
 from grasping.transforms import make_T, topdown_R
 
@@ -28,7 +30,7 @@ def _world(objects: tuple[str, ...], seed: int):
 
     area = HARD_AREA if len(objects) == 1 else SCENE_AREA
     cfg = TabletopConfig(objects=objects, seed=seed, x_range=area[0], y_range=area[1])
-    return World.build(cfg, noise=False, width=320)
+    return World.build(cfg, library_for(None), noise=False, width=320)
 
 
 def test_oracle_grasps_a_ball_across_its_equator() -> None:
@@ -46,10 +48,9 @@ def test_oracle_grasps_a_ball_across_its_equator() -> None:
 def test_plush_ball_is_held_through_the_hold() -> None:
     w = _world(("plush_ball",), 2)
     try:
-        gg = centre_grasp(w.surface_world(0))
+        gg = centre_grasp(surface_world(w, 0))
         assert gg is not None
-        out = execute_grasp(w.arm, w.scene, w.planner, gg.grasp("oracle-topdown", 0), 0,
-                            w.q_detection)
+        out = execute_and_score(w, gg.grasp("oracle-topdown", 0), 0)
         assert out.success and out.failure == "none", out
         assert out.lift_height >= LIFT_SUCCESS
     finally:
@@ -59,17 +60,16 @@ def test_plush_ball_is_held_through_the_hold() -> None:
 def test_parked_object_does_not_turn_a_miss_into_a_slip() -> None:
     w = _world(("steel_cube_15mm", "dice_15mm"), 5)
     try:
-        gg = centre_grasp(w.surface_world(0))
+        gg = centre_grasp(surface_world(w, 0))
         assert gg is not None
-        first = execute_grasp(w.arm, w.scene, w.planner, gg.grasp("oracle-topdown", 0), 0,
-                              w.q_detection)
+        first = execute_and_score(w, gg.grasp("oracle-topdown", 0), 0)
         assert first.success, first
         assert lowest_points(w.scene)[0] >= LIFT_SUCCESS  # parked off the table
         # A grasp on empty table far from the second object: a miss, whatever is parked.
         p = w.scene.object_positions()[1]
         xy = [0.30 if p[0] > 0.40 else 0.50, -0.10 if p[1] > 0.0 else 0.10]
         miss = Grasp(make_T(topdown_R(0.0), [xy[0], xy[1], 0.01]), 0.03, 1.0, 1, "test", {})
-        out = execute_grasp(w.arm, w.scene, w.planner, miss, 1, w.q_detection)
+        out = execute_and_score(w, miss, 1)
         assert not out.success and out.failure == "missed", out
     finally:
         w.close()
@@ -92,7 +92,7 @@ def test_ball_pinched_above_its_equator_does_not_creep() -> None:
         grip = gripper_geoms(sc.model)
         w.arm.step_callback = record
         g = Grasp(make_T(topdown_R(0.0), [c[0], c[1], c[2] + 0.012]), 0.085, 1.0, 0, "test", {})
-        out = execute_grasp(w.arm, sc, w.planner, g, 0, w.q_detection)
+        out = execute_and_score(w, g, 0)
         w.arm.step_callback = None
         assert out.success, out
         settled = rel[len(rel) // 4:]  # after the close has settled

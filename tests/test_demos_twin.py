@@ -20,8 +20,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from grasping.bench.execute import execute_grasp  # noqa: E402
-from grasping.bench.world import World  # noqa: E402
+from grasping.bench.execute import execute_and_score  # noqa: E402
+from grasping.bench.world import World, library_for  # noqa: E402
 from grasping.demos import DemoLibrary, Demonstration, GraspEngine  # noqa: E402
 from grasping.errors import ModelWeightsError  # noqa: E402
 from grasping.transforms import make_T, rot_z, topdown_R  # noqa: E402
@@ -47,7 +47,7 @@ def encoder():
 def _world(name: str, xy: tuple[float, float], seed: int) -> World:
     return World.build(TabletopConfig(objects=(name,), x_range=(xy[0], xy[0] + 1e-3),
                                       y_range=(xy[1], xy[1] + 1e-3), random_rest=False,
-                                      seed=seed), noise=True)
+                                      seed=seed), library_for(None), noise=True)
 
 
 def _propose(world: World, engine: GraspEngine):
@@ -59,8 +59,7 @@ def _propose(world: World, engine: GraspEngine):
 
 
 def _execute(world: World, grasp) -> bool:
-    return execute_grasp(world.arm, world.scene, world.planner, grasp, 0,
-                         world.q_detection).success
+    return execute_and_score(world, grasp, 0).success
 
 
 def _demonstrate(world: World, frame, obj, start, kind: str, label: str,
@@ -147,7 +146,7 @@ def test_the_rim_rule_lifts_a_plate_of_another_size_given_its_similarity(tmp_pat
     view = ObjectView(d.object_id, transform_points(frame2.T_world_camera, d.points_camera),
                       res2.T_world_tcp_start, d.initial_grasp, d.mask, frame2)
     out = adjust(view, similarity_index(np.array([0.8]), [demo]),
-                 reachable=lambda T: small.planner.kin.ik(T, small.q_detection).converged)
+                 reachable=lambda T: small.planner.kin.ik(T).converged)
     assert out.grasp is not None and out.rule == "orientation-only"
     assert out.grasp.info["size_ratio"] < 0.9
     assert _execute(small, out.grasp)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # the Makefile exports it for the whole suite
 
@@ -17,7 +18,10 @@ from robots.xarm6.cli import TwinCliConfig, main  # noqa: E402
 def test_cli_renders_pngs_and_reports_speed(tmp_path: Path, capsys) -> None:
     main(TwinCliConfig(out=tmp_path, objects=2, width=320, height=240, grasp=True))
     out = capsys.readouterr().out
-    assert "sim s / wall s" in out and "held after lift" in out
+    assert "sim s / wall s" in out
+    m = re.search(r"grasp of obj0: (\w+) .*the object rose (-?\d+) mm", out)
+    assert m is not None, out
+    assert m.group(1) == "held" and int(m.group(2)) >= 100, out  # the outcome, not a substring
     wrist = cv2.imread(str(tmp_path / "wrist_rgb.png"))
     free = cv2.imread(str(tmp_path / "free_camera.png"))
     assert wrist.shape == (480, 640, 3) and free.shape == (240, 320, 3)

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from grasping.errors import NotConnectedError
 from robots.arm import Arm, ArmState, GripperState
+from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
 
 
@@ -65,6 +66,12 @@ class InstantArm(Arm):
         self._wait()
         if not self.stopped.is_set():
             self.q = qs[-1]
+
+    def follow_trajectory(self, trajectory: JointTrajectory) -> None:
+        self.commands.append(("trajectory", trajectory))
+        self._wait()
+        if not self.stopped.is_set():
+            self.q = trajectory.q_end
 
     def set_gripper(self, width: float, force: float | None = None) -> GripperState:
         self.width = float(np.clip(width, 0.0, C.GRIPPER_STROKE))

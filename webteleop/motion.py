@@ -1,6 +1,7 @@
-"""Motion plans the session sends to the arm: the detection pose, a grasp (pre-grasp, grasp,
-close, lift) and a recorded trajectory. Everything is solved *before* the first motion, so a plan
-that cannot be reached starts nothing."""
+"""Motions the session sends to the arm besides a pick (which is
+:func:`grasping.planning.pick.execute_pick`): the detection pose and a recorded trajectory's
+playback. Everything is solved *before* the first motion, so a plan that cannot be reached
+starts nothing."""
 
 from __future__ import annotations
 
@@ -11,23 +12,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from grasping.errors import UnreachableError
-from grasping.grasp import Grasp
 from grasping.transforms import inv_T, make_T, topdown_R
 from robots.xarm6 import constants as C
 from webteleop.ports import Kinematics, RecordedWaypoint
 
-StepKind = Literal["joints", "cartesian", "gripper"]
+StepKind = Literal["joints", "gripper"]
 
 
 @dataclass(frozen=True)
 class Step:
-    """One arm command: ``joints`` (move to ``q`` (6,)), ``cartesian`` (straight TCP line to
-    ``T_world_tcp`` (4, 4)) or ``gripper`` (``closed``)."""
+    """One command of a recorded trajectory's playback: ``joints`` (move to ``q`` (6,)) or
+    ``gripper`` (``closed``)."""
 
     kind: StepKind
     what: str
     q: NDArray[np.float64] | None = None
-    T_world_tcp: NDArray[np.float64] | None = None
     closed: bool = False
 
 
@@ -68,25 +67,6 @@ def within_limits(q: NDArray, tol: float = 1e-6) -> bool:
     """Whether ``q`` (6,) lies within the xArm6 joint limits."""
     q = np.asarray(q, dtype=np.float64).reshape(-1)[:6]
     return bool(np.all(q >= C.JOINT_LOWER - tol) and np.all(q <= C.JOINT_UPPER + tol))
-
-
-def plan_grasp(kin: Kinematics, grasp: Grasp, q_start: NDArray, lift_height: float = 0.12,
-               pregrasp_distance: float = C.PREGRASP_DISTANCE) -> list[Step]:
-    """Pre-grasp ``pregrasp_distance`` m back along the approach, straight in to the grasp,
-    close, lift ``lift_height`` m straight up. All poses are solved here."""
-    T_pre = grasp.pregrasp(pregrasp_distance)
-    T_lift = grasp.T_world_tcp.copy()
-    T_lift[2, 3] += lift_height
-    q_pre = solve(kin, T_pre, q_start, "the pre-grasp pose")
-    q_grasp = solve(kin, grasp.T_world_tcp, q_pre, "the grasp pose")
-    solve(kin, T_lift, q_grasp, "the lift pose")
-    return [
-        Step("gripper", "open the gripper", closed=False),
-        Step("joints", "move to the pre-grasp pose", q=q_pre),
-        Step("cartesian", "approach the grasp", T_world_tcp=grasp.T_world_tcp),
-        Step("gripper", "close the gripper", closed=True),
-        Step("cartesian", "lift", T_world_tcp=T_lift),
-    ]
 
 
 def plan_trajectory(waypoints: Sequence[RecordedWaypoint]) -> list[Step]:

@@ -9,13 +9,14 @@ small fakes where a real part is not the point of the test.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
+from grasping.search import Searcher, SearchResult  # noqa: F401 - re-exported here
 
 
 @runtime_checkable
@@ -67,27 +68,7 @@ class DetectionLike(Protocol):
     def initial_grasp(self) -> Grasp | None: ...
 
 
-@dataclass(frozen=True)
-class SearchResult:
-    """What Search found in one frame.
 
-    Attributes:
-        detections: the detected objects (:class:`DetectionLike`), index = object id.
-        grasps: proposed grasps (``Grasp.object_id`` = detection index), initial or
-            demonstration-adjusted (``Grasp.provenance`` says which).
-        reason: why nothing was found, or None.
-        timings: stage timings (s).
-    """
-
-    detections: list[Any]
-    grasps: list[Grasp]
-    reason: str | None = None
-    timings: dict[str, float] = field(default_factory=dict)
-
-
-Searcher = Callable[[RGBDFrame, NDArray[np.float64]], SearchResult]
-"""``(frame, q_at_capture) -> SearchResult``: detection alone, or the grasp engine
-(:mod:`webteleop.search` builds both)."""
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from grasping.errors import InvalidInputError, TeleograspError
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
+from grasping.planning.planner import GraspPlanner
 from grasping.transforms import check_transform, make_T
 from robots.arm import Arm
 from robots.xarm6 import constants as C
@@ -70,6 +71,19 @@ class LockedKinematics:
         with self._lock:
             return self.inner.ik(T_world_tcp_target, q_init, position_only=position_only)
 
+    def solve_or_raise(self, T_world_tcp_target: NDArray[np.float64],
+                       q_init: NDArray[np.float64] | None = None, position_only: bool = False,
+                       what: str = "target") -> NDArray[np.float64]:
+        """Joints (6,) for the target or :class:`UnreachableError` naming ``what`` (the
+        kinematics' own solver with its retries when it has one)."""
+        own = getattr(self.inner, "solve_or_raise", None)
+        if callable(own):
+            with self._lock:
+                return np.asarray(own(T_world_tcp_target, q_init, position_only, what=what),
+                                  dtype=np.float64)
+        q0 = np.zeros(6) if q_init is None else np.asarray(q_init, dtype=np.float64)
+        return motion.solve(self, T_world_tcp_target, q0, what)
+
     def reach_error(self, T_world_tcp: NDArray[np.float64]) -> str | None:
         """Why the target is geometrically out of reach (the kinematics' own test if it has
         one, else the TCP's distance from the shoulder), or None."""
@@ -114,6 +128,7 @@ class TeleopSession(SessionActions):
         self.demos = demos
         self.config = config or SessionConfig()
         self.control = ControlArbiter(token)
+        self.planner = GraspPlanner(self.kin, self.config.pick, self.config.workspace)
         self._lock = threading.RLock()
         self._listeners: list[Callable[[SessionEvent], None]] = []
         self._log: deque[LogLine] = deque(maxlen=200)

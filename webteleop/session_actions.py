@@ -13,7 +13,12 @@ from typing import TYPE_CHECKING, Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import TeleograspError
+from grasping.errors import ArmError, TeleograspError
+from grasping.grasp import Grasp
+from grasping.planning.pick import execute_pick
+from robots.arm import Arm, ArmState, GripperState
+from robots.trajectory import JointTrajectory
+from robots.xarm6 import constants as C
 from webteleop import motion
 
 if TYPE_CHECKING:
@@ -26,13 +31,14 @@ class SessionActions:
     """Mixin of :class:`TeleopSession` (which owns the attributes declared here)."""
 
     if TYPE_CHECKING:
-        from robots.arm import Arm
+        from grasping.planning.planner import GraspPlanner
         from webteleop.ports import Camera, Searcher
         from webteleop.session import LockedKinematics
         from webteleop.state import SessionConfig
 
         arm: Arm
         kin: LockedKinematics
+        planner: GraspPlanner
         wrist_camera: Camera | None
         searcher: Searcher | None
         config: SessionConfig
@@ -158,8 +164,8 @@ class SessionActions:
                 self._s.frame = frame
                 self._s.detections = dets
                 self._s.grasps = grasps
-                with_grasp = sorted({g.object_id for g in grasps if 0 <= g.object_id < len(dets)})
-                self._s.selected = with_grasp[0] if with_grasp else (0 if dets else None)
+                best = [g.object_id for g in result.ranked() if 0 <= g.object_id < len(dets)]
+                self._s.selected = best[0] if best else (0 if dets else None)
             self._emit("detections", source)
             self._emit("selection", source)
             if not dets:
@@ -171,8 +177,10 @@ class SessionActions:
         return self._start("search", run, source, wait, moves_arm=True)
 
     def execute(self, source: str | None = None, wait: bool = False) -> bool:
-        """Run the recorded trajectory on the arm if there is one, else the selected object's
-        best grasp (pre-grasp, grasp, close, lift). The whole plan is solved first."""
+        """Run the recorded trajectory on the arm if there is one, else pick the selected
+        object with its first grasp through :func:`grasping.planning.pick.execute_pick` (the
+        benchmark's pick: the demonstration's approach when the grasp has one, pre-grasp,
+        descend, close, lift, hold, retreat). The whole plan is solved first."""
         with self._lock:
             wps = list(self._s.waypoints)
             sel = self._s.selected
@@ -185,19 +193,25 @@ class SessionActions:
         def run() -> None:
             q0 = np.asarray(self.arm.get_state().q, dtype=np.float64)
             if wps:
-                steps, what = motion.plan_trajectory(wps), f"trajectory of {len(wps)} waypoints"
-            else:
-                g = grasps[0]  # the searcher lists an object's final grasp first
-                steps = motion.plan_grasp(self.kin, g, q0, self.config.lift_height,
-                                          self.config.pregrasp_distance)
-                what = f"{g.provenance} grasp of object {g.object_id}"
-            self._say(f"executing the {what}", source=source)
-            for step in steps:
+                what = f"trajectory of {len(wps)} waypoints"
+                self._say(f"executing the {what}", source=source)
+                for step in motion.plan_trajectory(wps):
+                    self._check_stop("execute")
+                    self._run_step(step)
+                    self._emit("arm", source)
                 self._check_stop("execute")
-                self._run_step(step)
-                self._emit("arm", source)
-            self._check_stop("execute")
-            self._say(f"executed the {what}", source=source)
+                self._say(f"executed the {what}", source=source)
+                return
+            g = grasps[0]  # the searcher lists an object's final grasp first
+            plan = self.planner.plan_pick(g, q0)
+            what = describe_grasp(g)
+            self._say(f"executing {what}", source=source)
+            result = execute_pick(self.arm, plan,
+                                  check=lambda stage: self._check_stop(f"execute ({stage})"),
+                                  on_stage=lambda stage: self._emit("arm", source))
+            with self._lock:
+                self._s.last_pick = result
+            self._say(f"executed {what}: {result.describe()}", source=source)
         return self._start("execute", run, source, wait, moves_arm=True)
 
     def _run_step(self, step: motion.Step) -> None:
@@ -206,43 +220,119 @@ class SessionActions:
                 self.arm.close_gripper()
             else:
                 self.arm.open_gripper()
-        elif step.kind == "joints" and step.q is not None:
+        elif step.q is not None:
             self.arm.move_to_joints(step.q, speed=self.config.joint_speed)
-        elif step.T_world_tcp is not None:
-            self.arm.move_cartesian([step.T_world_tcp], speed=self.config.tcp_speed)
 
     def simulate_all(self, source: str | None = None, wait: bool = False,
                      on_frame: Callable[[NDArray[np.float64], bool], None] | None = None) -> bool:
-        """Play the whole recorded trajectory on the virtual arm, gripper included (the real
-        arm does not move). ``on_frame(q, gripper_closed)`` sees every played configuration."""
+        """Play on the virtual arm what Execute would run (the real arm does not move): the
+        recorded trajectory, or the selected object's pick through the same
+        :func:`~grasping.planning.pick.execute_pick` on a preview arm. ``on_frame(q,
+        gripper_closed)`` sees every played configuration."""
         with self._lock:
             wps = list(self._s.waypoints)
             q_from = self._s.q_preview.copy()
-        if not wps:
-            self.refuse("nothing to simulate: no waypoints recorded", source)
+            sel = self._s.selected
+            grasps = [g for g in self._s.grasps if sel is not None and g.object_id == sel]
+        if not wps and not grasps:
+            self.refuse("nothing to simulate: record waypoints, or Search and select an object "
+                        "with a grasp", source)
             return False
         cfg = self.config
         dt = 0.0 if cfg.simulate_rate_hz <= 0 else 1.0 / cfg.simulate_rate_hz
 
+        def show(q: NDArray[np.float64], closed: bool) -> None:
+            self._check_stop("simulate all")
+            self._set_preview_to(q, closed, source)
+            if on_frame is not None:
+                on_frame(np.asarray(q, dtype=np.float64).copy(), closed)
+            if dt:
+                time.sleep(dt)
+
         def run() -> None:
+            if not wps:
+                g = grasps[0]
+                q_arm = np.asarray(self.arm.get_state().q, dtype=np.float64)
+                plan = self.planner.plan_pick(g, q_arm)
+                preview = PreviewArm(q_arm, show, dt or 1.0 / 30.0)
+                execute_pick(preview, plan)
+                self._say(f"simulated {describe_grasp(g)} ({plan.duration:.1f} s of motion)",
+                          source=source)
+                return
             q_prev = q_from
             for i, wp in enumerate(wps):
+                closed = wps[i - 1].gripper_closed if i > 0 else wps[0].gripper_closed
                 for q in motion.interpolate_joints(q_prev, wp.q, cfg.simulate_steps):
-                    self._check_stop("simulate all")
-                    closed = wps[i - 1].gripper_closed if i > 0 else wps[0].gripper_closed
-                    self._set_preview_to(q, closed, source)
-                    if on_frame is not None:
-                        on_frame(q, closed)
-                    if dt:
-                        time.sleep(dt)
-                self._set_preview_to(wp.q, wp.gripper_closed, source)
-                if on_frame is not None:
-                    on_frame(wp.q.copy(), wp.gripper_closed)
+                    show(q, closed)
+                show(wp.q, wp.gripper_closed)
                 q_prev = wp.q
             with self._lock:
                 self._s.playback_index = 0
             self._say(f"simulated {len(wps)} waypoints", source=source)
         return self._start("simulate all", run, source, wait, moves_arm=False)
+
+
+def describe_grasp(g: Grasp) -> str:
+    """'the demonstrated grasp of object 2 (learned from 'bowl', similarity 0.93)'."""
+    label, sim = g.info.get("label"), g.info.get("similarity")
+    how = ""
+    if g.provenance in ("pseudo", "demonstrated", "orientation-only") and label:
+        how = f" (learned from {label!r}" + (f", similarity {sim:.2f})" if isinstance(
+            sim, (int, float)) else ")")
+    shape = f", through {len(g.waypoints)} demonstrated waypoints" if g.waypoints is not None \
+        else ""
+    return f"the {g.provenance} grasp of object {g.object_id}{how}{shape}"
+
+
+class PreviewArm(Arm):
+    """An :class:`Arm` that only moves the session's virtual arm: Simulate all runs the pick
+    through the same :func:`execute_pick` as Execute, at ``dt`` s per shown frame."""
+
+    def __init__(self, q0: NDArray[np.float64], show: Callable[[NDArray[np.float64], bool], None],
+                 dt: float) -> None:
+        self.q = np.asarray(q0, dtype=np.float64).copy()
+        self.closed = False
+        self.width = C.GRIPPER_STROKE
+        self._show, self._dt = show, float(dt)
+
+    def connect(self) -> None:
+        pass
+
+    def disconnect(self) -> None:
+        pass
+
+    @property
+    def is_connected(self) -> bool:
+        return True
+
+    def get_state(self) -> ArmState:
+        return ArmState(self.q.copy(), np.zeros(6), np.eye(4),
+                        GripperState(self.width, 0.0, self.closed), time.time())
+
+    def move_to_joints(self, q: Any, speed: float | None = None) -> None:
+        self.q = np.asarray(q, dtype=np.float64).copy()
+        self._show(self.q, self.closed)
+
+    def move_cartesian(self, waypoints: Any, speed: float | None = None) -> None:
+        raise ArmError("the preview arm follows planned trajectories only")
+
+    def follow_trajectory(self, trajectory: JointTrajectory) -> None:
+        ts, qs = trajectory.samples(self._dt)
+        for q in qs:
+            self.q = q
+            self._show(q, self.closed)
+
+    def hold(self, duration: float) -> None:
+        pass
+
+    def set_gripper(self, width: float, force: float | None = None) -> GripperState:
+        self.closed = width < C.GRIPPER_STROKE - 1e-4
+        self.width = C.GRIPPER_STROKE if not self.closed else 0.0
+        self._show(self.q, self.closed)
+        return GripperState(self.width, 0.0, self.closed)
+
+    def stop(self) -> None:
+        pass
 
 
 class _Stopped(TeleograspError):

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
+from grasping.planning.planner import PickConfig
 from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.xarm6 import constants as C
 from webteleop.ports import RecordedWaypoint
@@ -27,28 +28,24 @@ class SessionConfig:
         workspace: the safety box the gizmo is clamped into.
         detection_xy: (x, y) world point (m) the detection pose looks down on.
         detection_height: camera height above the table at the detection pose (m).
-        pregrasp_distance: pre-grasp offset along the approach (m).
-        lift_height: how far Execute lifts a grasped object (m).
+        pick: the pick sequence's settings (the same as the benchmark's: one pick path).
         pos_tol / rot_tol: IK result accepted within these (m, rad).
         max_waypoints: the most waypoints a trajectory may hold.
         simulate_steps: interpolation steps per segment for Simulate all.
         simulate_rate_hz: playback rate of Simulate all (0 = as fast as possible).
-        joint_speed: joint speed for Execute (rad/s).
-        tcp_speed: TCP speed for straight moves in Execute (m/s).
+        joint_speed: joint speed of Initialize and of a recorded trajectory's playback (rad/s).
     """
 
     workspace: Workspace = DEFAULT_WORKSPACE
     detection_xy: tuple[float, float] = C.DETECTION_CAMERA_XY
     detection_height: float = C.DETECTION_HEIGHT
-    pregrasp_distance: float = C.PREGRASP_DISTANCE
-    lift_height: float = 0.12
+    pick: PickConfig = field(default_factory=PickConfig)
     pos_tol: float = 0.003
     rot_tol: float = 0.03
     max_waypoints: int = 32
     simulate_steps: int = 15
     simulate_rate_hz: float = 30.0
     joint_speed: float = 1.5
-    tcp_speed: float = 0.15
 
 
 @dataclass(frozen=True)
@@ -95,4 +92,5 @@ class _State:
     grasps: list[Grasp] = field(default_factory=list)
     selected: int | None = None
     busy: str | None = None
+    last_pick: Any = None  # grasping.planning.pick.PickResult of the last Execute
     status: str = "ready"

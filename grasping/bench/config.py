@@ -12,6 +12,7 @@ from grasping.errors import InvalidInputError
 
 Experiment = Literal["normal", "demos", "ablation", "all"]
 Size = Literal["smoke", "full"]
+Rules = Literal["default", "paper", "both"]
 NORMAL_METHODS: tuple[str, ...] = ("ours", "ours+demos", "centroid", "oracle-topdown")
 HARD_KINDS: tuple[str, ...] = ("plate", "bowl", "mustard_bottle", "screw", "screwdriver")
 ABLATION_INPUTS: tuple[str, ...] = ("pointcloud", "rgb", "rgbd")
@@ -34,8 +35,9 @@ SIZES: dict[str, SizeDefaults] = {
     "smoke": SizeDefaults(normal_scenes=2, objects_per_scene=3, demo_trials=1, demo_counts=(0, 3),
                           demo_kinds=("plate", "screwdriver"), ablation_trials=1,
                           ablation_kinds=("screwdriver",)),
-    "full": SizeDefaults(normal_scenes=20, objects_per_scene=5, demo_trials=10,
-                         demo_counts=(0, 1, 2, 3), demo_kinds=HARD_KINDS, ablation_trials=10,
+    # Table I: 20 x 5 = 100 objects per method; Table II: 20 trials per kind and count.
+    "full": SizeDefaults(normal_scenes=20, objects_per_scene=5, demo_trials=20,
+                         demo_counts=(0, 1, 2, 3, 5), demo_kinds=HARD_KINDS, ablation_trials=10,
                          ablation_kinds=HARD_KINDS),
 }
 
@@ -60,6 +62,8 @@ class BenchConfig:
         placement_error: the scripted operator's placement error (m, std per axis).
         max_attempts: attempts per object (2 = one retry after a re-capture).
         render_width: wrist-camera image width (pixels; height 3/4 of it).
+        rules: the demonstration analysis: ``default`` (with the size and proportion gate),
+            ``paper`` (the paper's rules as written; methods named ``.../paper``) or ``both``.
         quiet: no progress output.
     """
 
@@ -76,6 +80,7 @@ class BenchConfig:
     placement_error: float = 0.003
     max_attempts: int = 2
     render_width: int = 640
+    rules: Rules = "default"
     quiet: bool = False
 
     def __post_init__(self) -> None:

@@ -2,9 +2,14 @@
 through :class:`webteleop.session.TeleopSession` (Initialize, Search, select the object, move the
 gizmo through a few waypoints with the gripper, Save with a label).
 
-It looks at the object as a person's eyes would (its true geometry, to choose where to grasp)
-and places the gizmo with a few millimetres of error. Everything the engine later learns comes
-from what the session recorded: the frame, the selected mask's cloud, the waypoints, the label.
+It looks at the object as a person's eyes would, and this is all the ground truth it reads
+(through :mod:`grasping.bench.scoring`): which detection in the Search result is the object
+(the true segmentation of the view: the person clicks the object they mean), and the object's
+true surface to choose where to grasp it (rim or across the narrow section); it then places the
+gizmo with a few millimetres of error. Everything the engine later learns comes from what the
+session recorded: the frame, the selected mask's cloud, the waypoints, the label. Every
+demonstration of a kind is recorded on the kind's demonstration instance
+(:func:`grasping.bench.runners.demo_instance`) at its own seeded pose.
 """
 
 from __future__ import annotations
@@ -19,9 +24,10 @@ from numpy.typing import NDArray
 from grasping.bench.oracle import MIN_TCP_Z, GeometricGrasp, centre_grasp, rim_grasp
 from grasping.bench.pool import TrialTask
 from grasping.bench.records import TrialRecord
-from grasping.bench.runners import kind_names
+from grasping.bench.runners import demo_instance
+from grasping.bench.scoring import match_masks, object_truth, surface_world
 from grasping.bench.seeding import trial_rng, trial_seed
-from grasping.bench.world import HARD_AREA, World
+from grasping.bench.world import HARD_AREA, World, library_for
 from grasping.demos.trajectory import interp_pose
 from grasping.transforms import make_T, topdown_R
 from robots.xarm6 import constants as C
@@ -67,13 +73,12 @@ def run_demonstration(task: TrialTask) -> TrialRecord:
     stream = f"demonstration/{kind}"
     ts = trial_seed(task.seed, stream, index)
     rng = trial_rng(task.seed, stream, index, "operator")
-    names = kind_names(kind, p.get("objects_dir"))
-    name = names[index % len(names)]
+    name = demo_instance(kind, p.get("objects_dir"))
     folder = demo_dir(Path(p["root"]), kind, index)
     if folder.exists():
         shutil.rmtree(folder)  # a half-written demo of an interrupted run
     cfg = TabletopConfig(objects=(name,), seed=ts, x_range=HARD_AREA[0], y_range=HARD_AREA[1])
-    world = World.build(cfg, p.get("objects_dir"),
+    world = World.build(cfg, library_for(p.get("objects_dir")),
                         width=int(p.get("render_width", 640)))
     info: dict = {"kind": kind, "instance": name, "index": index, "folder": str(folder)}
     try:
@@ -87,13 +92,13 @@ def run_demonstration(task: TrialTask) -> TrialRecord:
         if not dets:
             raise RuntimeError(f"search found nothing: {session.status}")
         # The operator clicks the object they mean (their eyes tell them which one it is).
-        targets, fracs, _ = world.match([np.asarray(d.mask, bool) for d in dets])
+        targets, fracs, _ = match_masks(world, [np.asarray(d.mask, bool) for d in dets])
         mine = [k for k, t in enumerate(targets) if t == 0]
         if not mine:
             raise RuntimeError("the object was not among the detections")
         sel = max(mine, key=lambda k: fracs[k])
         session.select(sel)
-        gg = choose_grasp(kind, world.surface_world(0))
+        gg = choose_grasp(kind, surface_world(world, 0))
         if gg is None:
             raise RuntimeError("no grasp fits the gripper")
         sigma = float(p.get("placement_error", 0.003))
@@ -121,4 +126,4 @@ def run_demonstration(task: TrialTask) -> TrialRecord:
     finally:
         world.close()
     return TrialRecord(task.experiment, task.method, task.seed, task.trial, ts,
-                       world.object_truth(), [], {}, 0.0, time.perf_counter() - t0, info)
+                       object_truth(world), [], {}, 0.0, time.perf_counter() - t0, info)

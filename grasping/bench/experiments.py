@@ -12,12 +12,13 @@ from pathlib import Path
 from grasping.bench.config import ABLATION_INPUTS, BenchConfig
 from grasping.bench.demonstrator import demo_dir, run_demonstration
 from grasping.bench.pool import TrialTask, run_tasks
-from grasping.bench.runners import kind_of, run_hard, run_normal
+from grasping.bench.runners import run_hard, run_normal
 from grasping.bench.store import ResultsStore
-from grasping.bench.world import library_for
+from grasping.bench.world import kind_of, library_for
 from grasping.errors import InvalidInputError
 
-MAX_DEMOS = 3
+TABLE3_DEMOS = 3  # Table III (and ``ours+demos`` in Table I) use this many per kind
+SEEN_DEMOS = 3  # Table II's "tested on the demonstrated instance" column
 
 
 def _common(cfg: BenchConfig) -> dict:
@@ -36,12 +37,25 @@ def demo_kinds(cfg: BenchConfig) -> tuple[str, ...]:
     return tuple(k for k in cfg.defaults.demo_kinds if any(kind_of(n) == k for n in names))
 
 
+def max_demos(cfg: BenchConfig) -> int:
+    return max([TABLE3_DEMOS, *cfg.defaults.demo_counts])
+
+
+def rule_variants(cfg: BenchConfig, method: str) -> list[tuple[str, str]]:
+    """(method name, rules) for an engine method under ``cfg.rules``: the default rules keep
+    the plain name, the paper's get ``/paper``."""
+    rules = ("default", "paper") if cfg.rules == "both" else (cfg.rules,)
+    return [(method if r == "default" else f"{method}/paper", r) for r in rules]
+
+
 def demonstration_tasks(cfg: BenchConfig) -> list[TrialTask]:
-    """``MAX_DEMOS`` demonstrations of every hard kind the run uses."""
+    """``max_demos`` demonstrations of every hard kind the run uses, all on that kind's
+    demonstration instance (:func:`grasping.bench.runners.demo_instance`)."""
     tasks = []
+    n = max_demos(cfg)
     for ki, kind in enumerate(demo_kinds(cfg)):
-        for j in range(MAX_DEMOS):
-            tasks.append(TrialTask("demonstrations", "operator", cfg.seed, ki * MAX_DEMOS + j,
+        for j in range(n):
+            tasks.append(TrialTask("demonstrations", "operator", cfg.seed, ki * 100 + j,
                                    {**_common(cfg), "kind": kind, "index": j,
                                     "root": str(demo_root(cfg)),
                                     "placement_error": cfg.placement_error}))
@@ -58,33 +72,43 @@ def demo_dirs(cfg: BenchConfig, store: ResultsStore, k: int) -> list[str]:
 
 
 def normal_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
-    dirs = demo_dirs(cfg, store, MAX_DEMOS)
+    dirs = demo_dirs(cfg, store, TABLE3_DEMOS)
     tasks = []
     for t in range(cfg.normal_scenes):
         for m in cfg.methods:
             params = {**_common(cfg), "objects_per_scene": cfg.scene_objects,
                       "max_attempts": cfg.max_attempts}
-            if m == "ours+demos":
-                params["demo_dirs"] = dirs
-            tasks.append(TrialTask("normal", m, cfg.seed, t, params))
+            if m != "ours+demos":
+                tasks.append(TrialTask("normal", m, cfg.seed, t, params))
+                continue
+            for name, rules in rule_variants(cfg, m):
+                tasks.append(TrialTask("normal", name, cfg.seed, t,
+                                       {**params, "demo_dirs": dirs, "rules": rules}))
     return tasks
 
 
 def demos_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
     tasks = []
     kinds = demo_kinds(cfg)
-    for k in cfg.defaults.demo_counts:
+    cells = [(k, "transfer") for k in cfg.defaults.demo_counts]
+    if SEEN_DEMOS in cfg.defaults.demo_counts:
+        cells.append((SEEN_DEMOS, "seen"))
+    for k, test_set in cells:
         dirs = demo_dirs(cfg, store, k)
-        for ki, kind in enumerate(kinds):
-            for t in range(cfg.demo_trials):
-                tasks.append(TrialTask("demos", f"demos-{k}", cfg.seed, ki * 1000 + t,
-                                       {**_common(cfg), "kind": kind, "num_demos": k,
-                                        "demo_dirs": dirs}))
+        base = f"demos-{k}" + ("-seen" if test_set == "seen" else "")
+        variants = [(base, "default")] if k == 0 else rule_variants(cfg, base)
+        for name, rules in variants:
+            for ki, kind in enumerate(kinds):
+                for t in range(cfg.demo_trials):
+                    tasks.append(TrialTask("demos", name, cfg.seed, ki * 1000 + t,
+                                           {**_common(cfg), "kind": kind, "num_demos": k,
+                                            "demo_dirs": dirs, "test_set": test_set,
+                                            "rules": rules}))
     return tasks
 
 
 def ablation_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
-    dirs = demo_dirs(cfg, store, MAX_DEMOS)
+    dirs = demo_dirs(cfg, store, TABLE3_DEMOS)
     tasks = []
     kinds = [k for k in demo_kinds(cfg) if k in cfg.defaults.ablation_kinds] or list(
         demo_kinds(cfg))
@@ -92,7 +116,7 @@ def ablation_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
         for ki, kind in enumerate(kinds):
             for t in range(cfg.ablation_trials):
                 tasks.append(TrialTask("ablation", f"ablation-{name}", cfg.seed, ki * 1000 + t,
-                                       {**_common(cfg), "kind": kind, "num_demos": MAX_DEMOS,
+                                       {**_common(cfg), "kind": kind, "num_demos": TABLE3_DEMOS,
                                         "demo_dirs": dirs, "similarity": name,
                                         "cache": str(cfg.cache_dir)}))
     return tasks

@@ -11,22 +11,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from grasping.bench.ablation import box_of_points, crop_from, encoder_path, load_image_encoder
-from grasping.bench.methods import Proposal
+from grasping.bench.methods import Proposals, from_search
 from grasping.bench.world import World
 from grasping.demos.analysis import Adjustment, AnalysisConfig, ObjectView, adjust, similarity_index
-from grasping.demos.engine import start_pose_from_frame
+from grasping.demos.engine import LEARNED_RULES, start_pose_from_frame
 from grasping.demos.geometry import MIN_POINTS
 from grasping.demos.library import DemoLibrary
 from grasping.errors import DemoFormatError
 from grasping.frame import RGBDFrame
 from grasping.perception.detect import detect
+from grasping.search import SearchResult
 from grasping.transforms import transform_points
 
 
 class ImageEngineProposer:
     """``ablation-rgb`` / ``ablation-rgbd`` over the demonstrations of ``library``."""
 
-    def __init__(self, library: DemoLibrary, name: str, weights_dir: Path | None = None) -> None:
+    def __init__(self, library: DemoLibrary, name: str, weights_dir: Path | None = None,
+                 config: AnalysisConfig | None = None) -> None:
         self.encoder = load_image_encoder(encoder_path(name, weights_dir))
         self.demos = library.list()
         crops = []
@@ -37,9 +39,9 @@ class ImageEngineProposer:
             crops.append(crop_from(d.frame, box_of_points(d.frame, d.points_camera),
                                    self.encoder.channels))
         self.lib_emb = self.encoder.embed(np.stack(crops)) if crops else np.zeros((0, 128))
-        self.config = AnalysisConfig()
+        self.config = config or AnalysisConfig()
 
-    def __call__(self, world: World, frame: RGBDFrame) -> tuple[list[Proposal], dict[str, float]]:
+    def __call__(self, world: World, frame: RGBDFrame) -> Proposals:
         t0 = time.perf_counter()
         det = detect(frame)
         t1 = time.perf_counter()
@@ -57,8 +59,8 @@ class ImageEngineProposer:
 
         T_start = start_pose_from_frame(frame)
         by_id = {d.object_id: i for i, d in enumerate(usable)}
-        props = []
-        for d in det.detections:
+        grasps = []
+        for k, d in enumerate(det.detections):
             i = by_id.get(d.object_id)
             if i is None or not len(self.demos):
                 adj = Adjustment(d.object_id, d.initial_grasp, None,
@@ -69,11 +71,19 @@ class ImageEngineProposer:
                                                                 d.points_camera),
                                   T_start, d.initial_grasp, d.mask, frame)
                 adj = adjust(view, matches, self.config, reach)
-            props.append(Proposal(d.mask, adj.grasp, None if adj.grasp else adj.rule,
-                                  info={"rule": adj.rule, "label": adj.label,
-                                        "similarity": adj.similarity}))
+            if adj.grasp is not None:  # as grasping.search.engine_searcher lists them
+                g = adj.grasp.with_(object_id=k, info={**adj.grasp.info, "rule": adj.rule,
+                                                       "label": adj.label,
+                                                       "similarity": adj.similarity})
+                if adj.rule in LEARNED_RULES and adj.waypoints is not None:
+                    g = g.with_(waypoints=adj.waypoints)
+                grasps.append(g)
+            if d.initial_grasp is not None and (adj.grasp is None
+                                                or adj.grasp.provenance != "initial"):
+                grasps.append(d.initial_grasp.with_(object_id=k))
         t3 = time.perf_counter()
         tt = det.timings
-        return props, {"segmentation": tt.get("segmentation", 0.0),
-                       "grasp": (t1 - t0) - tt.get("segmentation", 0.0) + (t3 - t2),
-                       "encoder": t2 - t1}
+        return from_search(SearchResult(list(det.detections), grasps, det.reason),
+                           {"segmentation": tt.get("segmentation", 0.0),
+                            "grasp": (t1 - t0) - tt.get("segmentation", 0.0) + (t3 - t2),
+                            "encoder": t2 - t1})

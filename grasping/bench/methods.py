@@ -1,7 +1,16 @@
-"""The methods a trial compares: ``ours`` (the initial grasp), ``ours+demos`` (the grasp engine
-over the demonstration library), and the baselines ``centroid`` (top-down at the mask centroid,
-yaw 0) and ``oracle-topdown`` (the best top-down grasp from the true object pose: an upper
-reference that reads ground truth, named as such)."""
+"""The methods a trial compares, each a function ``(world, frame) -> Proposals``: the grasps to
+execute *in the order to execute them*, decided by the method alone.
+
+- ``ours``: the operator app's Search without demonstrations (:func:`grasping.search.
+  detect_searcher`: segmentation, key points, the initial 4-DoF grasp), ranked as Execute ranks
+  them (:meth:`grasping.search.SearchResult.ranked`).
+- ``ours+demos``: the app's Search with the grasp engine over the demonstration library
+  (:func:`grasping.search.engine_searcher`), same ranking; a learned grasp carries its
+  demonstrated approach, which the pick runs.
+- ``centroid``: the same segmentation; top-down at each mask's 3-D centroid, yaw 0.
+- ``oracle-topdown``: the best top-down grasp from each object's true pose and shape: an upper
+  reference that reads ground truth, named as such.
+"""
 
 from __future__ import annotations
 
@@ -17,28 +26,37 @@ from grasping.bench.world import World
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
 from grasping.perception.detect import detect
+from grasping.search import Searcher, SearchResult, detect_searcher, rank_for_execution
 from grasping.transforms import make_T, topdown_R, transform_points
 from robots.xarm6 import constants as C
 
 
 @dataclass
 class Proposal:
-    """One object a method wants to grasp.
+    """One grasp a method wants executed.
 
     Attributes:
-        mask: (H, W) its detection mask (None for the oracle, which reads no image).
-        grasp: the grasp to execute, or None (then ``rejection`` says why).
-        target: ground-truth object index when the method knows it (oracle only), else -1.
+        grasp: the grasp (its ``object_id`` indexes the method's detections).
+        mask: (H, W) the detection's mask (None for the oracle, which reads no image).
+        target: the true object index when the method knows it (the oracle only), else -1.
     """
 
+    grasp: Grasp
     mask: NDArray[np.bool_] | None
-    grasp: Grasp | None
-    rejection: str | None = None
     target: int = -1
-    info: dict = field(default_factory=dict)
 
 
-Proposer = Callable[[World, RGBDFrame], tuple[list[Proposal], dict[str, float]]]
+@dataclass
+class Proposals:
+    """A method's answer for one frame: grasps in execution order, the masks of detections it
+    proposed nothing for (with why: for the record), and stage timings (s)."""
+
+    ranked: list[Proposal]
+    without_grasp: list[tuple[NDArray[np.bool_] | None, str]] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+Method = Callable[[World, RGBDFrame], Proposals]
 
 
 def _detection_timings(t: dict[str, float]) -> dict[str, float]:
@@ -46,22 +64,46 @@ def _detection_timings(t: dict[str, float]) -> dict[str, float]:
             "grasp": t.get("keypoints", 0.0) + t.get("pose", 0.0)}
 
 
-def propose_ours(world: World, frame: RGBDFrame) -> tuple[list[Proposal], dict[str, float]]:
-    """The paper's grasp pose control: segmentation, key points, initial 4-DoF grasp."""
-    res = detect(frame)
-    props = [Proposal(d.mask, d.initial_grasp, d.rejection) for d in res.detections]
-    return props, _detection_timings(res.timings)
+def from_search(res: SearchResult, timings: dict[str, float]) -> Proposals:
+    """The product's Search result as the benchmark executes it: :meth:`SearchResult.ranked`."""
+    dets = res.detections
+    ranked = [Proposal(g, np.asarray(dets[g.object_id].mask, bool)) for g in res.ranked()
+              if 0 <= g.object_id < len(dets)]
+    with_grasp = {p.grasp.object_id for p in ranked}
+    rest = [(np.asarray(d.mask, bool), str(getattr(d, "rejection", None) or "no grasp"))
+            for i, d in enumerate(dets) if i not in with_grasp]
+    return Proposals(ranked, rest, timings)
 
 
-def propose_centroid(world: World, frame: RGBDFrame) -> tuple[list[Proposal], dict[str, float]]:
+class SearchMethod:
+    """A method that is one of the app's searchers (``ours``, ``ours+demos``)."""
+
+    def __init__(self, searcher: Searcher, engine: bool = False) -> None:
+        self.searcher = searcher
+        self.engine = engine
+
+    def __call__(self, world: World, frame: RGBDFrame) -> Proposals:
+        res = self.searcher(frame, world.arm.get_state().q)
+        t = res.timings
+        if not self.engine:
+            return from_search(res, _detection_timings(t))
+        timings = {"segmentation": t.get("detection_segmentation", 0.0),
+                   "grasp": t.get("detection", 0.0) - t.get("detection_segmentation", 0.0)
+                   + t.get("analysis", 0.0),
+                   "encoder": t.get("embed", 0.0) + t.get("similarity", 0.0)
+                   + t.get("library", 0.0)}
+        return from_search(res, timings)
+
+
+def propose_centroid(world: World, frame: RGBDFrame) -> Proposals:
     """Same segmentation; a top-down grasp at the mask's 3-D centroid, yaw 0, the initial
-    grasp's depth rule (top minus finger depth) and the full opening."""
+    grasp's depth rule (top minus finger depth) and the full opening; ranked by mask score."""
     res = detect(frame)
     t0 = time.perf_counter()
-    props = []
-    for d in res.detections:
+    grasps, masks, rest = [], {}, []
+    for i, d in enumerate(res.detections):
         if len(d.points_camera) < 10:
-            props.append(Proposal(d.mask, None, "too few points"))
+            rest.append((np.asarray(d.mask, bool), "too few points"))
             continue
         pts = transform_points(frame.T_world_camera, d.points_camera)
         c = pts.mean(axis=0)
@@ -69,47 +111,33 @@ def propose_centroid(world: World, frame: RGBDFrame) -> tuple[list[Proposal], di
         z = d.initial_grasp.position[2] if d.initial_grasp is not None else max(
             MIN_TCP_Z, top - 0.03)
         T = make_T(topdown_R(0.0), [c[0], c[1], z])
-        props.append(Proposal(d.mask, Grasp(T, C.GRIPPER_STROKE, d.score, d.object_id,
-                                            "centroid")))
+        grasps.append(Grasp(T, C.GRIPPER_STROKE, d.score, i, "centroid"))
+        masks[i] = np.asarray(d.mask, bool)
+    ranked = [Proposal(g, masks[g.object_id]) for g in rank_for_execution(grasps)]
     timings = _detection_timings(res.timings)
     timings["grasp"] = time.perf_counter() - t0
-    return props, timings
+    return Proposals(ranked, rest, timings)
 
 
-def propose_oracle(world: World, frame: RGBDFrame) -> tuple[list[Proposal], dict[str, float]]:
+def propose_oracle(world: World, frame: RGBDFrame) -> Proposals:
     """Ground-truth pose and shape of every object still on the table: its best top-down
     grasp (an upper reference; reads the simulator's state)."""
+    from grasping.bench.scoring import on_table, surface_world
+
     t0 = time.perf_counter()
-    props = []
+    ranked = []
     for i in range(len(world.scene.object_names)):
-        if not world.on_table(i):
+        if not on_table(world, i):
             continue
-        gg = best_topdown(world.surface_world(i))
-        props.append(Proposal(None, None if gg is None else gg.grasp("oracle-topdown", i),
-                              None if gg is not None else "no top-down grasp fits", target=i))
-    return props, {"grasp": time.perf_counter() - t0}
+        gg = best_topdown(surface_world(world, i))
+        if gg is not None:
+            ranked.append(Proposal(gg.grasp("oracle-topdown", i), None, target=i))
+    return Proposals(ranked, [], {"grasp": time.perf_counter() - t0})
 
 
-class EngineProposer:
-    """``ours+demos``: :class:`grasping.demos.engine.GraspEngine` over a demonstration library
-    (built once per process and reused across trials)."""
-
-    def __init__(self, engine) -> None:  # noqa: ANN001 - GraspEngine, imported lazily
-        self.engine = engine
-
-    def __call__(self, world: World, frame: RGBDFrame) -> tuple[list[Proposal], dict[str, float]]:
-        res = self.engine.propose(frame, q_start=world.q_detection)
-        t = res.timings
-        timings = {"segmentation": t.get("detection_segmentation", 0.0),
-                   "grasp": t.get("detection", 0.0) - t.get("detection_segmentation", 0.0)
-                   + t.get("analysis", 0.0),
-                   "encoder": t.get("embed", 0.0) + t.get("similarity", 0.0)
-                   + t.get("library", 0.0)}
-        props = [Proposal(o.detection.mask, o.grasp, None if o.grasp is not None else o.rule,
-                          info={"rule": o.rule, "label": o.label, "similarity": o.similarity})
-                 for o in res.objects]
-        return props, timings
+def ours() -> Method:
+    return SearchMethod(detect_searcher())
 
 
-BASELINES: dict[str, Proposer] = {"ours": propose_ours, "centroid": propose_centroid,
-                                  "oracle-topdown": propose_oracle}
+BASELINES: dict[str, Callable[[], Method]] = {
+    "ours": ours, "centroid": lambda: propose_centroid, "oracle-topdown": lambda: propose_oracle}

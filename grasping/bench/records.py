@@ -75,8 +75,8 @@ class AttemptRecord:
             raise InvalidInputError(
                 f"attempt on {self.object_name!r}: success={self.success} but failure="
                 f"{self.failure!r}")
-        if self.attempt not in (1, 2):
-            raise InvalidInputError(f"attempt must be 1 or 2, got {self.attempt}")
+        if self.attempt < 1:
+            raise InvalidInputError(f"attempt must be >= 1, got {self.attempt}")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> AttemptRecord:

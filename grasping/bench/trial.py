@@ -1,14 +1,30 @@
-"""The pick loop of one trial: capture at the detection pose, propose, execute every grasp;
-then (object-centric) re-capture and retry every object not picked yet."""
+"""The pick loop of one trial, deciding exactly as the product does.
+
+One pass = capture at the detection pose, ask the method for its grasps, execute them in the
+method's order through the product's pick (:func:`grasping.bench.execute.run_attempt`). After a
+pick that the *gripper* reports as holding something (what a real cell knows), the scene has
+changed: the loop re-captures and asks again, skipping grasps within ``SAME_SPOT`` of a spot
+already tried in this pass (the method's own positions, no ground truth). ``max_attempts`` passes
+(2: one retry of whatever is still proposed after a re-capture). Ground truth is read only by
+the :class:`~grasping.bench.scoring.Scorer`, after each attempt, to say which object it was aimed
+at and whether that object was lifted and held; a grasp on a fragment of an object is an attempt
+on that object, a grasp on no object an attempt on none.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from grasping.bench.execute import ExecConfig, execute_grasp
-from grasping.bench.methods import Proposal, Proposer
+import numpy as np
+
+from grasping.bench.execute import run_attempt
+from grasping.bench.methods import Method, Proposal, Proposals
 from grasping.bench.records import AttemptRecord
-from grasping.bench.world import MATCH_MIN_FRACTION, World
+from grasping.bench.scoring import MATCH_MIN_FRACTION, Scorer
+from grasping.bench.world import World
+
+SAME_SPOT = 0.03  # m: within one pass a grasp this close to one already tried is not repeated
+MAX_ATTEMPTS_PER_PASS = 20  # a runaway guard (a method proposing ever new spots)
 
 
 @dataclass
@@ -19,86 +35,64 @@ class SceneResult:
     captures: list[dict[str, float]] = field(default_factory=list)
 
 
-def _targets(world: World, props: list[Proposal]) -> tuple[list[int], list[float], set[int]]:
-    masks = [p.mask for p in props if p.mask is not None]
-    if len(masks) != len(props):  # the oracle names its targets itself
-        visible = {p.target for p in props if p.target >= 0}
-        return [p.target for p in props], [1.0] * len(props), visible
-    return world.match(masks)
-
-
-def run_scene(world: World, proposer: Proposer, max_attempts: int = 2,
-              exec_config: ExecConfig | None = None,
-              only: set[int] | None = None) -> SceneResult:
+def run_scene(world: World, method: Method, max_attempts: int = 2,
+              top_only: bool = False) -> SceneResult:
     """Run the pick loop on ``world``.
 
     Args:
         world: the built scene (arm at the detection pose).
-        proposer: the method (see :mod:`grasping.bench.methods`).
-        max_attempts: passes (1: one picture, one attempt per detected object; 2: a re-capture
-            and a retry of every object not picked).
-        only: the objects that count (indices); others are distractors and not attempted.
+        method: see :mod:`grasping.bench.methods`.
+        max_attempts: passes (1: one picture and what it proposes; 2: a re-capture and a retry).
+        top_only: execute only the method's top-ranked grasp of the first picture (Tables II and
+            III: one attempt per trial).
     """
-    names = world.scene.object_names
-    types = world.scene.object_types
-    lib = world.scene.library
-    n = len(names)
-    counted = set(range(n)) if only is None else set(only)
-    tries = [0] * n
-    picked: set[int] = set()
-    seen: dict[int, str] = {}  # object -> why it had no grasp ("no_grasp" / "merged")
+    scene = world.scene
+    names, types, lib = scene.object_names, scene.object_types, scene.library
+    scorer = Scorer(world)
+    tries = [0] * len(names)
     out = SceneResult()
+    seen_without: dict[int, str] = {}  # object -> why a detection of it had no grasp (record)
 
-    def category(i: int) -> str:
-        return lib.get(types[i]).category
-
-    for _ in range(max_attempts):
-        left = [i for i in counted if i not in picked and tries[i] < max_attempts
-                and world.on_table(i)]
-        if not left:
-            break
+    def capture() -> Proposals:
         frame, t_cap = world.capture()
-        props, timings = proposer(world, frame)
-        out.captures.append({"capture": t_cap, **timings})
-        targets, fracs, _visible = _targets(world, props)
-        def score(k: int) -> float:
-            g = props[k].grasp
-            return -1.0 if g is None else g.score
+        scorer.on_capture()
+        props = method(world, frame)
+        out.captures.append({"capture": t_cap, **props.timings})
+        for mask, _why in props.without_grasp:
+            t, _ = scorer.attribute(mask)
+            if t >= 0:
+                seen_without.setdefault(t, "no_grasp")
+        return props
 
-        order = sorted(range(len(props)), key=lambda k: -score(k))
-        done_now: set[int] = set()
-        for k in order:
-            p, tgt, frac = props[k], targets[k], fracs[k]
-            if tgt >= 0 and (tgt not in counted or tgt in picked or tgt in done_now
-                             or tries[tgt] >= max_attempts or not world.on_table(tgt)):
-                continue
-            if tgt >= 0 and frac < MATCH_MIN_FRACTION:
-                seen.setdefault(tgt, "merged")
-            if p.grasp is None:
-                if tgt >= 0:
-                    seen[tgt] = "no_grasp"
-                continue
-            if tgt < 0 and only is not None:
-                continue
-            oc = execute_grasp(world.arm, world.scene, world.planner, p.grasp, tgt,
-                               world.q_detection, exec_config)
-            obj = tgt if tgt >= 0 else oc.picked
+    for _ in range(1 if top_only else max_attempts):
+        queue: list[Proposal] = capture().ranked
+        if top_only:
+            queue = queue[:1]
+        tried: list[np.ndarray] = []
+        while queue and len(tried) < MAX_ATTEMPTS_PER_PASS:
+            p = queue.pop(0)
+            tried.append(p.grasp.position)
+            oc = run_attempt(world, p, scorer)
+            obj = oc.target
             if obj >= 0:
                 tries[obj] += 1
-                done_now.add(obj)
-            if oc.picked >= 0:
-                picked.add(oc.picked)
-            failure = oc.failure
-            if failure == "none" and obj < 0:
-                failure = "wrong_object"
+            info = {"match_fraction": oc.match_fraction, **oc.info,
+                    "rule": p.grasp.info.get("rule", p.grasp.provenance)}
+            if obj >= 0 and oc.match_fraction < MATCH_MIN_FRACTION:
+                info["merged"] = True
             out.attempts.append(AttemptRecord(
-                names[obj] if obj >= 0 else "", category(obj) if obj >= 0 else "",
-                min(max(tries[obj], 1), 2) if obj >= 0 else 1, True, failure == "none", failure,
+                names[obj] if obj >= 0 else "", lib.get(types[obj]).category if obj >= 0 else "",
+                max(tries[obj], 1) if obj >= 0 else 1, True, oc.success, oc.failure,
                 p.grasp.to_dict(), names[oc.picked] if oc.picked >= 0 else "", oc.lift_height,
-                {"planning": oc.planning, "execution": oc.execution}, oc.sim_time,
-                {"match_fraction": frac, **oc.info, **p.info}))
-    for i in sorted(counted):
+                {"planning": oc.planning, "execution": oc.execution}, oc.sim_time, info))
+            if top_only:
+                break
+            if info.get("pick", {}).get("outcome") == "held":  # the scene changed: look again
+                queue = [q for q in capture().ranked
+                         if all(np.linalg.norm(q.grasp.position - t) > SAME_SPOT for t in tried)]
+    for i in range(len(names)):
         if tries[i] == 0:
-            why = seen.get(i, "not_detected")
-            out.attempts.append(AttemptRecord(names[i], category(i), 1, False, False, why))
+            why = seen_without.get(i, "not_detected")
+            out.attempts.append(AttemptRecord(names[i], lib.get(types[i]).category, 1, False,
+                                              False, why))
     return out

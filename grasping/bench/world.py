@@ -1,5 +1,6 @@
 """One benchmark world: a seeded tabletop scene, the twin arm at the detection pose, the wrist
-camera, the planner; plus ground-truth helpers for scoring (detection <-> object matching)."""
+camera and the pick planner. Ground truth about the scene is read only by
+:mod:`grasping.bench.scoring` (and the oracle and the scripted demonstrator)."""
 
 from __future__ import annotations
 
@@ -20,12 +21,20 @@ from scenes.cameras import WristCamera
 from scenes.library import ObjectLibrary
 from scenes.tabletop import TabletopConfig, TabletopScene
 
-MATCH_MIN_FRACTION = 0.5  # a detection belongs to the object covering most of its mask ...
-MIN_VISIBLE_PIXELS = 30  # ... and an object counts as visible with this many pixels
 # Where objects are placed (world x, y ranges, m): inside the wrist camera's view from the
 # detection pose (x 0.22..0.58, y -0.23..0.23 on the table), so "one picture" sees them all.
 SCENE_AREA = ((0.28, 0.52), (-0.17, 0.17))
 HARD_AREA = ((0.33, 0.47), (-0.12, 0.12))  # one (possibly wide) object: plates stay in view
+HARD_KINDS = ("screwdriver", "mustard_bottle", "plate", "bowl", "screw")
+TRANSFER_SCALES = (0.8, 1.25)  # Table II's scaled instances of a demonstrated mesh
+
+
+def kind_of(name: str) -> str | None:
+    """The hard kind of an object type name, or None (``screw`` never matches ``screwdriver``)."""
+    for k in HARD_KINDS:
+        if k in name:
+            return k
+    return None
 
 
 @lru_cache(maxsize=4)
@@ -34,6 +43,15 @@ def library_for(objects_dir: str | None) -> ObjectLibrary:
     if objects_dir is None:
         return ObjectLibrary.default()
     return ObjectLibrary.from_folder(Path(objects_dir))
+
+
+@lru_cache(maxsize=4)
+def hard_library_for(objects_dir: str | None) -> ObjectLibrary:
+    """:func:`library_for` plus scaled instances (x0.8, x1.25) of every hard-kind type, for
+    Table II's never-demonstrated instances."""
+    base = library_for(objects_dir)
+    extra = [base.get(n).scaled(f) for n in base.names() if kind_of(n) for f in TRANSFER_SCALES]
+    return base.merged(ObjectLibrary(extra))
 
 
 @lru_cache(maxsize=1)
@@ -57,10 +75,10 @@ class World:
     q_detection: NDArray[np.float64]
 
     @classmethod
-    def build(cls, config: TabletopConfig, objects_dir: str | None = None, noise: bool = True,
+    def build(cls, config: TabletopConfig, library: ObjectLibrary, noise: bool = True,
               width: int = 640) -> World:
         os.environ.setdefault("MUJOCO_GL", "egl")
-        scene = TabletopScene.build(config, library_for(objects_dir))
+        scene = TabletopScene.build(config, library)
         kin = _kinematics()
         arm = MujocoArm(scene.model, scene.data, kinematics=kin)
         arm.connect()
@@ -88,52 +106,3 @@ class World:
 
     def close(self) -> None:
         self.camera.close()
-
-    # --- ground truth: scoring only ----------------------------------------------------
-    def object_truth(self) -> list[dict]:
-        """Name, type, category, position and orientation of every object (for the record)."""
-        poses = self.scene.object_poses()
-        lib = self.scene.library
-        out = []
-        for name, typ in zip(self.scene.object_names, self.scene.object_types):
-            T = poses[name]
-            from grasping.transforms import R_to_quat_wxyz
-
-            out.append({"name": name, "type": typ, "category": lib.get(typ).category,
-                        "position": np.round(T[:3, 3], 4).tolist(),
-                        "quat_wxyz": np.round(R_to_quat_wxyz(T[:3, :3]), 4).tolist()})
-        return out
-
-    def match(self, masks: list[NDArray[np.bool_]]) -> tuple[list[int], list[float], set[int]]:
-        """Ground-truth object of each detection mask (-1: none), the fraction of the mask it
-        covers, and the set of objects visible in the current view. Scoring only."""
-        seg = self.camera.segmentation()
-        n = len(self.scene.object_names)
-        visible = {i for i in range(n) if int((seg == i).sum()) >= MIN_VISIBLE_PIXELS}
-        out, frac = [], []
-        for m in masks:
-            ids = seg[m]
-            ids = ids[ids >= 0]
-            if len(ids) == 0:
-                out.append(-1)
-                frac.append(0.0)
-                continue
-            counts = np.bincount(ids, minlength=n)
-            best = int(counts.argmax())
-            out.append(best)
-            frac.append(float(counts[best] / max(int(m.sum()), 1)))
-        return out, frac, visible
-
-    def surface_world(self, index: int, n: int = 3000) -> NDArray[np.float64]:
-        """(n, 3) points on object ``index``'s surface at its true pose. Scoring / oracle only."""
-        name = self.scene.object_names[index]
-        T = self.scene.object_poses()[name]
-        pts = self.scene.library.get(self.scene.object_types[index]).sample_surface(n)
-        return pts @ T[:3, :3].T + T[:3, 3]
-
-    def on_table(self, index: int) -> bool:
-        """Whether object ``index`` is still on the table (not picked and parked, not fallen
-        off): within the table's footprint, not below its top."""
-        p = self.scene.object_positions()[index]
-        hx, hy = self.scene.config.table_half
-        return bool(abs(p[0] - 0.35) <= hx and abs(p[1]) <= hy and -0.05 < p[2] < 0.6)

@@ -36,6 +36,9 @@ from grasping.grasp import Grasp
 from grasping.transforms import inv_T, transform_points
 from robots.xarm6 import constants as C
 
+# Rules whose grasp carries the demonstration's approach shape (``Grasp.waypoints``).
+LEARNED_RULES = ("pseudo", "demonstrated", "orientation-only")
+
 
 class Encoder(Protocol):
     """What the engine needs of an encoder (:class:`grasping.encoder.api.PointCloudEncoder`)."""
@@ -220,7 +223,10 @@ class GraspEngine:
                 pts_world = transform_points(frame.T_world_camera, d.points_camera)
                 view = ObjectView(d.object_id, pts_world, T_start, d.initial_grasp, d.mask, frame)
                 adj = adjust(view, matches, self.config.analysis, reach)
-            objects.append(ObjectResult(d, adj.grasp, adj.waypoints, adj.rule, adj.label,
+            grasp = adj.grasp
+            if grasp is not None and adj.rule in LEARNED_RULES and adj.waypoints is not None:
+                grasp = grasp.with_(waypoints=adj.waypoints)  # the pick runs the shaped approach
+            objects.append(ObjectResult(d, grasp, adj.waypoints, adj.rule, adj.label,
                                         adj.similarity,
                                         {k: m.similarity for k, m in matches.items()},
                                         adj.candidates))

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
 
@@ -86,35 +88,37 @@ def capture_detection_frame(seed: int, num_objects: int, *, noise: bool = True) 
         cap.close()
 
 
-def execute_topdown(cap: DetectionCapture, grasp: Grasp, lift: float = 0.15,
-                    hold_s: float = 2.0, object_index: int | None = None) -> float:
-    """Execute a 4-DoF grasp on the twin with real contact physics: open to the grasp's
-    width (+1 cm), go to the pre-grasp, descend, close with full force, lift ``lift`` m back
-    along the approach and hold ``hold_s`` seconds.
+def execute_topdown(cap: DetectionCapture, grasp: Grasp,
+                    object_index: int | None = None) -> float:
+    """Execute ``grasp`` on the twin through the product's pick
+    (:func:`grasping.planning.pick.execute_pick`: pre-grasp, descend, close, lift, 2 s hold,
+    retreat to the detection pose) with real contact physics.
 
     Args:
         cap: the scene at the detection pose.
         grasp: the grasp to execute.
-        lift: how far to lift (m).
-        hold_s: simulated seconds to hold before measuring.
         object_index: the object to measure (ground truth, for scoring); None = the highest.
 
     Returns:
-        How far the object rose (m) (for scoring only: ground truth object positions).
+        How far the object had risen (m) at the end of the hold (for scoring only: ground truth
+        object positions).
 
     Raises:
-        TeleograspError: a motion was refused (unreachable, outside the workspace).
+        TeleograspError: the pick could not be planned (unreachable, outside the workspace).
     """
-    from robots.xarm6 import constants as C
+    from grasping.planning.pick import execute_pick
+    from grasping.planning.planner import GraspPlanner
 
     arm: Any = cap.arm
     scene: Any = cap.scene
     z0 = scene.object_positions()[:, 2].copy()
-    arm.set_gripper(min(C.GRIPPER_STROKE, grasp.width + 0.01))
-    arm.move_cartesian([grasp.pregrasp(lift)])
-    arm.move_cartesian([grasp.T_world_tcp], speed=0.1)
-    arm.set_gripper(0.0)
-    arm.move_cartesian([grasp.pregrasp(lift)], speed=0.1)
-    arm.step(int(hold_s / scene.model.opt.timestep))
-    rise = scene.object_positions()[:, 2] - z0
-    return float(rise.max() if object_index is None else rise[object_index])
+    plan = GraspPlanner(arm.kin).plan_pick(grasp, arm.get_state().q)
+    rise = {"m": np.zeros_like(z0)}
+
+    def at_stage(stage: str) -> None:
+        if stage == "held":
+            rise["m"] = scene.object_positions()[:, 2] - z0
+
+    execute_pick(arm, plan, on_stage=at_stage)
+    r = rise["m"]
+    return float(r.max() if object_index is None else r[object_index])

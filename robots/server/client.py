@@ -24,6 +24,7 @@ from robots.arm import Arm, ArmState, GripperState
 from robots.camera import Camera
 from robots.server import codec
 from robots.server.transport import check_endpoint, open_session, request, robot_key
+from robots.trajectory import JointTrajectory
 
 
 class _RobotLink:
@@ -113,6 +114,15 @@ class RemoteArm(Arm):
             raise InvalidInputError(f"waypoints must be (N, 4, 4), got {wps.shape}")
         self._link.call("move_cartesian", self.motion_timeout, {"speed": speed},
                         {"waypoints": wps})
+
+    def follow_trajectory(self, trajectory: JointTrajectory) -> None:
+        t = trajectory
+        self._link.call("follow_trajectory", max(self.motion_timeout, t.duration + 10.0),
+                        {"stops": list(t.stops)}, {"q_knots": t.q_knots, "u_knots": t.u_knots})
+
+    def hold(self, duration: float) -> None:
+        self._link.call("hold", max(self.motion_timeout, float(duration) + 10.0),
+                        {"duration": float(duration)})
 
     def set_gripper(self, width: float, force: float | None = None) -> GripperState:
         g = self._link.call("set_gripper", self.motion_timeout,

@@ -27,6 +27,7 @@ from grasping.frame import RGBDFrame
 from robots.arm import Arm
 from robots.server import codec
 from robots.server.transport import Queryables, open_session, robot_key
+from robots.trajectory import JointTrajectory
 
 log = logging.getLogger(__name__)
 
@@ -98,6 +99,8 @@ class RobotServer:
         q.serve(self.key("cmd/move_to_joints"), self._move_to_joints, lane="motion")
         q.serve(self.key("cmd/move_cartesian"), self._move_cartesian, lane="motion")
         q.serve(self.key("cmd/set_gripper"), self._set_gripper, lane="motion")
+        q.serve(self.key("cmd/follow_trajectory"), self._follow_trajectory, lane="motion")
+        q.serve(self.key("cmd/hold"), self._hold, lane="motion")
         self._stop.clear()
         loops: list[tuple[Any, float]] = [(self._publish_state, cfg.state_hz)]
         if self.cameras and cfg.frame_hz > 0:
@@ -199,6 +202,21 @@ class RobotServer:
         if wps.ndim != 3 or wps.shape[1:] != (4, 4):
             raise InvalidInputError(f"waypoints must be (N, 4, 4), got {wps.shape}")
         self.arm.move_cartesian(list(wps), header.get("speed"))
+        return self._state_reply()
+
+    def _follow_trajectory(self, header: dict, arrays: dict) -> bytes:
+        if "q_knots" not in arrays or "u_knots" not in arrays or "stops" not in header:
+            raise InvalidInputError("follow_trajectory needs 'q_knots', 'u_knots' and 'stops'")
+        self.arm.follow_trajectory(JointTrajectory.from_dict(
+            {"q_knots": arrays["q_knots"], "u_knots": arrays["u_knots"],
+             "stops": header["stops"]}))
+        return self._state_reply()
+
+    def _hold(self, header: dict, arrays: dict) -> bytes:
+        d = header.get("duration")
+        if not isinstance(d, (int, float)) or not 0.0 <= float(d) <= 60.0:
+            raise InvalidInputError(f"hold needs 'duration' in [0, 60] s, got {d!r}")
+        self.arm.hold(float(d))
         return self._state_reply()
 
     def _set_gripper(self, header: dict, arrays: dict) -> bytes:

@@ -1,8 +1,9 @@
 """``teleograsp-twin``: run the MuJoCo twin headless and render it to PNG files.
 
 Loads the bare robot scene plus a few seeded primitive objects, moves home -> detection pose,
-renders the wrist camera and a free camera, runs one scripted top-down grasp of the object
-nearest the table centre, and prints the simulation speed (simulated s per wall s).
+renders the wrist camera and a free camera, picks the first object with a top-down grasp through
+the product's pick (:func:`grasping.planning.pick.execute_pick`: pre-grasp, descend, close, lift,
+hold, retreat), says whether it held, and prints the simulation speed (simulated s per wall s).
 
     teleograsp-twin --out twin_out --objects 5
 """
@@ -23,7 +24,6 @@ import numpy as np  # noqa: E402
 import tyro  # noqa: E402
 
 from grasping.transforms import make_T, topdown_R  # noqa: E402
-from robots.xarm6 import constants as C  # noqa: E402
 from robots.xarm6 import model as M  # noqa: E402
 from robots.xarm6.twin import MujocoArm, detection_pose_joints  # noqa: E402
 
@@ -98,25 +98,34 @@ def main(config: TwinCliConfig | None = None) -> None:
     cv2.imwrite(str(cfg.out / "free_camera.png"), cv2.cvtColor(free.render(), cv2.COLOR_RGB2BGR))
     print(f"wrist camera render: {t_render * 1000:.1f} ms; images in {cfg.out}")
     if cfg.grasp and cfg.objects > 0:
+        from grasping.grasp import Grasp
+        from grasping.planning.pick import execute_pick
+        from grasping.planning.planner import GraspPlanner
+
         obj = data.body("obj0")
         z0 = float(obj.xpos[2])
         sim0, wall0 = arm.sim_time, arm.wall_time
-        T_grasp = make_T(topdown_R(0.0), [obj.xpos[0], obj.xpos[1], max(z0, 0.004)])
-        T_pre = T_grasp.copy()
-        T_pre[2, 3] += C.PREGRASP_DISTANCE
-        arm.move_cartesian([T_pre, T_grasp], speed=0.5)
-        state = arm.close_gripper()
-        T_lift = T_grasp.copy()
-        T_lift[2, 3] += 0.10
-        arm.move_cartesian([T_lift], speed=0.3)
-        arm.step(int(2.0 / model.opt.timestep))
-        held = float(obj.xpos[2]) - z0 > 0.095
+        # Across the object's short side: its body x axis (boxes are 0.8x narrower along y).
+        R = obj.xmat.reshape(3, 3)
+        yaw = float(np.arctan2(R[1, 1], R[0, 1]))
+        T_grasp = make_T(topdown_R(yaw), [obj.xpos[0], obj.xpos[1], max(z0, 0.004)])
+        size = model.geom("obj0").size
+        width = 2.0 * float(min(size[0], size[1]))  # the short side (a box's y)
+        grasp = Grasp(T_grasp, width, provenance="manual")
+        plan = GraspPlanner(arm.kin).plan_pick(grasp, arm.get_state().q)
+        held_at = {}
+
+        def at_stage(stage: str) -> None:  # where the object is once the hold is over
+            if stage == "held":
+                held_at["rise"] = float(obj.xpos[2]) - z0
+
+        result = execute_pick(arm, plan, on_stage=at_stage)
         free.update_scene(data, camera=cam)
         cv2.imwrite(str(cfg.out / "free_camera_grasp.png"),
                     cv2.cvtColor(free.render(), cv2.COLOR_RGB2BGR))
         g_speed = (arm.sim_time - sim0) / (arm.wall_time - wall0)
-        print(f"grasp of obj0: width {state.width * 1000:.1f} mm, force {state.force:.1f} N, "
-              f"{'held' if held else 'NOT held'} after lift + 2 s; "
+        print(f"grasp of obj0: {result.describe()}; the object rose "
+              f"{held_at.get('rise', 0.0) * 1000:.0f} mm by the end of the 2 s hold; "
               f"{g_speed:.1f} sim s / wall s with {cfg.objects} objects")
     wall = time.perf_counter() - t0
     print(f"simulated {arm.sim_time:.2f} s in {wall:.2f} s wall: {arm.sim_time / wall:.1f}x "

@@ -29,12 +29,13 @@ from grasping.errors import ArmError, InvalidInputError, NotConnectedError
 from grasping.transforms import check_transform, inv_T, make_T, topdown_R
 from robots.arm import Arm, ArmState, GripperState
 from robots.safety import DEFAULT_WORKSPACE, Workspace
+from robots.trajectory import JointTrajectory, time_parameterize
 from robots.xarm6 import constants as C
 from robots.xarm6 import model as M
 from robots.xarm6.cartesian import plan_cartesian_path
 from robots.xarm6.kinematics import XArm6Kinematics, check_joint_limits
-from robots.xarm6.trajectory import JointTrajectory, time_parameterize
 
+START_TOLERANCE = 0.03  # rad, largest gap between the arm and a trajectory's first knot
 StepCallback = Callable[[mujoco.MjModel, mujoco.MjData], None]
 
 
@@ -292,6 +293,47 @@ class MujocoArm(Arm):
         part of it is unreachable or outside the workspace."""
         traj = self.plan_cartesian(waypoints, speed)
         self._run(traj)
+
+    def follow_trajectory(self, trajectory: JointTrajectory) -> None:
+        """Track ``trajectory`` with real physics (see :meth:`Arm.follow_trajectory`).
+
+        Raises:
+            InvalidInputError: it does not start at the current joints, leaves the joint limits,
+                or is faster than the joint speed cap.
+            WorkspaceViolationError: a knot's TCP leaves the safety workspace.
+        """
+        self._require()
+        traj = trajectory
+        if traj.dof != 6:
+            raise InvalidInputError(f"the trajectory has {traj.dof} joints, the xArm6 has 6")
+        q_now = self.data.qpos[self._qadr].copy()
+        gap = float(np.abs(traj.q_knots[0] - q_now).max())
+        if gap > START_TOLERANCE:
+            raise InvalidInputError(
+                f"the trajectory starts {gap:.3f} rad from the arm's joints (at most "
+                f"{START_TOLERANCE} rad): plan it from the current state")
+        ws = self.config.workspace
+        cap = ws.cap_joint_speed(self.config.joint_speed)
+        if traj.peak_speed > cap * (1 + 1e-6):
+            raise InvalidInputError(f"the trajectory moves a joint at {traj.peak_speed:.2f} rad/s, "
+                                    f"above the cap of {cap:.2f} rad/s")
+        T_world_base = self.T_world_base
+        for j, qk in enumerate(traj.q_knots):  # knot 0 is where the arm already is
+            check_joint_limits(qk, f"trajectory knot {j}")
+            if j > 0:
+                ws.check(T_world_base @ self.kin.fk(qk), f"trajectory knot {j}")
+        self._run(traj)
+
+    def hold(self, duration: float) -> None:
+        """Step the physics ``duration`` simulated seconds holding the current command."""
+        self._require()
+        self._stop.clear()
+        n = int(round(max(0.0, float(duration)) / self._dt))
+        self._begin_realtime()
+        for _ in range(n):
+            if self._stop.is_set():
+                return
+            self._step_once()
 
     def set_gripper(self, width: float, force: float | None = None) -> GripperState:
         """Drive the pads towards opening ``width`` (m; >= 0.085 opens fully) with a grip force

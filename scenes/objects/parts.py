@@ -109,6 +109,14 @@ class Part:
             return 4.0 / 3.0 * np.pi * s[0] * s[1] * s[2]
         return float(self.local_trimesh().convex_hull.volume)
 
+    def scaled(self, factor: float) -> Part:
+        """The part scaled uniformly by ``factor`` about the body origin."""
+        f = float(factor)
+        verts = None if self.vertices is None else self.vertices * f
+        return Part(self.kind, tuple(f * x for x in self.size),
+                    (f * self.pos[0], f * self.pos[1], f * self.pos[2]), self.quat, self.rgba,
+                    self.role, verts, self.faces)
+
     def transform(self) -> NDArray[np.float64]:
         """(4, 4) pose of the part in the body frame."""
         return make_T(quat_wxyz_to_R(self.quat), self.pos)

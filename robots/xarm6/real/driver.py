@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from grasping.errors import ArmError, InvalidInputError, NotConnectedError, UnreachableError
 from grasping.transforms import check_transform, inv_T
 from robots.arm import Arm, ArmState, GripperState
+from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
 from robots.xarm6.real import codes
 from robots.xarm6.real.config_real import GRIPPER_UNITS_OPEN, XArm6RealConfig
@@ -69,6 +70,7 @@ class XArm6Real(Arm):
         self._mode = -1
         self._ready = False
         self._gripper_closed = False
+        self._halt = threading.Event()
         self.warnings: list[codes.XArmError] = []
         self.T_world_base = check_transform(np.asarray(self.config.T_world_base), "T_world_base")
 
@@ -316,6 +318,59 @@ class XArm6Real(Arm):
                              roll=pose[3], pitch=pose[4], yaw=pose[5], speed=v_mm, mvacc=acc_mm,
                              is_radian=True, wait=True, timeout=self.config.move_timeout)
 
+    def follow_trajectory(self, trajectory: JointTrajectory) -> None:
+        """Stream ``trajectory`` in servo mode (mode 1, ``set_servo_angle_j``) at
+        ``servo_rate_hz`` on an absolute-time schedule. Everything is checked before the first
+        SDK motion call: joint limits and the workspace at every knot and along each segment, the
+        peak joint speed against the cap (servo mode applies no speed limit of its own), and the
+        start against the arm's joints. A late tick never skips ahead by more than one sample's
+        worth of motion, so a stalled controller cannot be sent a jump. Stop ends the stream."""
+        traj = trajectory
+        if traj.dof != 6:
+            raise InvalidInputError(f"the trajectory has {traj.dof} joints, the xArm6 has 6")
+        qs = [self._validate_q(q, f"trajectory knot {j}") for j, q in enumerate(traj.q_knots)]
+        cap = self._joint_speed(None)
+        if traj.peak_speed > cap * (1 + 1e-6):
+            raise InvalidInputError(f"the trajectory moves a joint at {traj.peak_speed:.2f} rad/s, "
+                                    f"above the cap of {cap:.2f} rad/s")
+        for j, q in enumerate(qs[1:], start=1):  # knot 0 is where the arm already is
+            self.config.workspace.check(self.T_world_tcp_of(q), f"trajectory knot {j}")
+        rate = float(self.config.servo_rate_hz)
+        ts, q_cmd = traj.samples(1.0 / rate)
+        max_step = cap / rate * 1.5
+        with self._lock:
+            api = self._require()
+            q_now = np.asarray(self._call("get_servo_angle", api.get_servo_angle,
+                                          is_radian=True), dtype=np.float64)[:6]
+            gap = float(np.abs(q_cmd[0] - q_now).max())
+            if gap > 0.03:
+                raise InvalidInputError(f"the trajectory starts {gap:.3f} rad from the arm's "
+                                        "joints (at most 0.03 rad): plan it from the current state")
+            for a, b in zip(qs[:-1], qs[1:]):
+                self._check_joint_path(a, b)
+            self._halt.clear()
+            self._ensure_mode(MODE_SERVO)
+            try:
+                t0 = time.perf_counter()
+                q_prev = q_now
+                for t, q in zip(ts, q_cmd):
+                    if self._halt.is_set() or self._lost or self._fault is not None:
+                        break
+                    q_send = q_prev + np.clip(q - q_prev, -max_step, max_step)
+                    self._call("set_servo_angle_j", api.set_servo_angle_j, q_send.tolist(),
+                               is_radian=True)
+                    q_prev = q_send
+                    wait = t0 + float(t) + 1.0 / rate - time.perf_counter()
+                    if wait > 0:
+                        self._halt.wait(wait)
+            except BaseException:
+                self._stop_quietly()
+                raise
+            finally:
+                self._ready = False  # back to position mode before the next move
+            if self._fault is not None:
+                raise self._fault
+
     def set_gripper(self, width: float, force: float | None = None) -> GripperState:
         if not np.isfinite(width):
             raise InvalidInputError(f"gripper width must be finite, got {width}")
@@ -379,6 +434,7 @@ class XArm6Real(Arm):
     def stop(self) -> None:
         """Halt at once (SDK ``emergency_stop``: state 4). Works from any thread, without the
         command lock, so it can interrupt a blocking move."""
+        self._halt.set()
         servo = self._servo
         if servo is not None:
             servo.stop(join_timeout=0.5)
