@@ -39,7 +39,8 @@ def test_attempt_record_checks_consistency() -> None:
     with pytest.raises(InvalidInputError, match="unknown failure"):
         AttemptRecord("a", "toy", 1, True, False, "bad-code")
     with pytest.raises(InvalidInputError, match="attempt must be"):
-        AttemptRecord("a", "toy", 3, True, True, "none")
+        AttemptRecord("a", "toy", 0, True, True, "none")
+    assert AttemptRecord("a", "toy", 3, True, True, "none").attempt == 3  # fragments: 3rd try
     assert failure_group("slipped") == "physics"
     assert failure_group("not_detected") == "segmentation"
 
@@ -103,14 +104,15 @@ def test_tables_and_plots(tmp_path: Path) -> None:
     sums = summarize(recs)
     t1 = table_normal(sums, ["toy", "food"], ["ours", "centroid"])
     lines = t1.splitlines()
-    assert len(lines) == 2 + 4
+    assert len(lines) == 2 + 4 + 2  # and the paper's two rows for ours
     assert lines[0].count("|") == 6  # method, metric, toy, food, overall
-    assert "100.0% (1/1)" in lines[2] and "0.0% (0/1)" in lines[4] and "n/a" in lines[2]
+    assert "100.0% (1/1, 20.7–100.0)" in lines[2] and "0.0% (0/1, 0.0–79.3)" in lines[4]
+    assert "n/a" in lines[2] and lines[6].startswith("| paper (real arm): ours |")
     demo_recs = [_record(f"demos-{k}", k, [_attempt("p", "household", k > 0)], [("p", "household")],
                          experiment="demos", info={"kind": "plate"}) for k in (0, 3)]
     dsum = summarize(demo_recs, key="kind")
     t2 = table_demos(dsum, ["plate"], [0, 3])
-    assert "| plate | 0.0% (0/1) | 100.0% (1/1) |" in t2
+    assert "| plates | 0.0% (0/1, 0.0–79.3) | 100.0% (1/1, 20.7–100.0) |" in t2
     assert "missed: 1" in table_failures(sums)
     assert "picks / h" in table_timing({"ours": timing_summary(recs)})
     p1 = plot_categories(sums, ["toy"], ["ours", "centroid"], tmp_path / "a.png", "t")

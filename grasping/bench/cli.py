@@ -3,26 +3,127 @@
     grasping bench normal --size smoke
     grasping bench all --size full --workers 2 --out docs/bench
     grasping bench demos --trials 5 --seed 1 --objects my_meshes/ --out /tmp/bench
+    grasping bench report --out docs/bench      # regenerate every report, run no trial
 
 Re-running the same command resumes: trials already in ``OUT/results.jsonl`` are not re-run.
+Each finished run is appended to ``OUT/commands.jsonl`` (command, seed, settings, wall time),
+which the reports quote.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import sys
 import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
 
 import tyro
 
 from grasping.bench.config import BenchConfig
 
+REPORT = "report"
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    """Regenerate every report of a results folder from its ``results.jsonl``, running no trial.
+
+    Attributes:
+        out: the results folder of a ``grasping bench`` run.
+        seed: the seed to report (default: the only seed in the folder, else the last run's).
+        quiet: no printed tables.
+    """
+
+    out: Path = Path("bench_results")
+    seed: int | None = None
+    quiet: bool = False
+
+
+def record_run(out: Path, command: str, cfg: BenchConfig, wall_s: float) -> None:
+    """Append one finished run to ``out/commands.jsonl``."""
+    from grasping.bench.report import RUNS_FILE, config_dict
+    from grasping.bench.store import _jsonable
+
+    line = {"command": command, "seed": cfg.seed, "experiment": cfg.experiment,
+            "size": cfg.size, "wall_s": round(wall_s, 1), "cpus": os.cpu_count(),
+            "finished": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            "config": config_dict(cfg)}
+    with (Path(out) / RUNS_FILE).open("a", encoding="utf-8") as f:
+        f.write(json.dumps(line, default=_jsonable) + "\n")
+
+
+def _previous(out: Path, seed: int | None) -> tuple[str, dict[str, Any]]:
+    """The command and settings of the last recorded run of ``seed`` in ``out``."""
+    from grasping.bench.report import load_runs
+
+    runs = [r for r in load_runs(out) if seed is None or r.get("seed") == seed]
+    if runs:
+        return str(runs[-1]["command"]), dict(runs[-1].get("config", {}))
+    try:
+        old = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return "", {}
+    if not isinstance(old, dict) or (seed is not None and old.get("seed", seed) != seed):
+        return "", {}
+    return str(old.get("command", "")), dict(old.get("config", {}))
+
+
+def report_main(args: list[str]) -> int:
+    """``grasping bench report``: every report of ``--out`` from its records."""
+    rc = tyro.cli(ReportConfig, args=args, prog="grasping bench report",
+                  description=ReportConfig.__doc__.split("\n\n")[0] if ReportConfig.__doc__
+                  else None)
+    from grasping.bench.report import load_runs, print_summary, write_reports_from
+    from grasping.bench.store import ResultsStore
+    from grasping.errors import TeleograspError
+
+    out = Path(rc.out)
+    path = out / "results.jsonl"
+    if not path.is_file():
+        print(f"grasping bench report: {path} not found (run `grasping bench ... --out {out}` "
+              "first)", file=sys.stderr)
+        return 2
+    try:
+        store = ResultsStore(path)
+        if store.skipped_lines:
+            print(f"grasping bench report: skipped unreadable lines {store.skipped_lines} of "
+                  f"{path}", file=sys.stderr)
+        seed = rc.seed
+        if seed is None:
+            seeds = sorted({r.seed for r in store if r.experiment != "demonstrations"}
+                           or {r.seed for r in store})
+            runs = load_runs(out)
+            if len(seeds) == 1:
+                seed = seeds[0]
+            elif runs and runs[-1].get("seed") in seeds:
+                seed = int(runs[-1]["seed"])
+            else:
+                print(f"grasping bench report: {path} holds seeds {seeds}; pass --seed",
+                      file=sys.stderr)
+                return 2
+        command, config = _previous(out, seed)
+        files = write_reports_from(store, out, seed, command, config)
+    except TeleograspError as e:
+        print(f"grasping bench report: {e}", file=sys.stderr)
+        return 2
+    if not rc.quiet:
+        print_summary(files)
+    return 0
+
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else list(argv)
+    if args and args[0] == REPORT:
+        return report_main(args[1:])
     cfg = tyro.cli(BenchConfig, args=args, prog="grasping bench",
-                   description=__doc__.split("\n\n")[0] if __doc__ else None)
+                   description=__doc__.split("\n\n")[0] + " `grasping bench report --out DIR` "
+                   "regenerates the reports of DIR without running a trial." if __doc__
+                   else None)
     os.environ.setdefault("MUJOCO_GL", "egl")
     from grasping.bench.experiments import run
     from grasping.bench.report import print_summary, write_reports
@@ -35,7 +136,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"grasping bench: {e}", file=sys.stderr)
         return 2
     command = "grasping bench " + " ".join(shlex.quote(a) for a in args)
-    files = write_reports(cfg, store, command)
+    record_run(Path(cfg.out), command, cfg, time.perf_counter() - t0)
+    try:
+        files = write_reports(cfg, store, command)
+    except TeleograspError as e:
+        print(f"grasping bench: {e}", file=sys.stderr)
+        return 2
     if not cfg.quiet:
         print_summary(files)
         print(f"wall time: {time.perf_counter() - t0:.1f} s", file=sys.stderr)

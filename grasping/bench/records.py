@@ -43,9 +43,11 @@ class AttemptRecord:
     """One grasp attempt (or one undetected object).
 
     Attributes:
-        object_name: ground-truth name of the target object ("" if none could be matched).
-        category: its library category.
-        attempt: 1 for the first pass, 2 for the retry after a re-capture.
+        object_name: ground-truth name of the object the grasp was on, decided by scoring after
+            the attempt ("" when it was on no object: a false detection, the table).
+        category: its library category ("" when on no object).
+        attempt: the attempt number on this object, 1, 2, 3, ... (a grasp on a fragment of an
+            object is an attempt on that object, so one pass can give it several).
         attempted: False when no grasp was executed (object undetected / no grasp).
         success: lifted >= 10 cm above the table and still held 2 s later.
         failure: a key of :data:`FAILURES` ("none" on success).
@@ -75,8 +77,9 @@ class AttemptRecord:
             raise InvalidInputError(
                 f"attempt on {self.object_name!r}: success={self.success} but failure="
                 f"{self.failure!r}")
-        if self.attempt not in (1, 2):
-            raise InvalidInputError(f"attempt must be 1 or 2, got {self.attempt}")
+        if isinstance(self.attempt, bool) or not isinstance(self.attempt, int) \
+                or self.attempt < 1:
+            raise InvalidInputError(f"attempt must be an integer >= 1, got {self.attempt!r}")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> AttemptRecord:
