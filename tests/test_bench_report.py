@@ -129,6 +129,15 @@ def test_wilson_interval_known_values(hits: int, total: int, lo: float, hi: floa
     assert got[0] <= hits / total <= got[1]
 
 
+def test_wilson_interval_always_holds_the_rate() -> None:
+    # Exactly, also at 0 and 1 (rounding once put 0 a hair below lo: negative error bars).
+    for n in range(1, 120):
+        for h in range(n + 1):
+            lo, hi = wilson_interval(h, n)
+            assert 0.0 <= lo <= h / n <= hi <= 1.0, (h, n)
+    assert wilson_interval(0, 7)[0] == 0.0 and wilson_interval(7, 7)[1] == 1.0
+
+
 def test_wilson_interval_empty_and_rate_format() -> None:
     assert all(math.isnan(x) for x in wilson_interval(0, 0))
     assert Rate().fmt() == "n/a" and Rate().to_dict()["lo"] is None

@@ -45,7 +45,8 @@ def wilson_interval(hits: int, total: int, z: float = Z95) -> tuple[float, float
     z2n = z * z / total
     centre = (p + z2n / 2.0) / (1.0 + z2n)
     half = z / (1.0 + z2n) * math.sqrt(p * (1.0 - p) / total + z2n / (4.0 * total))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # the bounds hold p exactly at 0 and 1 (rounding would put p a hair outside)
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 @dataclass

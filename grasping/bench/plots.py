@@ -27,7 +27,7 @@ def _rate_err(s: MethodSummary | None, group: str) -> tuple[float, float, float]
         return float("nan"), 0.0, 0.0
     r = s.attempt[group]
     lo, hi = r.interval()
-    return 100 * r.rate, 100 * (r.rate - lo), 100 * (hi - r.rate)
+    return 100 * r.rate, 100 * max(0.0, r.rate - lo), 100 * max(0.0, hi - r.rate)
 
 
 def plot_categories(summaries: dict[str, MethodSummary], categories: Sequence[str],
@@ -61,7 +61,7 @@ def _demos_panel(ax: plt.Axes, summaries: dict[str, MethodSummary], kinds: Seque
     counts = sorted({p.num_demos for p in parsed.values() if not p.seen})
     seen = sorted({p.num_demos for p in parsed.values() if p.seen})
     groups = [*kinds, OVERALL]
-    step = 0.08
+    step = 0.06
     for i, kind in enumerate(groups):
         dx = (i - (len(groups) - 1) / 2) * step
         vals = np.array([_rate_err(summaries.get(demos_method(k, False, paper)), kind)
@@ -72,7 +72,7 @@ def _demos_panel(ax: plt.Axes, summaries: dict[str, MethodSummary], kinds: Seque
         if seen:
             sv = np.array([_rate_err(summaries.get(demos_method(k, True, paper)), kind)
                            for k in seen]).reshape(-1, 3)
-            ax.errorbar(np.array(seen, float) + dx + 0.15, sv[:, 0], yerr=sv[:, 1:].T,
+            ax.errorbar(np.array(seen, float) + dx + 0.4, sv[:, 0], yerr=sv[:, 1:].T,
                         marker="s", mfc="none", linestyle="none", capsize=2,
                         color=line[0].get_color())
     ax.set_xticks(counts)

@@ -165,11 +165,12 @@ def table_failures(summaries: dict[str, MethodSummary]) -> str:
     return "\n".join(lines)
 
 
-def _top(counts: dict[str, int], n: int) -> str:
+def _top(counts: dict[str, int], n: int, more: bool = True) -> str:
+    """The ``n`` largest counts as ``name count, ...`` (``+k more`` for the rest)."""
     items = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
-    more = len(items) - n
+    rest = len(items) - n
     text = ", ".join(f"{k} {v}" for k, v in items[:n])
-    return text + (f", +{more} more" if more > 0 else "")
+    return text + (f", +{rest} more" if more and rest > 0 else "")
 
 
 def table_failure_codes(summaries: dict[str, MethodSummary], top: int = 3) -> str:
@@ -199,7 +200,7 @@ def failure_sentences(summaries: dict[str, MethodSummary]) -> str:
         codes = {c: n for c, n in s.failures.items() if failure_group(c) == dom}
         code = max(codes, key=lambda c: (codes[c], c))
         cats = s.failure_categories.get(code, {})
-        where = f" (mostly {_top(cats, 2)})" if cats else ""
+        where = f" (mostly {_top(cats, 2, more=False)})" if cats else ""
         no_obj = sum(c.get(NO_OBJECT, 0) for c in s.failure_categories.values())
         extra = f"; {no_obj} on no object" if no_obj else ""
         out.append(f"- `{m}`: {total} failure{'s' if total != 1 else ''}; dominant group **{dom}** "
