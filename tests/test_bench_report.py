@@ -304,7 +304,7 @@ def test_bench_report_regenerates_without_running_trials(tmp_path: Path,
     assert ResultsStore(out / "results.jsonl").missing([("normal", "ours", 11, 0)]) == []
     # errors name what was wrong, no traceback
     assert bench_main(["report", "--out", str(tmp_path / "nope"), "--quiet"]) == 2
-    assert "results.jsonl not found" in capsys.readouterr().err
+    assert "neither" in capsys.readouterr().err
     store = ResultsStore(out / "results.jsonl")
     store.add(_trial("normal", "ours", 0, [_att("a", "toy", True)], [("a", "a_t", "toy")],
                      seed=12))
@@ -313,6 +313,26 @@ def test_bench_report_regenerates_without_running_trials(tmp_path: Path,
     assert "holds seeds [11, 12]; pass --seed" in capsys.readouterr().err
     assert bench_main(["report", "--out", str(out), "--seed", "3", "--quiet"]) == 2
     assert "no trial of seed 3" in capsys.readouterr().err
+
+
+def test_bench_report_from_a_shipped_results_json(tmp_path: Path) -> None:
+    # docs/bench ships results.json (every trial) but not results.jsonl: report from it.
+    out = tmp_path / "run"
+    _synthetic_store(out / "results.jsonl")
+    (out / "commands.jsonl").write_text(json.dumps(
+        {"command": "grasping bench all --seed 11", "seed": 11, "wall_s": 60.0}) + "\n")
+    assert bench_main(["report", "--out", str(out), "--quiet"]) == 0
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    shutil.copy(out / "results.json", shipped / "results.json")
+    assert bench_main(["report", "--out", str(shipped), "--quiet"]) == 0
+    a = (out / "README.md").read_text().replace(str(out), "OUT")
+    b = (shipped / "README.md").read_text().replace(str(shipped), "OUT")
+    assert a == b and "grasping bench all --seed 11" in b
+    ja, jb = (json.loads((d / "results.json").read_text()) for d in (out, shipped))
+    assert ja == jb
+    (shipped / "results.json").write_text("{}")
+    assert bench_main(["report", "--out", str(shipped), "--quiet"]) == 2
 
 
 def test_plots_draw_intervals(tmp_path: Path) -> None:

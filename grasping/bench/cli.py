@@ -57,20 +57,23 @@ def record_run(out: Path, command: str, cfg: BenchConfig, wall_s: float) -> None
         f.write(json.dumps(line, default=_jsonable) + "\n")
 
 
-def _previous(out: Path, seed: int | None) -> tuple[str, dict[str, Any]]:
-    """The command and settings of the last recorded run of ``seed`` in ``out``."""
+def _previous(out: Path, seed: int) -> tuple[str, dict[str, Any], list[dict[str, Any]]]:
+    """The command and settings of the last recorded run of ``seed`` in ``out``, and the runs
+    (from ``commands.jsonl``, else from the ``results.json`` of a shipped folder)."""
     from grasping.bench.report import load_runs
 
-    runs = [r for r in load_runs(out) if seed is None or r.get("seed") == seed]
-    if runs:
-        return str(runs[-1]["command"]), dict(runs[-1].get("config", {}))
+    runs = load_runs(out)
+    mine = [r for r in runs if r.get("seed") == seed]
+    if mine:
+        return str(mine[-1]["command"]), dict(mine[-1].get("config", {})), runs
     try:
         old = json.loads((out / "results.json").read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError):
-        return "", {}
-    if not isinstance(old, dict) or (seed is not None and old.get("seed", seed) != seed):
-        return "", {}
-    return str(old.get("command", "")), dict(old.get("config", {}))
+        return "", {}, runs
+    if not isinstance(old, dict) or old.get("seed", seed) != seed:
+        return "", {}, runs
+    kept = [r for r in old.get("runs", []) if isinstance(r, dict) and "command" in r]
+    return str(old.get("command", "")), dict(old.get("config", {})), runs or kept
 
 
 def report_main(args: list[str]) -> int:
@@ -78,21 +81,32 @@ def report_main(args: list[str]) -> int:
     rc = tyro.cli(ReportConfig, args=args, prog="grasping bench report",
                   description=ReportConfig.__doc__.split("\n\n")[0] if ReportConfig.__doc__
                   else None)
-    from grasping.bench.report import load_runs, print_summary, write_reports_from
+    from grasping.bench.records import TrialRecord
+    from grasping.bench.report import (
+        load_runs,
+        print_summary,
+        records_from_results,
+        write_reports_from,
+    )
     from grasping.bench.store import ResultsStore
     from grasping.errors import TeleograspError
 
     out = Path(rc.out)
     path = out / "results.jsonl"
-    if not path.is_file():
-        print(f"grasping bench report: {path} not found (run `grasping bench ... --out {out}` "
-              "first)", file=sys.stderr)
-        return 2
     try:
-        store = ResultsStore(path)
-        if store.skipped_lines:
-            print(f"grasping bench report: skipped unreadable lines {store.skipped_lines} of "
-                  f"{path}", file=sys.stderr)
+        if path.is_file():
+            store: ResultsStore | list[TrialRecord] = ResultsStore(path)
+            if store.skipped_lines:
+                print(f"grasping bench report: skipped unreadable lines {store.skipped_lines} "
+                      f"of {path}", file=sys.stderr)
+        elif (out / "results.json").is_file():  # a shipped folder keeps only results.json
+            store = records_from_results(out / "results.json")
+            print(f"grasping bench report: {path} not found; reporting the trials kept in "
+                  f"{out / 'results.json'}", file=sys.stderr)
+        else:
+            print(f"grasping bench report: neither {path} nor {out / 'results.json'} found "
+                  f"(run `grasping bench ... --out {out}` first)", file=sys.stderr)
+            return 2
         seed = rc.seed
         if seed is None:
             seeds = sorted({r.seed for r in store if r.experiment != "demonstrations"}
@@ -106,8 +120,8 @@ def report_main(args: list[str]) -> int:
                 print(f"grasping bench report: {path} holds seeds {seeds}; pass --seed",
                       file=sys.stderr)
                 return 2
-        command, config = _previous(out, seed)
-        files = write_reports_from(store, out, seed, command, config)
+        command, config, runs = _previous(out, seed)
+        files = write_reports_from(store, out, seed, command, config, runs)
     except TeleograspError as e:
         print(f"grasping bench report: {e}", file=sys.stderr)
         return 2

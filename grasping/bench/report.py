@@ -31,7 +31,9 @@ from grasping.bench.plots import plot_categories, plot_demos
 from grasping.bench.records import TrialRecord
 from grasping.bench.store import ResultsStore, _jsonable
 from grasping.bench.tables import (
+    PAPER_PLANNING_S,
     PAPER_RULES_HEADING,
+    PAPER_TABLE2_ALL,
     PAPER_TABLE3,
     failure_sentences,
     has_paper_rules,
@@ -201,10 +203,11 @@ def _demos_section(records: list[TrialRecord]) -> Section:
     if has_paper_rules(sums):
         body += (f"\n\n#### {PAPER_RULES_HEADING}\n\n{PAPER_RULES_TEXT}\n\n"
                  f"{table_demos(sums, kinds, paper=True)}")
+    paper_all = " / ".join(f"{PAPER_TABLE2_ALL[k]:.1f}" for k in sorted(PAPER_TABLE2_ALL))
     body += ("\n\nThe paper's Table II for the same hard kinds (real arm, 10 trials per cell; "
              "its text does not separate demonstrated from new instances). Its \"All\" row "
-             "(78.2 / 80.6 / 81.2 / 81.9%) is over all objects and belongs with Table I, not "
-             f"here.\n\n{table_demos_paper(kinds)}")
+             f"({paper_all}%) is over all objects and belongs with Table I, not here."
+             f"\n\n{table_demos_paper(kinds)}")
     summary = {m: _summary_dict(s) for m, s in sums.items()}
     return Section("Table II: grasping after demonstrations", body, _failures_md(sums), summary,
                    sums)
@@ -298,7 +301,9 @@ def _readme(seed: int, records: list[TrialRecord], sections: dict[str, Section],
         "from (seed, experiment, trial) only, so the records do not depend on `--workers` or "
         "on resuming. Files: `results.jsonl` (the records), `commands.jsonl` (the runs), "
         "`results.json` (summaries with "
-        "intervals, and every trial), `normal.md`, `demos.md`, `ablation.md`, the PNG plots.",
+        "intervals, and every trial), `normal.md`, `demos.md`, `ablation.md`, the PNG plots. "
+        "The repository README's benchmark block is written from `results.json` by "
+        "`python scripts/update_readme_bench.py OUT/results.json`.",
         f"## Setup\n\n- Table I: {SETUP_NORMAL}\n- Scoring: {SETUP_SCORING}\n"
         f"- Demonstrations: {SETUP_DEMONSTRATOR}\n- {PAPER_RULES_TEXT}",
     ]
@@ -333,16 +338,32 @@ def write_reports(cfg: Any, store: ResultsStore, command: str = "") -> dict[str,
     return write_reports_from(store, Path(cfg.out), int(cfg.seed), command, config_dict(cfg))
 
 
-def write_reports_from(store: ResultsStore, out: Path, seed: int, command: str = "",
-                       config: dict[str, Any] | None = None) -> dict[str, Path]:
+def records_from_results(path: Path) -> list[TrialRecord]:
+    """The trials kept in a ``results.json`` (for a folder whose ``results.jsonl`` is not
+    shipped, e.g. ``docs/bench``).
+
+    Raises:
+        InvalidInputError: the file is unreadable or holds no trial list (naming the file).
+    """
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        return [TrialRecord.from_dict(t) for t in data["trials"]]
+    except (OSError, json.JSONDecodeError, KeyError, TypeError) as e:
+        raise InvalidInputError(f"{path}: no trial records to report ({e})") from e
+
+
+def write_reports_from(store: ResultsStore | Sequence[TrialRecord], out: Path, seed: int,
+                       command: str = "", config: dict[str, Any] | None = None,
+                       runs: list[dict[str, Any]] | None = None) -> dict[str, Path]:
     """Write every report of the experiments in ``store`` for ``seed`` into ``out``.
 
     Args:
-        store: the trial records.
+        store: the trial records (a store, or records read by :func:`records_from_results`).
         out: output folder (``results.json``, ``README.md``, tables, plots).
         seed: the run's base seed; only its records are reported.
         command: the command line that produced the records (else from ``out/commands.jsonl``).
         config: the run's settings, kept in ``results.json``.
+        runs: the runs that made the records (default: ``out/commands.jsonl``).
 
     Returns:
         The written files by key (``json``, ``readme``, ``normal_md``, ``normal_png``, ...).
@@ -352,8 +373,9 @@ def write_reports_from(store: ResultsStore, out: Path, seed: int, command: str =
     records = [r for r in store if r.seed == seed]
     if not records:
         seeds = sorted({r.seed for r in store})
-        raise InvalidInputError(f"{store.path} holds no trial of seed {seed} (seeds: {seeds})")
-    runs = load_runs(out)
+        where = getattr(store, "path", "the records")
+        raise InvalidInputError(f"{where} holds no trial of seed {seed} (seeds: {seeds})")
+    runs = load_runs(out) if runs is None else runs
     mine = [r for r in runs if r.get("seed", seed) == seed]
     command = command or (str(mine[-1]["command"]) if mine else "")
     header = f"Command: `{command}`\n\n" if command else ""
@@ -466,7 +488,8 @@ def readme_block(results: dict[str, Any], details: str = "docs/bench/README.md")
         plan = [1000 * t.planning_mean for t in times.values() if not math.isnan(t.planning_mean)]
         text = f"Picks per hour in simulated time at the xArm6's speed limits: {pph}"
         if plan:
-            text += f"; planning {min(plan):.0f}–{max(plan):.0f} ms per grasp (paper: 2.9 s)"
+            text += (f"; planning {min(plan):.0f}–{max(plan):.0f} ms per grasp (paper: "
+                     f"{PAPER_PLANNING_S} s)")
         sums = summarize(normal)
         dom = "; ".join(_dominant_text(m, sums[m]) for m in methods)
         lines.append(f"{text}. Dominant failure group in Table I: {dom}.")
@@ -509,4 +532,4 @@ def print_summary(files: dict[str, Path]) -> None:
 
 
 __all__ = ["OVERALL", "TUNING_SEEDS", "headline_tables", "print_summary", "readme_block",
-           "seed_sentence", "write_reports", "write_reports_from"]
+           "records_from_results", "seed_sentence", "write_reports", "write_reports_from"]

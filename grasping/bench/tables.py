@@ -36,8 +36,10 @@ PAPER_TABLE2: dict[str, dict[int, float]] = {
     "screw": {0: 20.0, 1: 90.0, 2: 90.0, 3: 90.0},
     "screwdriver": {0: 50.0, 1: 90.0, 2: 90.0, 3: 90.0},
 }
+PAPER_TABLE2_ALL: dict[int, float] = {0: 78.2, 1: 80.6, 2: 81.2, 3: 81.9}  # all objects
 # Table III (attempt-centric over all objects, 3 demonstrations): encoder input -> success.
 PAPER_TABLE3: dict[str, float] = {"none": 78.2, "pointcloud": 81.9, "rgb": 79.6, "rgbd": 80.6}
+PAPER_PLANNING_S = 2.9  # mean trajectory planning time per grasp, s
 
 KIND_LABELS: dict[str, str] = {"plate": "plates", "bowl": "bowls",
                                "mustard_bottle": "mustard bottle", "screw": "small screws",
