@@ -185,11 +185,16 @@ def _normal_section(records: list[TrialRecord]) -> Section:
     return sec
 
 
+def _demos_order(method: str) -> tuple:
+    """Table II's method order: default rules first, transfer before seen, by count."""
+    p = parse_demos_method(method)
+    return (1, 0, 0, 0, method) if p is None else (0, p.paper, p.seen, p.num_demos, method)
+
+
 def _demos_section(records: list[TrialRecord]) -> Section:
     kinds = _kinds(records)
     sums = summarize(records, key="kind", per_trial=True)
-    methods = sorted(sums, key=lambda m: (parse_demos_method(m) is None, m.endswith("/paper"),
-                                          "seen" in m, m))
+    methods = sorted(sums, key=_demos_order)
     sums = {m: sums[m] for m in methods}
     per_cell = Counter((r.method, r.info.get("kind")) for r in records)
     instances: dict[str, set[str]] = {}
@@ -305,7 +310,8 @@ def _readme(seed: int, records: list[TrialRecord], sections: dict[str, Section],
         "The repository README's benchmark block is written from `results.json` by "
         "`python scripts/update_readme_bench.py OUT/results.json`.",
         f"## Setup\n\n- Table I: {SETUP_NORMAL}\n- Scoring: {SETUP_SCORING}\n"
-        f"- Demonstrations: {SETUP_DEMONSTRATOR}\n- {PAPER_RULES_TEXT}",
+        f"- Demonstrations: {SETUP_DEMONSTRATOR}"
+        + (f"\n- {PAPER_RULES_TEXT}" if has_paper_rules({r.method for r in trials}) else ""),
     ]
     for key, sec in sections.items():
         plot = {"normal": "normal_categories.png", "demos": "demos_vs_count.png",
@@ -435,7 +441,9 @@ def headline_tables(records: Sequence[TrialRecord]) -> str:
     if demos:
         kinds = _kinds(demos)
         sums = summarize(demos, key="kind", per_trial=True)
-        parts.append(headline_demos(sums, kinds, "Table II, hard objects"))
+        cell = _count_range(list(Counter((r.method, r.info.get("kind"))
+                                         for r in demos).values()))
+        parts.append(headline_demos(sums, kinds, f"Table II, hard objects ({cell} trials each)"))
         if has_paper_rules(sums):
             parts.append(headline_demos(sums, kinds, f"Table II, {PAPER_RULES_HEADING}",
                                         paper_rules=True))

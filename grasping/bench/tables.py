@@ -233,7 +233,7 @@ def headline_normal(summaries: dict[str, MethodSummary], methods: Sequence[str],
     lines = _head([title, "attempt-centric", "object-centric", "paper (real arm)"])
     for m in methods:
         s = summaries.get(m)
-        paper = PAPER_TABLE1.get(m, {}).get(OVERALL)
+        paper = PAPER_TABLE1.get(m.removesuffix(PAPER_RULES_SUFFIX), {}).get(OVERALL)
         lines.append(_row([METHOD_LABELS.get(m, f"`{m}`"), _pct(s, "attempt", OVERALL),
                            _pct(s, "object", OVERALL),
                            "" if paper is None else f"{paper[0]:.1f}% / {paper[1]:.1f}%"]))
