@@ -379,8 +379,7 @@ def test_readme_updater_rewrites_only_the_marked_block(tmp_path: Path) -> None:
     assert "3 demos, demonstrated instance" in block and PAPER_RULES_HEADING in block
     p = PAPER_TABLE2["plate"]
     assert f"{p[0]:.0f} → {p[3]:.0f}%" in block
-    assert block.strip() in headline_tables(store.select(seed=11)) or \
-        headline_tables(store.select(seed=11)) in block
+    assert headline_tables(store.select(seed=11)) in block
     assert mod.main(mod.Config(results=results, readme=readme)) == 0
     assert readme.read_text() == after  # idempotent
     assert readme_block(json.loads(results.read_text())) in after
