@@ -66,7 +66,13 @@ def test_results_json_is_sane(smoke: Path) -> None:
     n = normal["centroid"]["attempt"]["overall"]["total"]
     assert oracle >= centroid - 1.0 / max(n, 1)
     assert oracle >= 0.5
-    assert set(res["demos"]) == {"demos-0", "demos-3"}
+    assert set(res["demos"]) == {"demos-0", "demos-3", "demos-3-seen"}
+    # The method works: on this fixed seed ``ours`` picks about as many objects as the naive
+    # centroid baseline (within 2 of the 6 objects: the smoke size's noise) and most of them.
+    ours = normal["ours"]["object"]["overall"]
+    cen = normal["centroid"]["object"]["overall"]
+    assert ours["total"] == cen["total"] == 6
+    assert ours["hits"] >= cen["hits"] - 2 and ours["hits"] >= 3, (ours, cen)
     assert set(res["ablation"]) == {"ablation-pointcloud", "ablation-rgb", "ablation-rgbd"}
     assert len(res["demonstrations"]) == 6
     assert any("demo_id" in d for d in res["demonstrations"])

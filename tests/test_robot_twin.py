@@ -79,15 +79,15 @@ def _warnings(arm: MujocoArm) -> list[int]:
     return [w.number for w in arm.data.warning]
 
 
-def _grasp(arm: MujocoArm, z: float, yaw: float = 0.0) -> None:
-    T_grasp = make_T(topdown_R(yaw), [*OBJ_XY, z])
-    T_pre = T_grasp.copy()
-    T_pre[2, 3] += C.PREGRASP_DISTANCE
-    arm.move_cartesian([T_pre, T_grasp], speed=0.5)
-    arm.close_gripper()
-    T_lift = T_grasp.copy()
-    T_lift[2, 3] += 0.10
-    arm.move_cartesian([T_lift], speed=0.3)
+def _grasp(arm: MujocoArm, z: float, yaw: float = 0.0, width: float = 0.06) -> None:
+    """The product's pick (pre-grasp, descend, close, lift 10 cm, hold 2 s), ending in the air."""
+    from grasping.grasp import Grasp
+    from grasping.planning.pick import execute_pick
+    from grasping.planning.planner import GraspPlanner, PickConfig
+
+    planner = GraspPlanner(KIN, PickConfig(lifts=(0.10,), retreat=False))
+    g = Grasp(make_T(topdown_R(yaw), [*OBJ_XY, z]), width)
+    execute_pick(arm, planner.plan_pick(g, arm.get_state().q))
 
 
 @pytest.mark.parametrize("kind,width", [("box", 0.030), ("cylinder", 0.040),
@@ -96,8 +96,7 @@ def test_topdown_grasp_lifts_holds_and_releases(kind: str, width: float) -> None
     arm, z = _scene(kind)
     obj = arm.data.body("obj")
     z0 = float(obj.xpos[2])
-    _grasp(arm, z)
-    arm.step(int(2.0 / arm.model.opt.timestep))  # hold 2 s
+    _grasp(arm, z)  # lift 10 cm, hold 2 s
     lifted = float(obj.xpos[2]) - z0
     assert lifted > 0.095, f"{kind} lifted only {lifted:.3f} m"
     state = arm.get_state().gripper

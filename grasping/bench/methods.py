@@ -70,7 +70,8 @@ def from_search(res: SearchResult, timings: dict[str, float]) -> Proposals:
     ranked = [Proposal(g, np.asarray(dets[g.object_id].mask, bool)) for g in res.ranked()
               if 0 <= g.object_id < len(dets)]
     with_grasp = {p.grasp.object_id for p in ranked}
-    rest = [(np.asarray(d.mask, bool), str(getattr(d, "rejection", None) or "no grasp"))
+    rest: list[tuple[NDArray[np.bool_] | None, str]] = [
+        (np.asarray(d.mask, bool), str(getattr(d, "rejection", None) or "no grasp"))
             for i, d in enumerate(dets) if i not in with_grasp]
     return Proposals(ranked, rest, timings)
 

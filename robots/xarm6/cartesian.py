@@ -8,7 +8,7 @@ through a singularity), naming the waypoint.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,7 +16,18 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from grasping.errors import UnreachableError
 from grasping.transforms import make_T, rotation_angle
-from robots.xarm6.kinematics import XArm6Kinematics
+
+
+class PathKinematics(Protocol):
+    """What the path solver needs (:class:`robots.xarm6.kinematics.XArm6Kinematics`)."""
+
+    def fk(self, q: NDArray) -> NDArray: ...
+
+    def ik(self, T_world_tcp_target: NDArray, q_init: NDArray, position_only: bool = False
+           ) -> Any: ...
+
+    def reach_error(self, T_world_tcp: NDArray) -> str | None: ...
+
 
 STEP_LENGTH = 0.005  # m between IK points
 STEP_ANGLE = np.deg2rad(2.0)  # rad between IK points
@@ -34,7 +45,7 @@ def interpolate_poses(T_a: NDArray, T_b: NDArray, n: int) -> list[NDArray[np.flo
     return out
 
 
-def plan_cartesian_path(kin: XArm6Kinematics, q0: NDArray, targets_base: Sequence[NDArray],
+def plan_cartesian_path(kin: PathKinematics, q0: NDArray, targets_base: Sequence[NDArray],
                         tcp_speed: float, turn_rate: float
                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Joint knots along the straight TCP path from ``kin.fk(q0)`` through ``targets_base``.
