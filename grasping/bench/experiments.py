@@ -19,6 +19,7 @@ from grasping.errors import InvalidInputError
 
 TABLE3_DEMOS = 3  # Table III (and ``ours+demos`` in Table I) use this many per kind
 SEEN_DEMOS = 3  # Table II's "tested on the demonstrated instance" column
+PAPER_RULE_COUNTS = (1, 3, 5)  # Table II's counts also run with the paper's rules (--rules)
 
 
 def _common(cfg: BenchConfig) -> dict:
@@ -96,7 +97,10 @@ def demos_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
     for k, test_set in cells:
         dirs = demo_dirs(cfg, store, k)
         base = f"demos-{k}" + ("-seen" if test_set == "seen" else "")
-        variants = [(base, "default")] if k == 0 else rule_variants(cfg, base)
+        # The paper's rules beside the default on never-demonstrated instances (0 demos: no
+        # rule applies; the seen column: the default rules only).
+        paper_too = k in PAPER_RULE_COUNTS and test_set == "transfer"
+        variants = rule_variants(cfg, base) if paper_too else [(base, "default")]
         for name, rules in variants:
             for ki, kind in enumerate(kinds):
                 for t in range(cfg.demo_trials):
