@@ -37,9 +37,7 @@ def analysis_config(rules: str):  # noqa: ANN201 - AnalysisConfig, imported lazi
     gate of :mod:`grasping.demos.transfer`) or ``paper`` (the paper's rules as written)."""
     from grasping.demos.analysis import AnalysisConfig
 
-    if rules == "paper":
-        return AnalysisConfig(max_size_ratio=None, max_proportion_change=None)
-    return AnalysisConfig()
+    return AnalysisConfig.paper() if rules == "paper" else AnalysisConfig()
 
 
 @lru_cache(maxsize=16)

@@ -68,8 +68,15 @@ class AnalysisConfig:
     table_clearance: float = 0.002
     mask_tolerance_px: int = 6
     pregrasp_distance: float = C.PREGRASP_DISTANCE
-    max_size_ratio: float | None = 2.0  # None: no size-consistency gate (the paper as written)
+    # The size and proportion gate (our addition). The paper as written needs BOTH set to None
+    # (``AnalysisConfig.paper()``, ``grasping bench --rules paper``); one alone keeps half of it.
+    max_size_ratio: float | None = 2.0
     max_proportion_change: float | None = 2.0  # (height ratio / radius ratio), either way
+
+    @classmethod
+    def paper(cls) -> AnalysisConfig:
+        """The paper's rules as written: no size or proportion gate."""
+        return cls(max_size_ratio=None, max_proportion_change=None)
 
 
 @dataclass(frozen=True)
