@@ -198,19 +198,29 @@ class ObjectLibrary:
                 was found.
             MeshLoadError: a mesh file does not load (the message names the file).
         """
-        from scenes.objects.catalog import user_mesh_spec
+        from scenes.objects.catalog import mesh_name, user_mesh_spec
 
         root = Path(root)
         if not root.is_dir():
             raise InvalidInputError(f"object folder {root} does not exist")
         specs = []
+        files = []
         for sub in sorted(p for p in root.iterdir() if p.is_dir()):
             if sub.name not in CATEGORIES:
                 raise InvalidInputError(
                     f"{sub}: subfolder name {sub.name!r} is not a category {CATEGORIES}")
-            for f in sorted(sub.iterdir()):
-                if f.suffix.lower() in MESH_SUFFIXES:
-                    specs.append(user_mesh_spec(f, sub.name, scale, density, decompose))
+            files += [f for f in sorted(sub.iterdir()) if f.suffix.lower() in MESH_SUFFIXES]
+        stems = [mesh_name(f) for f in files]
+        taken: set[str] = set()
+        for f, stem in zip(files, stems):
+            # Two files of one name (in two categories, or item.obj beside item.stl) stay
+            # two objects: the category and then a counter tell them apart.
+            name = stem if stems.count(stem) == 1 else f"{f.parent.name}_{stem}"
+            k = 2
+            while name in taken:
+                name, k = f"{f.parent.name}_{stem}_{k}", k + 1
+            taken.add(name)
+            specs.append(user_mesh_spec(f, f.parent.name, scale, density, decompose, name))
         if not specs:
             raise InvalidInputError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) under {root}")
         lib = cls(specs)

@@ -131,6 +131,9 @@ def run(cfg: BenchConfig) -> ResultsStore:
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     store = ResultsStore(out / "results.jsonl")
+    # The object library loads once here, so a broken --objects folder stops the run at once
+    # with the file named instead of crashing every trial.
+    library_for(None if cfg.objects is None else str(Path(cfg.objects).resolve()))
     exps = ("demos", "normal", "ablation") if cfg.experiment == "all" else (cfg.experiment,)
     needs_demos = any(e in ("demos", "ablation") for e in exps) or (
         "normal" in exps and "ours+demos" in cfg.methods)

@@ -245,9 +245,15 @@ def default_specs() -> list[ObjectSpec]:
     return _hardware() + _ragdoll() + _toy() + _food() + _household()
 
 
+def mesh_name(path: Path) -> str:
+    """An object name (``[a-z0-9_]``) from a mesh file's name."""
+    return re.sub(r"[^a-z0-9_]+", "_", path.stem.lower()).strip("_") or "mesh"
+
+
 def user_mesh_spec(path: Path, category: str, scale: float, density: float,
-                   decompose: str) -> ObjectSpec:
-    """An :class:`ObjectSpec` for a user mesh file (loaded now to size its mass).
+                   decompose: str, name: str | None = None) -> ObjectSpec:
+    """An :class:`ObjectSpec` for a user mesh file (loaded now to size its mass), named after
+    the file (``name`` overrides it).
 
     Raises:
         MeshLoadError: the file does not load.
@@ -255,7 +261,7 @@ def user_mesh_spec(path: Path, category: str, scale: float, density: float,
     m = load_mesh(path, scale=scale)
     hull_volume = float(m.convex_hull.volume)
     mass = float(np.clip(density * hull_volume, 0.005, 2.0))
-    name = re.sub(r"[^a-z0-9_]+", "_", path.stem.lower()).strip("_") or "mesh"
+    name = name or mesh_name(path)
     colour = PALETTE[zlib.crc32(name.encode()) % len(PALETTE)]
 
     def build() -> list[Part]:
