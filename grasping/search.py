@@ -39,6 +39,15 @@ class SearchResult:
     grasps: list[Grasp]
     reason: str | None = None
     timings: dict[str, float] = field(default_factory=dict)
+    frames: list[RGBDFrame] = field(default_factory=list)
+    view_of: list[int] = field(default_factory=list)
+
+    def frame_of(self, index: int) -> RGBDFrame | None:
+        """The frame detection ``index`` was seen in (its mask is in that image), if known."""
+        if not self.frames:
+            return None
+        k = self.view_of[index] if index < len(self.view_of) else 0
+        return self.frames[k]
 
     def grasps_for(self, index: int) -> list[Grasp]:
         """The grasps of detection ``index``, the one Execute runs first."""
@@ -59,6 +68,88 @@ def rank_for_execution(grasps: list[Grasp]) -> list[Grasp]:
 
 Searcher = Callable[[RGBDFrame, NDArray[np.float64]], SearchResult]
 """``(frame, q_at_capture) -> SearchResult``."""
+
+# A second look: an object without a grasp that the image border cuts, or that has fewer
+# depth points than this, gets a picture from straight above it before "no grasp" stands.
+BORDER_PX = 2
+SECOND_LOOKS = 2  # most second pictures per Search
+LOOK_MIN_POINTS = 60
+LOOK_RADIUS = 0.06  # m: the second view's detections this close to the looked-at point count
+LookOver = Callable[[NDArray[np.float64]], "tuple[RGBDFrame, NDArray[np.float64]] | None"]
+
+
+def look_targets(result: SearchResult, frame: RGBDFrame, table_z: float = 0.0
+                 ) -> list[NDArray[np.float64]]:
+    """World points (3,) over which a second picture may find a grasp: the objects without one
+    whose mask touches the image border or that have too few depth points. The point is the
+    mask's centroid ray met with a plane 2 cm above the table (depth may be missing)."""
+    with_grasp = {g.object_id for g in result.grasps}
+    out: list[NDArray[np.float64]] = []
+    for i, d in enumerate(result.detections):
+        if i in with_grasp:
+            continue
+        m = np.asarray(d.mask, bool)
+        b = BORDER_PX
+        cut = bool(m[:b].any() or m[-b:].any() or m[:, :b].any() or m[:, -b:].any())
+        if not (cut or len(d.points_camera) < LOOK_MIN_POINTS) or not m.any():
+            continue
+        v, u = np.nonzero(m)
+        K = frame.intrinsics
+        ray = np.array([(u.mean() - K.cx) / K.fx, (v.mean() - K.cy) / K.fy, 1.0])
+        R, o = frame.T_world_camera[:3, :3], frame.T_world_camera[:3, 3]
+        r = R @ ray
+        if abs(r[2]) < 1e-6:
+            continue
+        t = (table_z + 0.02 - o[2]) / r[2]
+        if t > 0:
+            out.append(o + t * r)
+    return out
+
+
+def merge_view(first: SearchResult, second: SearchResult, centre: NDArray,
+               radius: float = LOOK_RADIUS) -> SearchResult:
+    """``first`` plus the detections of ``second`` (another view) that have a grasp within
+    ``radius`` (world xy) of ``centre``, renumbered after ``first``'s."""
+    frames = first.frames or []
+    view = len(frames)
+    dets, grasps = list(first.detections), list(first.grasps)
+    view_of = list(first.view_of) or [0] * len(dets)
+    c = np.asarray(centre, dtype=np.float64)[:2]
+    keep = sorted({g.object_id for g in second.grasps
+                   if np.linalg.norm(g.position[:2] - c) <= radius})
+    for k in keep:
+        new = len(dets)
+        dets.append(second.detections[k])
+        view_of.append(view)
+        grasps += [g.with_(object_id=new, info={**g.info, "second_look": True})
+                   for g in second.grasps if g.object_id == k]
+    timings = dict(first.timings)
+    for key, v in second.timings.items():
+        timings[key] = timings.get(key, 0.0) + v
+    return SearchResult(dets, grasps, first.reason, timings, [*frames, *second.frames], view_of)
+
+
+def search_with_second_looks(frame: RGBDFrame, q: NDArray[np.float64], searcher: Searcher,
+                             look_over: LookOver | None, max_looks: int = SECOND_LOOKS
+                             ) -> SearchResult:
+    """``searcher`` on ``frame``, then up to ``max_looks`` second pictures
+    (:func:`look_targets`): ``look_over(point)`` moves the wrist camera over the point and
+    returns (frame, joints), or None when the arm cannot look from there."""
+    res = searcher(frame, q)
+    res = SearchResult(res.detections, res.grasps, res.reason, res.timings, [frame],
+                       [0] * len(res.detections))
+    if look_over is None or max_looks <= 0:
+        return res
+    for p in look_targets(res, frame)[:max_looks]:
+        got = look_over(p)
+        if got is None:
+            continue
+        f2, q2 = got
+        second = searcher(f2, q2)
+        second = SearchResult(second.detections, second.grasps, second.reason, second.timings,
+                              [f2], [0] * len(second.detections))
+        res = merge_view(res, second, p)
+    return res
 
 
 def _renumber(grasp: Grasp, index: int) -> Grasp:

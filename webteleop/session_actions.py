@@ -14,8 +14,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from grasping.errors import ArmError, TeleograspError
+from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
 from grasping.planning.pick import execute_pick
+from grasping.search import search_with_second_looks
 from robots.arm import Arm, ArmState, GripperState
 from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
@@ -158,7 +160,14 @@ class SessionActions:
                 self._go_to_detection_pose(source)
             self._check_stop("search")
             frame = self.wrist_camera.capture()
-            result = self.searcher(frame, np.asarray(self.arm.get_state().q, dtype=np.float64))
+            q_cap = np.asarray(self.arm.get_state().q, dtype=np.float64)
+            searcher = self.searcher
+            result = search_with_second_looks(frame, q_cap, searcher, self._look_over,
+                                              self.config.second_looks)
+            if len(result.frames) > 1:  # the camera moved for a second look: come back
+                self._check_stop("search")
+                self.arm.move_to_joints(q_det, speed=self.config.joint_speed)
+                self._emit("arm", source)
             dets, grasps = list(result.detections), list(result.grasps)
             with self._lock:
                 self._s.frame = frame
@@ -175,6 +184,25 @@ class SessionActions:
             self._say(f"found {len(dets)} object(s), {len(grasps)} grasp(s) proposed",
                       source=source)
         return self._start("search", run, source, wait, moves_arm=True)
+
+    def _look_over(self, point: NDArray[np.float64]
+                   ) -> tuple[RGBDFrame, NDArray[np.float64]] | None:
+        """Search's second look: the wrist camera at the detection height straight over
+        ``point`` (world), a picture; None when the arm cannot look from there."""
+        if self.wrist_camera is None:
+            return None
+        self._check_stop("search")
+        T = motion.detection_tcp_pose((float(point[0]), float(point[1])),
+                                      self.config.detection_height, yaw=-np.pi / 2)
+        try:
+            q = motion.solve(self.kin, T, np.asarray(self.arm.get_state().q, dtype=np.float64),
+                             "the second look")
+            self.config.workspace.check(T, "the second look")
+            self.arm.move_to_joints(q, speed=self.config.joint_speed)
+        except TeleograspError:
+            return None
+        self._emit("arm", None)
+        return self.wrist_camera.capture(), np.asarray(self.arm.get_state().q, dtype=np.float64)
 
     def execute(self, source: str | None = None, wait: bool = False) -> bool:
         """Run the recorded trajectory on the arm if there is one, else pick the selected

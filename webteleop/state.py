@@ -29,6 +29,8 @@ class SessionConfig:
         detection_xy: (x, y) world point (m) the detection pose looks down on.
         detection_height: camera height above the table at the detection pose (m).
         pick: the pick sequence's settings (the same as the benchmark's: one pick path).
+        second_looks: most extra pictures Search takes over objects the image border cuts or
+            with too few depth points (0: none), as the benchmark does.
         pos_tol / rot_tol: IK result accepted within these (m, rad).
         max_waypoints: the most waypoints a trajectory may hold.
         simulate_steps: interpolation steps per segment for Simulate all.
@@ -40,6 +42,7 @@ class SessionConfig:
     detection_xy: tuple[float, float] = C.DETECTION_CAMERA_XY
     detection_height: float = C.DETECTION_HEIGHT
     pick: PickConfig = field(default_factory=PickConfig)
+    second_looks: int = 2
     pos_tol: float = 0.003
     rot_tol: float = 0.03
     max_waypoints: int = 32

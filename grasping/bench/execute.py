@@ -50,7 +50,7 @@ def run_attempt(world: World, proposal: Proposal, scorer: Scorer) -> ExecOutcome
     if proposal.target >= 0:  # the oracle names its target itself
         target, frac = proposal.target, 1.0
     else:
-        target, frac = scorer.attribute(proposal.mask)
+        target, frac = scorer.attribute(proposal.mask, proposal.stamp)
     arm, grasp = world.arm, proposal.grasp
     t_sim0 = arm.sim_time
     t0 = time.perf_counter()

@@ -26,7 +26,14 @@ from grasping.bench.world import World
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
 from grasping.perception.detect import detect
-from grasping.search import Searcher, SearchResult, detect_searcher, rank_for_execution
+from grasping.search import (
+    SECOND_LOOKS,
+    Searcher,
+    SearchResult,
+    detect_searcher,
+    rank_for_execution,
+    search_with_second_looks,
+)
 from grasping.transforms import make_T, topdown_R, transform_points
 from robots.xarm6 import constants as C
 
@@ -39,11 +46,14 @@ class Proposal:
         grasp: the grasp (its ``object_id`` indexes the method's detections).
         mask: (H, W) the detection's mask (None for the oracle, which reads no image).
         target: the true object index when the method knows it (the oracle only), else -1.
+        stamp: the stamp of the frame the mask belongs to (a second look's own picture), or
+            None for the trial's current picture.
     """
 
     grasp: Grasp
     mask: NDArray[np.bool_] | None
     target: int = -1
+    stamp: float | None = None
 
 
 @dataclass
@@ -67,8 +77,13 @@ def _detection_timings(t: dict[str, float]) -> dict[str, float]:
 def from_search(res: SearchResult, timings: dict[str, float]) -> Proposals:
     """The product's Search result as the benchmark executes it: :meth:`SearchResult.ranked`."""
     dets = res.detections
-    ranked = [Proposal(g, np.asarray(dets[g.object_id].mask, bool)) for g in res.ranked()
-              if 0 <= g.object_id < len(dets)]
+
+    def stamp(i: int) -> float | None:
+        f = res.frame_of(i)
+        return None if f is None else float(f.stamp)
+
+    ranked = [Proposal(g, np.asarray(dets[g.object_id].mask, bool), -1, stamp(g.object_id))
+              for g in res.ranked() if 0 <= g.object_id < len(dets)]
     with_grasp = {p.grasp.object_id for p in ranked}
     rest: list[tuple[NDArray[np.bool_] | None, str]] = [
         (np.asarray(d.mask, bool), str(getattr(d, "rejection", None) or "no grasp"))
@@ -79,12 +94,18 @@ def from_search(res: SearchResult, timings: dict[str, float]) -> Proposals:
 class SearchMethod:
     """A method that is one of the app's searchers (``ours``, ``ours+demos``)."""
 
-    def __init__(self, searcher: Searcher, engine: bool = False) -> None:
+    def __init__(self, searcher: Searcher, engine: bool = False,
+                 second_looks: int = SECOND_LOOKS) -> None:
         self.searcher = searcher
         self.engine = engine
+        self.second_looks = second_looks
 
     def __call__(self, world: World, frame: RGBDFrame) -> Proposals:
-        res = self.searcher(frame, world.arm.get_state().q)
+        q0 = world.arm.get_state().q
+        res = search_with_second_looks(frame, q0, self.searcher, world.look_over,
+                                       self.second_looks)
+        if len(res.frames) > 1:  # the camera moved for a second look: back for the pick
+            world.arm.move_to_joints(world.q_detection)
         t = res.timings
         if not self.engine:
             return from_search(res, _detection_timings(t))

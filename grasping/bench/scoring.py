@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from grasping.bench.world import World
+from grasping.frame import RGBDFrame
 from grasping.transforms import R_to_quat_wxyz
 from robots.xarm6 import constants as C
 from scenes.tabletop import TabletopScene
@@ -146,28 +147,36 @@ class Scorer:
     def __init__(self, world: World) -> None:
         self.world = world
         self.grip = gripper_geoms(world.scene.model)
-        self._seg: NDArray | None = None
+        self._seg: dict[float, NDArray] = {}  # frame stamp -> its true segmentation
         self._low0 = np.zeros(0)
         self._pos0 = np.zeros((0, 3))
         self._low_lift = np.zeros(0)
         self._contact: set[int] = set()
         self._held_now: set[int] = set()
         self.visible_ever: set[int] = set()
+        self._last: float | None = None
+        world.capture_hooks[:] = [self._on_capture]  # one scorer per world
 
     @property
     def n(self) -> int:
         return len(self.world.scene.object_names)
 
-    def on_capture(self) -> None:
-        """Remember the true segmentation of the frame just captured (for attribution later)."""
-        self._seg = self.world.camera.segmentation()
-        self.visible_ever |= _match(self._seg, self.n, [])[2]
+    def _on_capture(self, frame: RGBDFrame) -> None:
+        """Remember the true segmentation of each frame the world captures (attribution later:
+        a mask is matched in the view it was seen in)."""
+        seg = self.world.camera.segmentation()
+        self._seg[float(frame.stamp)] = seg
+        self._last = float(frame.stamp)
+        self.visible_ever |= _match(seg, self.n, [])[2]
 
-    def attribute(self, mask: NDArray[np.bool_] | None) -> tuple[int, float]:
-        """The object a detection mask covers most in the captured frame, and the fraction."""
-        if mask is None or self._seg is None:
+    def attribute(self, mask: NDArray[np.bool_] | None,
+                  stamp: float | None = None) -> tuple[int, float]:
+        """The object a detection mask covers most in the frame it was seen in (``stamp``;
+        default the last one), and the fraction."""
+        seg = self._seg.get(self._last if stamp is None else float(stamp))
+        if mask is None or seg is None:
             return -1, 0.0
-        t, f, _ = _match(self._seg, self.n, [mask])
+        t, f, _ = _match(seg, self.n, [mask])
         return t[0], f[0]
 
     def before(self) -> None:

@@ -55,11 +55,10 @@ def run_scene(world: World, method: Method, max_attempts: int = 2,
 
     def capture() -> Proposals:
         frame, t_cap = world.capture()
-        scorer.on_capture()
         props = method(world, frame)
         out.captures.append({"capture": t_cap, **props.timings})
         for mask, _why in props.without_grasp:
-            t, _ = scorer.attribute(mask)
+            t, _ = scorer.attribute(mask, frame.stamp)
             if t >= 0:
                 seen_without.setdefault(t, "no_grasp")
         return props

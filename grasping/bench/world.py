@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -73,6 +74,7 @@ class World:
     camera: WristCamera
     planner: GraspPlanner
     q_detection: NDArray[np.float64]
+    capture_hooks: list[Callable[[RGBDFrame], None]] = field(default_factory=list)
 
     @classmethod
     def build(cls, config: TabletopConfig, library: ObjectLibrary, noise: bool = True,
@@ -102,7 +104,22 @@ class World:
         """A wrist-camera frame at the current (detection) pose and the seconds it took."""
         t0 = time.perf_counter()
         frame = self.camera.capture()
-        return frame, time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        for hook in self.capture_hooks:  # the scorer's bookkeeping (see grasping.bench.scoring)
+            hook(frame)
+        return frame, dt
+
+    def look_over(self, point: NDArray[np.float64]) -> tuple[RGBDFrame, NDArray] | None:
+        """Move the wrist camera to the detection height straight over ``point`` (world) and
+        take a picture; None when the arm cannot look from there."""
+        from grasping.errors import TeleograspError
+
+        try:
+            q = detection_pose_joints(self.planner.kin, (float(point[0]), float(point[1])))
+            self.arm.move_to_joints(q)
+        except TeleograspError:
+            return None
+        return self.capture()[0], q
 
     def close(self) -> None:
         self.camera.close()

@@ -1,0 +1,54 @@
+"""Look again instead of giving up: an object the image border cuts gets a second picture from
+straight above it, and the grasp found there picks it up (issue 14, item 4)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from grasping.bench.execute import execute_and_score  # noqa: E402
+from grasping.bench.world import World, library_for  # noqa: E402
+from grasping.search import detect_searcher, look_targets, search_with_second_looks  # noqa: E402
+from scenes.tabletop import TabletopConfig  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+def test_object_cut_by_the_border_is_grasped_from_a_second_look() -> None:
+    cfg = TabletopConfig(objects=("apple",), seed=1, x_range=(0.40, 0.401),
+                         y_range=(0.225, 0.226), random_rest=False)
+    w = World.build(cfg, library_for(None))
+    try:
+        frame, _ = w.capture()
+        q = w.arm.get_state().q
+        first = detect_searcher()(frame, q)
+        assert first.grasps == [] and "border" in str(first.detections[0].rejection)
+        pts = look_targets(first, frame)
+        assert len(pts) == 1 and abs(pts[0][1] - 0.225) < 0.05
+        res = search_with_second_looks(frame, q, detect_searcher(), w.look_over)
+        assert len(res.frames) == 2 and res.view_of[-1] == 1
+        g = res.ranked()[0]
+        assert g.info.get("second_look") and np.linalg.norm(g.position[:2] - [0.40, 0.225]) < 0.02
+        w.arm.move_to_joints(w.q_detection)
+        out = execute_and_score(w, g, 0)
+        assert out.success, out
+    finally:
+        w.close()
+
+
+def test_no_second_look_without_a_way_to_move() -> None:
+    cfg = TabletopConfig(objects=("apple",), seed=1, x_range=(0.40, 0.401),
+                         y_range=(0.0, 0.001), random_rest=False)
+    w = World.build(cfg, library_for(None))
+    try:
+        frame, _ = w.capture()
+        res = search_with_second_looks(frame, w.arm.get_state().q, detect_searcher(),
+                                       w.look_over)
+        assert len(res.frames) == 1 and res.grasps  # in full view: one picture is enough
+        assert look_targets(res, frame) == []
+    finally:
+        w.close()
