@@ -1,5 +1,6 @@
 """Choosing and placing a tabletop scene's objects: random types, stable resting orientation,
-random yaw and non-overlapping footprints in front of the arm (seeded)."""
+random yaw and non-overlapping footprints in front of the arm (seeded), none of them in the way
+of the arm between its home and detection poses."""
 
 from __future__ import annotations
 
@@ -16,6 +17,16 @@ from scenes.objects.parts import quat_axis_angle, quat_mul
 
 if TYPE_CHECKING:
     from scenes.tabletop import TabletopConfig
+
+
+ARM_PATH_XY: tuple[float, float, float, float] = (0.19, 0.42, -0.13, 0.13)
+"""(x_min, x_max, y_min, y_max), world metres: the table area the xArm6 (gripper and wrist camera
+included) passes over on its joint-space path from the home pose to the detection pose."""
+ARM_PATH_CLEARANCE = 0.175
+"""How tall (m above the table) an object whose footprint reaches into :data:`ARM_PATH_XY` may
+be: the arm's lowest collision geometry on that path is 0.197 m up (at home, the fingertips),
+less 2 cm of margin for settling. ``tests/test_scenes_tabletop.py`` re-measures both from the
+model, so they cannot go stale."""
 
 
 @dataclass
@@ -51,13 +62,31 @@ def choose_objects(cfg: TabletopConfig, lib: ObjectLibrary,
     return [lib.get(pool[int(i)]) for i in idx]
 
 
-def place_objects(cfg: TabletopConfig, specs: list[ObjectSpec],
-                  rng: np.random.Generator) -> list[Placement]:
+def _disc_meets_rect(xy: NDArray[np.float64], radius: float,
+                     rect: tuple[float, float, float, float]) -> bool:
+    x0, x1, y0, y1 = rect
+    dx = max(x0 - xy[0], 0.0, xy[0] - x1)
+    dy = max(y0 - xy[1], 0.0, xy[1] - y1)
+    return bool(np.hypot(dx, dy) < radius)
+
+
+def place_objects(cfg: TabletopConfig, specs: list[ObjectSpec], rng: np.random.Generator,
+                  allow_fewer: bool = False) -> list[Placement]:
     """Release poses: a random resting orientation and yaw per object, footprint centres
     uniform in the ranges, footprints ``cfg.gap`` apart (rejection sampling, largest first).
+    With ``cfg.with_arm`` an object taller than ``cfg.arm_clearance`` keeps its footprint out of
+    ``cfg.arm_keep_out`` (the arm's path to the detection pose).
+
+    Args:
+        cfg: ranges, gap, keep-out.
+        specs: the object types, in scene order.
+        rng: the scene's generator.
+        allow_fewer: return the largest subset that could be placed (in ``specs`` order)
+            instead of raising.
 
     Raises:
-        InvalidInputError: the objects cannot fit (area bound or failed sampling).
+        InvalidInputError: the objects cannot fit (area bound or failed sampling) and
+            ``allow_fewer`` is False.
     """
     (x0, x1), (y0, y1) = cfg.x_range, cfg.y_range
     if not (x1 > x0 and y1 > y0):
@@ -71,36 +100,42 @@ def place_objects(cfg: TabletopConfig, specs: list[ObjectSpec],
         v = s.trimesh(visible_only=False).vertices @ R.T
         c = 0.5 * (v[:, :2].min(axis=0) + v[:, :2].max(axis=0))  # footprint centre
         radius = float(np.max(np.hypot(v[:, 0] - c[0], v[:, 1] - c[1])))
-        poses.append((s, np.array(q), float(-v[:, 2].min()), radius, c))
+        tall = cfg.with_arm and float(np.ptp(v[:, 2])) > cfg.arm_clearance
+        poses.append((s, np.array(q), float(-v[:, 2].min()), radius, c, tall))
     # Quick bound: discs (radius r + gap/2) whose centres lie in the ranges cannot cover more
     # than ~0.9 of the ranges grown by a mean radius (densest disc packing 0.907).
     radii = np.array([p[3] + 0.5 * cfg.gap for p in poses])
     r_mean = float(radii.mean()) if len(radii) else 0.0
     area = (x1 - x0 + 2 * r_mean) * (y1 - y0 + 2 * r_mean)
     need = float(np.sum(np.pi * radii**2))
-    if need > 0.9 * area:
+    if need > 0.9 * area and not allow_fewer:
         raise InvalidInputError(
             f"{len(specs)} objects need about {need:.3f} m^2 but the placement area "
             f"x{cfg.x_range} y{cfg.y_range} offers {area:.3f} m^2: too many for the table")
-    best: list[Placement] = []
+    best: dict[int, Placement] = {}
     order = np.argsort([-p[3] for p in poses], kind="stable")  # largest first
     for _attempt in range(8):
-        placed: list[Placement] = []
+        placed: dict[int, Placement] = {}
         for i in order:
-            s, q, z, r, c = poses[i]
+            s, q, z, r, c, tall = poses[i]
             for _ in range(300):
                 xy = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])  # footprint centre
-                if all(np.hypot(*(xy - p.centre)) >= r + p.radius + cfg.gap for p in placed):
+                if tall and _disc_meets_rect(xy, r, cfg.arm_keep_out):
+                    continue
+                if all(np.hypot(*(xy - p.centre)) >= r + p.radius + cfg.gap
+                       for p in placed.values()):
                     pos = np.array([xy[0] - c[0], xy[1] - c[1], z + cfg.drop_height])
-                    placed.append(Placement(s, pos, q, r, xy))
+                    placed[int(i)] = Placement(s, pos, q, r, xy)
                     break
             else:
-                break
+                if not allow_fewer:
+                    break
         if len(placed) == len(specs):
-            inverse = np.argsort(order)
-            return [placed[j] for j in inverse]
+            return [placed[j] for j in range(len(specs))]
         if len(placed) > len(best):
             best = placed
+    if allow_fewer:
+        return [best[j] for j in sorted(best)]
     raise InvalidInputError(
         f"could not place {len(specs)} objects without overlap in x{cfg.x_range} y{cfg.y_range} "
         f"(best attempt placed {len(best)}): too many or too large objects for the table")

@@ -13,6 +13,7 @@ Ground truth (poses, per-pixel segmentation via :mod:`scenes.cameras`) is for sc
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import mujoco
@@ -21,7 +22,13 @@ from numpy.typing import NDArray
 
 from grasping.transforms import make_T
 from scenes.library import ObjectLibrary
-from scenes.placement import Placement, choose_objects, place_objects
+from scenes.placement import (
+    ARM_PATH_CLEARANCE,
+    ARM_PATH_XY,
+    Placement,
+    choose_objects,
+    place_objects,
+)
 from scenes.stage import TABLE_GEOM, USER_CAMERA, base_spec, look_at_quat
 
 __all__ = ["TABLE_GEOM", "USER_CAMERA", "Placement", "TabletopConfig", "TabletopScene",
@@ -41,6 +48,14 @@ class TabletopConfig:
         x_range: (min, max) object centre x, metres, in front of the arm.
         y_range: (min, max) object centre y.
         gap: smallest clearance between object footprints (m).
+        arm_keep_out: (x_min, x_max, y_min, y_max) table area under the arm's path from home
+            to the detection pose (with the arm): objects taller than ``arm_clearance`` keep
+            their footprints out of it.
+        arm_clearance: the tallest object allowed to reach into ``arm_keep_out`` (m).
+        redraws: with random objects (``objects`` None), how many fresh draws of the object
+            types to try when a draw does not fit; after that the scene holds fewer objects
+            than asked (``TabletopScene.requested`` says how many were asked, and a warning
+            says so).
         random_rest: pick a random stable resting orientation per object (else upright).
         with_arm: include the xArm6 (False = objects, table and a stand-in wrist camera at
             the detection pose, looking down; for object-only rendering).
@@ -62,6 +77,9 @@ class TabletopConfig:
     x_range: tuple[float, float] = (0.3, 0.6)
     y_range: tuple[float, float] = (-0.25, 0.25)
     gap: float = 0.01
+    arm_keep_out: tuple[float, float, float, float] = ARM_PATH_XY
+    arm_clearance: float = ARM_PATH_CLEARANCE
+    redraws: int = 3
     random_rest: bool = True
     with_arm: bool = True
     settle_time: float = 2.0
@@ -87,6 +105,8 @@ class TabletopScene:
         object_body_ids: (N,) body ids.
         settle_steps: physics steps the settling took.
         settled: whether every object came to rest within ``config.settle_time``.
+        requested: how many objects were asked for; ``len(object_names)`` is how many were
+            placed (fewer only when random objects did not fit, see ``TabletopConfig.redraws``).
     """
 
     model: mujoco.MjModel
@@ -98,6 +118,7 @@ class TabletopScene:
     library: ObjectLibrary
     settle_steps: int = 0
     settled: bool = False
+    requested: int = 0
     _geom_object: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64),
                                             repr=False)
     _qpos_rest: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
@@ -108,8 +129,9 @@ class TabletopScene:
         """Build, compile and settle a scene.
 
         Raises:
-            InvalidInputError: a negative count, a bad range, or more objects than fit on the
-                table (the message says how many were placed).
+            InvalidInputError: a negative count, a bad range, or explicit ``config.objects``
+                that do not fit on the table (the message says how many were placed). Random
+                objects that do not fit are redrawn, then placed fewer, with a warning.
             UnknownObjectError: a name in ``config.objects`` is not in the library.
             MeshLoadError: an object's mesh does not load.
         """
@@ -117,7 +139,20 @@ class TabletopScene:
         lib = library or _default_library()
         rng = np.random.default_rng(cfg.seed)
         specs = choose_objects(cfg, lib, rng)
-        placements = place_objects(cfg, specs, rng)
+        random = cfg.objects is None
+        placements = place_objects(cfg, specs, rng, allow_fewer=random)
+        for _ in range(cfg.redraws if random else 0):
+            if len(placements) == len(specs):
+                break
+            specs_again = choose_objects(cfg, lib, rng)
+            again = place_objects(cfg, specs_again, rng, allow_fewer=True)
+            if len(again) > len(placements):
+                specs, placements = specs_again, again
+        if len(placements) < len(specs):
+            warnings.warn(f"tabletop seed {cfg.seed}: placed {len(placements)} of the "
+                          f"{len(specs)} objects asked for (the others do not fit in "
+                          f"x{cfg.x_range} y{cfg.y_range} after {cfg.redraws} redraws)",
+                          stacklevel=2)
         spec = base_spec(cfg)
         names = []
         for i, p in enumerate(placements):
@@ -134,7 +169,7 @@ class TabletopScene:
         for i, b in enumerate(body_ids):
             geom_object[model.geom_bodyid == b] = i
         scene = cls(model, data, cfg, names, [p.spec.name for p in placements], body_ids, lib,
-                    _geom_object=geom_object)
+                    requested=len(specs), _geom_object=geom_object)
         scene._settle()
         return scene
 

@@ -52,6 +52,17 @@ def test_pose_round_trip(qv, t):
     np.testing.assert_allclose(back, T, atol=1e-7)
 
 
+@pytest.mark.parametrize("qv", [[1.0, 0.0, 1.0, 1e-05], [1.0, 0.0, 1.0, -3e-5],
+                                [0.3, 0.3, 0.7, 0.2], [1.0, 0.0, -1.0, 1e-6]])
+def test_pose_round_trip_near_gimbal_lock(qv):
+    # hypothesis once found [1, 0, 1, 1e-5]: pitch within ~1e-5 rad of 90 degrees, where an
+    # arcsin-based decomposition dropped roll and the round trip missed by ~2e-5.
+    T = np.eye(4)
+    T[:3, :3] = quat_wxyz_to_R(np.asarray(qv) / np.linalg.norm(qv))
+    T[:3, 3] = [0.1, -0.2, 0.3]
+    np.testing.assert_allclose(xarm_pose_to_T(T_to_xarm_pose(T)), T, atol=1e-12)
+
+
 def test_pose_convention_is_fixed_axis_rpy():
     # roll 180 deg about x: a tool pointing straight down, as the SDK's examples use.
     T = xarm_pose_to_T([300, 0, 200, np.pi, 0, 0])

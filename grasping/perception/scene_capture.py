@@ -10,6 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.errors import ArmError
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
 
@@ -18,6 +22,10 @@ from grasping.grasp import Grasp
 # objects' own size (objects near the edge may be partly out of view).
 VIEW_X_RANGE = (0.25, 0.55)
 VIEW_Y_RANGE = (-0.2, 0.2)
+# The arm must end this close to the detection pose (rad per joint, m of TCP position), or
+# something stopped it (an object wedged against the gripper) and the frame would be wrong.
+POSE_JOINT_TOL = 0.02
+POSE_POSITION_TOL = 0.005
 
 
 @dataclass
@@ -60,6 +68,7 @@ def capture_at_detection_pose(seed: int, num_objects: int, *, noise: bool = True
 
     Raises:
         TeleograspError: the scene cannot be built or the pose not reached.
+        ArmError: the arm stopped short of the detection pose (an object in its way).
     """
     from robots.xarm6.twin import MujocoArm, detection_pose_joints
     from scenes.cameras import WristCamera
@@ -71,10 +80,54 @@ def capture_at_detection_pose(seed: int, num_objects: int, *, noise: bool = True
                                                x_range=x_range, y_range=y_range))
     arm = MujocoArm(scene.model, scene.data)
     arm.connect()
-    arm.move_to_joints(detection_pose_joints(arm.kin))
+    q_goal = detection_pose_joints(arm.kin)
+    arm.move_to_joints(q_goal)
+    check_reached(scene, arm, q_goal, f"the detection pose (scene seed {seed})")
     camera = WristCamera(scene.model, scene.data, noise=noise, seed=seed,
                          geom_object=scene.geom_object)
     return DetectionCapture(scene, arm, camera, camera.capture())
+
+
+def check_reached(scene: Any, arm: Any, q_goal: NDArray[np.float64], what: str) -> None:
+    """Raise unless ``arm`` stands at ``q_goal`` (6,) rad within :data:`POSE_JOINT_TOL` per joint
+    and :data:`POSE_POSITION_TOL` of TCP position, with no object of ``scene`` touching it (an
+    object wedged on the gripper rides along and blinds the wrist camera).
+
+    Args:
+        scene: the :class:`scenes.tabletop.TabletopScene` the arm is in.
+        arm: its :class:`robots.xarm6.twin.MujocoArm`.
+        q_goal: (6,) the pose's joints (rad).
+        what: the pose's name, for the message.
+
+    Raises:
+        ArmError: it does not; the message names the pose and the error or the objects.
+    """
+    state = arm.get_state()
+    joint_err = float(np.max(np.abs(state.q - q_goal)))
+    T_goal = arm.T_world_base @ arm.kin.fk(q_goal)
+    tcp_err = float(np.linalg.norm(state.T_world_tcp[:3, 3] - T_goal[:3, 3]))
+    if joint_err > POSE_JOINT_TOL or tcp_err > POSE_POSITION_TOL:
+        raise ArmError(f"the arm did not reach {what}: joints off by up to {joint_err:.3f} rad, "
+                       f"TCP {1000 * tcp_err:.1f} mm away (something is in its way?)")
+    touching = sorted({scene.object_names[i] for i in arm_contacts(scene)})
+    if touching:
+        raise ArmError(f"at {what} the arm touches {', '.join(touching)}: the object is in the "
+                       "arm's way and the wrist camera's view would be wrong")
+
+
+def arm_contacts(scene: Any) -> list[int]:
+    """Indices of ``scene``'s objects in contact with the arm (gripper included) now."""
+    m, d = scene.model, scene.data
+    obj = scene.geom_object
+    is_arm = (m.geom_bodyid != 0) & (obj < 0)
+    out = []
+    for c in d.contact[: d.ncon]:
+        g1, g2 = int(c.geom1), int(c.geom2)
+        if is_arm[g1] and obj[g2] >= 0:
+            out.append(int(obj[g2]))
+        elif is_arm[g2] and obj[g1] >= 0:
+            out.append(int(obj[g1]))
+    return out
 
 
 def capture_detection_frame(seed: int, num_objects: int, *, noise: bool = True) -> RGBDFrame:

@@ -61,12 +61,14 @@ def T_to_xarm_pose(T: ArrayLike) -> list[float]:
     """Transform (4, 4) in metres -> SDK pose ``[x mm, y mm, z mm, roll, pitch, yaw]`` (rad)."""
     T = np.asarray(T, dtype=np.float64)
     R = T[:3, :3]
-    pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
-    if abs(R[2, 0]) < 1.0 - 1e-9:
-        roll = float(np.arctan2(R[2, 1], R[2, 2]))
-        yaw = float(np.arctan2(R[1, 0], R[0, 0]))
-    else:  # gimbal lock: put the whole turn into yaw
-        roll = 0.0
-        yaw = float(np.arctan2(-R[0, 1], R[1, 1]))
+    # Yaw first, then roll and pitch from the rotation with that yaw taken out:
+    # Rz(-yaw) @ R = Ry(pitch) @ Rx(roll), whose row 1 is [0, cos roll, -sin roll]. Every angle
+    # comes from an atan2 of well-scaled entries, so it stays exact near pitch = ±90° (an
+    # arcsin of R[2, 0] loses roll there); at the lock itself yaw = atan2(0, 0) = 0 and roll
+    # carries the whole turn.
+    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+    R_rest = rot_z(-yaw) @ R
+    roll = float(np.arctan2(-R_rest[1, 2], R_rest[1, 1]))
+    pitch = float(np.arctan2(-R_rest[2, 0], R_rest[0, 0]))
     x, y, z = (T[:3, 3] * 1000.0).tolist()
     return [x, y, z, roll, pitch, yaw]

@@ -1,0 +1,44 @@
+"""The console scripts of ``[project.scripts]``: each one prepares the process the same way
+(offscreen rendering without a display, :mod:`grasping.display`) *before* it imports its
+command's module, which may import MuJoCo at its top."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from grasping.display import use_egl_without_display
+
+COMMANDS: dict[str, str] = {
+    "webteleop": "webteleop.cli",
+    "grasping": "grasping.cli",
+    "teleograsp-twin": "robots.xarm6.cli",
+    "teleograsp-robot-server": "robots.server.cli",
+    "teleograsp-grasp-service": "grasping.service.cli",
+}
+"""Console script name -> the module whose ``main()`` it runs."""
+
+
+def _run(script: str) -> Any:
+    use_egl_without_display()
+    return importlib.import_module(COMMANDS[script]).main()
+
+
+def webteleop() -> Any:
+    return _run("webteleop")
+
+
+def grasping() -> Any:
+    return _run("grasping")
+
+
+def teleograsp_twin() -> Any:
+    return _run("teleograsp-twin")
+
+
+def teleograsp_robot_server() -> Any:
+    return _run("teleograsp-robot-server")
+
+
+def teleograsp_grasp_service() -> Any:
+    return _run("teleograsp-grasp-service")
