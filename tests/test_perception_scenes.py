@@ -72,3 +72,30 @@ def test_initial_grasps_lift_single_objects() -> None:
         finally:
             cap.close()
     assert sum(r > 0.10 for _, r in lifted) >= 3, lifted
+
+
+def test_detect_scene_seed_3_reaches_the_pose_and_sees_objects(tmp_path) -> None:
+    # Seed 3 used to drop a 25 cm storage box under the gripper: the move to the detection pose
+    # wedged it on the fingers and `grasping detect --scene-seed 3` returned nothing, exit 0.
+    from grasping.perception.cli import DetectArgs, run
+
+    out = run(DetectArgs(scene_seed=3, overlay=tmp_path / "overlay.png"))
+    assert len(out["detections"]) >= 3
+    assert (tmp_path / "overlay.png").stat().st_size > 0
+
+
+def test_an_object_on_the_arm_at_the_detection_pose_raises() -> None:
+    from grasping.errors import ArmError
+    from grasping.perception.scene_capture import VIEW_X_RANGE, VIEW_Y_RANGE, check_reached
+    from robots.xarm6.twin import MujocoArm, detection_pose_joints
+    from scenes.tabletop import TabletopConfig, TabletopScene
+
+    # Seed 3's scene as it was without the keep-out (arm_clearance=1 switches it off).
+    scene = TabletopScene.build(TabletopConfig(n_objects=5, seed=3, arm_clearance=1.0,
+                                               x_range=VIEW_X_RANGE, y_range=VIEW_Y_RANGE))
+    arm = MujocoArm(scene.model, scene.data)
+    arm.connect()
+    q = detection_pose_joints(arm.kin)
+    arm.move_to_joints(q)
+    with pytest.raises(ArmError, match="storage_box"):
+        check_reached(scene, arm, q, "the detection pose")

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from grasping.errors import InvalidInputError, UnknownObjectError
+from grasping.transforms import quat_wxyz_to_R
 from scenes.library import ObjectLibrary
 from scenes.tabletop import TabletopConfig, TabletopScene
 
@@ -106,11 +107,86 @@ def test_segmentation_ids_map_geoms_to_objects(lib: ObjectLibrary) -> None:
 def test_bad_input(lib: ObjectLibrary) -> None:
     with pytest.raises(UnknownObjectError, match="flux_capacitor"):
         TabletopScene.build(TabletopConfig(objects=("mug", "flux_capacitor")), lib)
-    with pytest.raises(InvalidInputError, match="too many"):
-        TabletopScene.build(TabletopConfig(n_objects=60, seed=0), lib)
-    with pytest.raises(InvalidInputError, match="too many"):
+    with pytest.raises(InvalidInputError, match="too many"):  # explicit objects must all fit
         TabletopScene.build(TabletopConfig(objects=("storage_box",) * 6), lib)
     with pytest.raises(InvalidInputError, match="n_objects"):
         TabletopScene.build(TabletopConfig(n_objects=-1), lib)
     with pytest.raises(InvalidInputError, match="placement area"):
         TabletopScene.build(TabletopConfig(n_objects=1, x_range=(0.5, 0.4)), lib)
+
+
+def _big_mesh_library(root) -> ObjectLibrary:
+    """Four user boxes 28-34 cm across (the table's default area holds one or two)."""
+    import trimesh
+
+    (root / "household").mkdir()
+    for i in range(4):
+        side = 0.28 + 0.02 * i
+        trimesh.creation.box((side, side * 0.9, 0.08)).export(root / "household" / f"crate{i}.stl")
+    return ObjectLibrary.from_folder(root, decompose="hull")
+
+
+def test_random_objects_that_do_not_fit_are_placed_fewer_with_a_warning(tmp_path) -> None:
+    big = _big_mesh_library(tmp_path)
+    cfg = TabletopConfig(n_objects=5, seed=0, with_arm=False, settle_time=0.2)
+    with pytest.warns(UserWarning, match=r"placed \d of the 5 objects"):
+        scene = TabletopScene.build(cfg, big)
+    assert scene.requested == 5
+    assert 1 <= len(scene.object_names) < 5
+    assert len(scene.object_types) == len(scene.object_body_ids) == len(scene.object_names)
+    # the placed footprints do not overlap (seeded, so the same scene every run)
+    with pytest.warns(UserWarning):
+        again = TabletopScene.build(cfg, big)
+    assert again.object_types == scene.object_types
+    np.testing.assert_allclose(again.object_positions(), scene.object_positions())
+
+
+def test_tall_objects_stay_off_the_arms_path_to_the_detection_pose(lib: ObjectLibrary) -> None:
+    from scenes.placement import ARM_PATH_XY, choose_objects, place_objects
+
+    x0, x1, y0, y1 = ARM_PATH_XY
+    tall_seen = 0
+    for seed in range(60):
+        cfg = TabletopConfig(n_objects=5, seed=seed)
+        rng = np.random.default_rng(seed)
+        for p in place_objects(cfg, choose_objects(cfg, lib, rng), rng, allow_fewer=True):
+            v = p.spec.trimesh(visible_only=False).vertices
+            height = float(np.ptp(v @ quat_wxyz_to_R(p.quat).T[:, 2]))
+            if height <= cfg.arm_clearance:
+                continue
+            tall_seen += 1
+            gap = np.hypot(max(x0 - p.centre[0], 0, p.centre[0] - x1),
+                           max(y0 - p.centre[1], 0, p.centre[1] - y1))
+            assert gap >= p.radius, (seed, p.spec.name, p.centre, p.radius)
+    assert tall_seen > 5  # the rule was exercised
+
+
+def test_arm_path_keep_out_matches_the_model(lib: ObjectLibrary) -> None:
+    """Re-measure the keep-out from the arm's collision geometry along the joint-space path
+    home -> detection pose (gripper open and closed): everything of the arm over the table's
+    object area lies inside ``ARM_PATH_XY`` and above ``ARM_PATH_CLEARANCE`` + 2 cm."""
+    from robots.xarm6 import model as M
+    from robots.xarm6.twin import MujocoArm, detection_pose_joints
+    from scenes.placement import ARM_PATH_CLEARANCE, ARM_PATH_XY
+
+    scene = TabletopScene.build(TabletopConfig(n_objects=0), lib)
+    m, d = scene.model, scene.data
+    arm = MujocoArm(m, d)
+    arm.connect()
+    q0, q1 = M.home_joints(), detection_pose_joints(arm.kin)
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    solid = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0
+             and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    corners = []
+    for s in np.linspace(0.0, 1.0, 21):
+        d.qpos[arm._qadr] = q0 + s * (q1 - q0)
+        mujoco.mj_forward(m, d)
+        for g in solid:
+            local = signs * m.geom_aabb[g][3:] + m.geom_aabb[g][:3]
+            corners.append(local @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g])
+    P = np.concatenate(corners)
+    over_table = P[P[:, 0] > 0.15]  # the base and shoulder stand behind the object area
+    x0, x1, y0, y1 = ARM_PATH_XY
+    assert over_table[:, 0].min() >= x0 and over_table[:, 0].max() <= x1
+    assert over_table[:, 1].min() >= y0 and over_table[:, 1].max() <= y1
+    assert over_table[:, 2].min() >= ARM_PATH_CLEARANCE + 0.02
