@@ -6,8 +6,9 @@
    client on loopback (each sent once the previous arrived), with and without the render.
 3. CPU use while idle (nobody touching anything): with no browser, and with one browser
    connected (the live cloud streaming at the configured rate).
-4. A screenshot of the app on the twin (after Initialize, Search and a few waypoints) for the
-   README: ``docs/img/webteleop.png``.
+4. A screenshot of the app on the twin (after Initialize, Search and a few waypoints), written
+   to ``--screenshot`` (default: the temp folder; ``--screenshot docs/img/webteleop.png``
+   refreshes the README's picture, the only run that writes into the repository).
 
     python scripts/bench_webteleop.py --size smoke     # ~30 s
     python scripts/bench_webteleop.py --size full      # 1000 gizmo updates, ~2 min
@@ -20,6 +21,7 @@ import resource
 import shutil
 import socket
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,12 +47,13 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networki
 class BenchConfig:
     """Attributes:
         size: smoke (quick) or full (1000 gizmo updates, longer idle windows).
-        screenshot: where to write the app screenshot (empty: none).
+        screenshot: where to write the app screenshot (empty: none; default in the temp
+            folder, so a benchmark run never rewrites the tracked README picture).
         seed: scene seed.
     """
 
     size: Literal["smoke", "full"] = "smoke"
-    screenshot: Path = HERE.parent / "docs" / "img" / "webteleop.png"
+    screenshot: Path = Path(tempfile.gettempdir()) / "teleograsp-bench" / "webteleop.png"
     seed: int = 0
 
 

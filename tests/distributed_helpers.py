@@ -29,9 +29,12 @@ class Procs:
         self.procs: list[subprocess.Popen] = []
 
     def start(self, *args: str, ready: str = "ready", timeout: float = 60.0) -> subprocess.Popen:
+        path = os.pathsep.join(x for x in (str(REPO), os.environ.get("PYTHONPATH")) if x)
         env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
-               "PYTHONUNBUFFERED": "1"}
-        p = subprocess.Popen([sys.executable, "-m", *args], cwd=REPO, env=env,
+               "PYTHONUNBUFFERED": "1", "PYTHONPATH": path}
+        # The working directory is the test session's temporary one (tests/conftest.py), so a
+        # MUJOCO_LOG.TXT or any other stray file lands there, not in the repository.
+        p = subprocess.Popen([sys.executable, "-m", *args], cwd=Path.cwd(), env=env,
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.procs.append(p)
         deadline = time.monotonic() + timeout

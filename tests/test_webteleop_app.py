@@ -130,7 +130,10 @@ def logged(session, text: str) -> bool:
 
 
 def click(page, name: str) -> None:
-    page.get_by_role("button", name=name, exact=True).click(timeout=120_000)
+    # A DOM click on the button, not a mouse click: Playwright's mouse click first waits for
+    # the element to be visible, stable and hit by a pointer, which takes a rendered frame of
+    # the software-GL 3D view each time (20-30 s on a loaded 2-core machine).
+    page.get_by_role("button", name=name, exact=True).dispatch_event("click", timeout=120_000)
 
 
 @pytest.mark.browser
@@ -166,8 +169,7 @@ def test_browser_initialize_search_and_viewer_refused(twin_app, chromium):
     q_before = rig.arm.get_state().q.copy()
     click(viewer, "Execute")
     wait_for(lambda: logged(session, "Execute refused"), 120, "the viewer to be refused")
-    time.sleep(0.5)
-    assert session.busy is None
+    assert session.busy is None  # refused before anything was queued
     np.testing.assert_allclose(rig.arm.get_state().q, q_before, atol=1e-3)
     assert session.control.holder == operator_id
 
@@ -183,27 +185,63 @@ def test_browser_initialize_search_and_viewer_refused(twin_app, chromium):
     viewer.context.close()
 
 
-def test_cli_serves_the_twin_and_frees_its_port_on_stop(capsys):
+def _listening() -> socket.socket:
+    """A loopback socket holding a free port, as another program would."""
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    s.listen()
+    return s
+
+
+def test_cli_serves_the_twin_on_the_next_free_ports_and_frees_them_on_stop(capsys):
+    import re
     import threading
 
     from webteleop.cli import WebteleopConfig, run
 
-    port = free_port()
-    stop = threading.Event()
-    t = threading.Thread(target=run, args=(WebteleopConfig(port=port, num_objects=2,
-                                                           realtime=False), stop))
-    t.start()
-    try:
-        def serving() -> bool:
-            try:
-                with urllib.request.urlopen(f"http://127.0.0.1:{port}", timeout=2) as r:
-                    return r.status == 200
-            except OSError:
-                return False
-        wait_for(serving, 60, "the CLI's server to answer")
-    finally:
-        stop.set()
-        t.join(30)
-    assert not t.is_alive()
-    assert f"http://localhost:{port}" in capsys.readouterr().out
-    wait_for(lambda: port_is_free(port), 10, "the CLI's port to be free")
+    with _listening() as app_taken, _listening() as xr_taken:
+        asked_app, asked_xr = app_taken.getsockname()[1], xr_taken.getsockname()[1]
+        stop = threading.Event()
+        cfg = WebteleopConfig(port=asked_app, xr_port=asked_xr, num_objects=2, realtime=False)
+        t = threading.Thread(target=run, args=(cfg, stop))
+        t.start()
+        out = ""
+        try:
+            def banner_printed() -> bool:
+                nonlocal out
+                out += capsys.readouterr().out
+                return "headset" in out
+
+            wait_for(banner_printed, 90, "the CLI's banner")
+            app_url = re.search(r"open (http://\S+)", out).group(1)
+            xr_url = re.search(r"headset \(WebXR\) page (http://\S+)", out).group(1)
+            for url in (app_url, xr_url):
+                with urllib.request.urlopen(url, timeout=10) as r:
+                    assert r.status == 200, url
+        finally:
+            stop.set()
+            t.join(30)
+        assert not t.is_alive()
+    ports = [int(re.search(r":(\d+)", u.split("//")[1]).group(1)) for u in (app_url, xr_url)]
+    assert ports[0] != asked_app and ports[1] != asked_xr
+    assert f"(port {asked_app} is taken)" in out and f"(port {asked_xr} is taken)" in out
+    assert len([ln for ln in out.splitlines() if "http" in ln]) == 2  # one line per address
+    for port in ports:
+        wait_for(lambda port=port: port_is_free(port), 10, f"port {port} to be free")
+
+
+def test_cli_serves_the_headset_page_only_when_asked():
+    import tyro
+
+    from webteleop.cli import WebteleopConfig, banner, wants_xr
+
+    def parse(*args: str) -> WebteleopConfig:
+        return tyro.cli(WebteleopConfig, args=list(args))
+
+    assert not wants_xr(parse())
+    assert wants_xr(parse("--xr")) and wants_xr(parse("--xr-port", "9000"))
+    assert wants_xr(parse("--xr-self-signed"))
+    assert banner("http://localhost:8080", (8080, 8080)) == ["open http://localhost:8080"]
+    assert banner("http://localhost:8081", (8080, 8081), "http://localhost:8443/xr/",
+                  (8443, 8443)) == ["open http://localhost:8081  (port 8080 is taken)",
+                                    "headset (WebXR) page http://localhost:8443/xr/"]

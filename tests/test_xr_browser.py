@@ -5,6 +5,7 @@ panel runs Search and the page draws the grasps the perception proposed."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -29,7 +30,43 @@ from tests.xr_browser_helpers import (  # noqa: E402
 )
 
 pytestmark = pytest.mark.browser
-SCREENSHOT = Path(__file__).resolve().parent.parent / "docs" / "img" / "webxr.png"
+# The README's picture is refreshed only on request:
+#   TELEOGRASP_SCREENSHOT_DIR=docs/img pytest tests/test_xr_browser.py -k screenshot
+SCREENSHOT_DIR = os.environ.get("TELEOGRASP_SCREENSHOT_DIR")
+
+
+@pytest.fixture(scope="module")
+def screenshot_path(tmp_path_factory) -> Path:
+    folder = (Path(SCREENSHOT_DIR).resolve() if SCREENSHOT_DIR
+              else tmp_path_factory.mktemp("screenshots"))
+    return folder / "webxr.png"
+
+
+@contextlib.contextmanager
+def camera_cloud_paused(bridge):
+    """Stop the bridge's own camera clouds while a test sends its own: the page keeps only the
+    newest cloud, so a camera frame landing first would replace the test's."""
+    camera, bridge.cloud_camera = bridge.cloud_camera, None
+    try:
+        yield
+    finally:
+        bridge.cloud_camera = camera
+
+
+def show_cloud(page, bridge, frame: bytes, condition: str, timeout_s: float = 60.0) -> None:
+    """Send ``frame`` until the page's ``condition`` holds (a camera frame already in flight
+    when the camera was paused may still replace it once)."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        bridge.publish_cloud(frame)
+        try:
+            page.wait_for_function(condition, timeout=5_000)
+            return
+        except Exception:
+            if time.monotonic() > deadline:
+                raise
 
 
 @pytest.fixture(scope="module")
@@ -131,7 +168,7 @@ def test_buttons_gripper_waypoints_follow_mode(rig, page):
     assert session.follow_mode != mode
 
 
-def test_panel_search_shows_grasps_and_screenshot(rig, bridge, page):
+def test_panel_search_shows_grasps_and_screenshot(rig, bridge, page, screenshot_path):
     _, session = rig
     aim_left_at(page, "search")
     press(page, "left", "trigger")
@@ -151,16 +188,16 @@ def test_panel_search_shows_grasps_and_screenshot(rig, bridge, page):
     from webteleop.xr import messages
 
     pts, cols = cloud_from_frame(rig[0].user_camera.capture(), 30_000, np.random.default_rng(0))
-    bridge.publish_cloud(messages.cloud_frame(pts, cols))  # a full headset-sized cloud
-    page.wait_for_function("teleo.stats.cloudPoints > 8000", timeout=20_000)
+    with camera_cloud_paused(bridge):  # a full headset-sized cloud
+        show_cloud(page, bridge, messages.cloud_frame(pts, cols), "teleo.stats.cloudPoints > 8000")
     page.evaluate("xrEmulator.lookFrom(xrDevice, [0.5, 1.3, -1.2], [0.0, 0.78, -0.75])")
     set_controller(page, "right", [0.22, 1.0, -1.0])
     set_controller(page, "left", [0.45, 1.05, -0.95])
     page.evaluate("xrDevice.controllers.left.quaternion.set(0, 0, 0, 1)")
     wait_frames(page, 5)
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SCREENSHOT))
-    assert SCREENSHOT.stat().st_size > 10_000
+    screenshot_path.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(screenshot_path))
+    assert screenshot_path.stat().st_size > 10_000
 
 
 def test_panel_record_and_back(rig, page):
@@ -194,9 +231,10 @@ def test_desktop_page_without_xr_is_a_viewer(rig, bridge, page):
         pts = np.random.default_rng(1).random((5000, 3)).astype(np.float32)
         from webteleop.xr import messages
 
-        bridge.publish_cloud(messages.cloud_frame(pts, np.zeros((5000, 3), np.uint8)))
-        desk.wait_for_function("teleo.stats.cloudPoints === 5000", timeout=20_000)
-        first = np.array(desk.evaluate("Array.from(teleo.cloud.positions.array.slice(0, 3))"))
+        with camera_cloud_paused(bridge):
+            show_cloud(desk, bridge, messages.cloud_frame(pts, np.zeros((5000, 3), np.uint8)),
+                       "teleo.stats.cloudPoints === 5000")
+            first = np.array(desk.evaluate("Array.from(teleo.cloud.positions.array.slice(0, 3))"))
         assert np.allclose(first, pts[0], atol=1e-6)
     finally:
         desk.close()

@@ -9,6 +9,8 @@ the recorded waypoints as small frames joined by a line. Per browser: the dragga
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import threading
 import time
@@ -103,7 +105,10 @@ class TeleopApp:
         self._panels_lock = threading.Lock()
         self.cloud_updates = 0
         self.cloud_paused = False  # the benchmark sends its own clouds
-        self.server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
+        # viser prints a box with its own address (even with verbose=False); the app's URL is
+        # printed once, by its caller, from ``self.url``.
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
         self.server.gui.configure_theme(control_width="large", dark_mode=False)
         sc = self.server.scene
         sc.add_grid("/table", width=1.6, height=1.6, cell_size=0.1, position=(0.3, 0.0, 0.0))
@@ -132,8 +137,10 @@ class TeleopApp:
 
     @property
     def url(self) -> str:
-        host = "localhost" if self.config.host in ("127.0.0.1", "::1") else self.config.host
-        return f"http://{host}:{self.port}"
+        """The app's address (a wildcard binding: this machine's LAN address)."""
+        from webteleop.addresses import url_host
+
+        return f"http://{url_host(self.config.host)}:{self.port}"
 
     # ---------------------------------------------------------------------- clients
     def _on_connect(self, client: viser.ClientHandle) -> None:

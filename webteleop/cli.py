@@ -4,15 +4,19 @@ loopback). Ctrl-C stops the arm and the server and frees the port.
 
     webteleop                                  # http://localhost:8080, twin, 5 objects
     webteleop --demos ~/demos --seed 3 --num-objects 8
-    webteleop --host 0.0.0.0 --port 8080 --xr-self-signed   # token + HTTPS headset page
+    webteleop --xr                             # also the headset page on :8443
+    webteleop --host 0.0.0.0 --xr-self-signed  # token + HTTPS headset page
     webteleop --robot-server tcp/10.0.0.2:7447 --grasp-service tcp/10.0.0.5:7448
 
-The headset (WebXR) page is served by the same process on ``--xr-port`` (see docs/webxr.md).
+The headset (WebXR) page is served by the same process when asked for (``--xr``, or any other
+``--xr-*`` option; see docs/webxr.md). Every port is chosen the same way: the one asked for, or
+the next free one when another program holds it; the banner prints the addresses in use.
 """
 
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +24,7 @@ from typing import Any, Sequence
 
 import tyro
 
+from grasping.errors import TeleograspError
 from webteleop.control import needs_token, new_token
 
 
@@ -29,14 +34,15 @@ class WebteleopConfig:
 
     Attributes:
         host: address to bind; anything but 127.0.0.1/localhost requires a token in the browser.
-        port: TCP port of the web server.
+        port: TCP port of the web server (taken: the next free one).
         demos: demonstration library folder (created if missing); None keeps them in memory.
         seed: tabletop scene seed.
         num_objects: objects on the table.
         cloud_hz: point-cloud refresh rate (Hz).
         max_points: points per cloud update (downsampled).
         realtime: run the twin's physics no faster than wall-clock time.
-        xr_port: port of the WebXR headset page and its websocket (None = no headset page).
+        xr: also serve the WebXR headset page (implied by any other ``xr_*`` option).
+        xr_port: port of the headset page and its websocket (taken: the next free one).
         xr_cert / xr_key: TLS certificate and key (PEM) for the headset page (WebXR needs a
             secure context beyond localhost).
         xr_self_signed: generate a self-signed certificate (needs the ``openssl`` CLI).
@@ -53,12 +59,37 @@ class WebteleopConfig:
     cloud_hz: float = 4.0
     max_points: int = 50_000
     realtime: bool = True
-    xr_port: int | None = 8443
+    xr: bool = False
+    xr_port: int | None = None
     xr_cert: Path | None = None
     xr_key: Path | None = None
     xr_self_signed: bool = False
     robot_server: str | None = None
     grasp_service: str | None = None
+
+
+XR_PORT = 8443
+"""The headset page's port when ``--xr`` is given without ``--xr-port``."""
+
+
+def wants_xr(cfg: WebteleopConfig) -> bool:
+    """Whether ``cfg`` asks for the headset page (``--xr`` or any other headset option)."""
+    return (cfg.xr or cfg.xr_port is not None or cfg.xr_self_signed or cfg.xr_cert is not None
+            or cfg.xr_key is not None)
+
+
+def banner(app_url: str, app_ports: tuple[int, int], xr_url: str | None = None,
+           xr_ports: tuple[int, int] = (XR_PORT, XR_PORT)) -> list[str]:
+    """The start-up lines: one per server, its address, and which port was asked for when a
+    taken one moved. ``*_ports`` = (asked for, in use)."""
+    def moved(ports: tuple[int, int]) -> str:
+        asked, used = ports
+        return "" if asked in (0, used) else f"  (port {asked} is taken)"
+
+    lines = [f"open {app_url}{moved(app_ports)}"]
+    if xr_url is not None:
+        lines.append(f"headset (WebXR) page {xr_url}{moved(xr_ports)}")
+    return lines
 
 
 def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None:
@@ -93,15 +124,21 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
                     AppConfig(host=cfg.host, port=cfg.port, cloud_hz=cfg.cloud_hz,
                               max_points=cfg.max_points))
     xr = None
-    if cfg.xr_port is not None:
+    xr_port = XR_PORT if cfg.xr_port is None else cfg.xr_port
+    if wants_xr(cfg):
         from webteleop.xr import start_bridge
 
-        xr = start_bridge(session, cfg.host, cfg.xr_port, cloud_camera=cloud_camera,
-                          cert=cfg.xr_cert, key=cfg.xr_key, self_signed=cfg.xr_self_signed,
-                          max_points=min(cfg.max_points, 30_000))
-    print(f"webteleop: open {app.url}", flush=True)
-    if xr is not None:
-        print(f"webteleop: headset (WebXR) page {xr.url}", flush=True)
+        try:
+            xr = start_bridge(session, cfg.host, xr_port, cloud_camera=cloud_camera,
+                              cert=cfg.xr_cert, key=cfg.xr_key, self_signed=cfg.xr_self_signed,
+                              max_points=min(cfg.max_points, 30_000))
+        except BaseException:
+            app.stop()
+            rig.close()
+            raise
+    for line in banner(app.url, (cfg.port, app.port), None if xr is None else xr.url,
+                       (xr_port, 0 if xr is None else xr.port)):
+        print(f"webteleop: {line}", flush=True)
     if token is not None:
         print(f"webteleop: access token (enter it in the panel before taking control): {token}",
               flush=True)
@@ -123,7 +160,15 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    run(tyro.cli(WebteleopConfig, args=argv))
+    from grasping.display import use_egl_without_display
+
+    use_egl_without_display()
+    cfg = tyro.cli(WebteleopConfig, args=argv, prog="webteleop")
+    try:
+        run(cfg)
+    except TeleograspError as e:
+        print(f"webteleop: error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":

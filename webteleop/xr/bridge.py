@@ -14,6 +14,7 @@ that client started; its pending gizmo updates are discarded.
 from __future__ import annotations
 
 import asyncio
+import errno
 import itertools
 import logging
 import threading
@@ -41,7 +42,8 @@ class BridgeConfig:
 
     Attributes:
         host: address to bind (anything but loopback needs the session's access token).
-        port: TCP port (0 = any free port).
+        port: TCP port (0 = any free port); a taken port moves to the next free one.
+        port_tries: how many ports from ``port`` on to try.
         cert / key: PEM certificate and key for HTTPS (a headset needs a secure context).
         self_signed: generate a self-signed pair into ``cert_dir`` (when no cert is given).
         cert_dir: where a generated pair is kept.
@@ -54,6 +56,7 @@ class BridgeConfig:
 
     host: str = "127.0.0.1"
     port: int = 8443
+    port_tries: int = 100
     cert: Path | None = None
     key: Path | None = None
     self_signed: bool = False
@@ -124,14 +127,9 @@ class XRBridge:
     @property
     def url(self) -> str:
         """The page's address (a wildcard binding: this machine's LAN address)."""
-        host = self.config.host
-        if host in ("127.0.0.1", "::1"):
-            host = "localhost"
-        elif host in ("0.0.0.0", "::", ""):
-            from webteleop.xr.certs import default_hosts
+        from webteleop.addresses import url_host
 
-            host = default_hosts()[-1]
-        return f"{'https' if self.ssl else 'http'}://{host}:{self._port}/xr/"
+        return f"{'https' if self.ssl else 'http'}://{url_host(self.config.host)}:{self._port}/xr/"
 
     # ------------------------------------------------------------------ server thread
     def _run(self) -> None:
@@ -146,9 +144,8 @@ class XRBridge:
 
         self._loop = asyncio.get_running_loop()
         self._stopping = asyncio.Event()
-        async with serve(self._serve_ws, self.config.host, self.config.port, ssl=self.ssl,
-                         process_request=self._http, max_size=1 << 20, compression=None,
-                         ping_interval=10, ping_timeout=20) as server:
+        server = await self._bind(serve)
+        async with server:
             self._port = int(next(iter(server.sockets)).getsockname()[1])
             tasks = [asyncio.create_task(self._arm_loop())]
             cloud = threading.Thread(target=self._cloud_loop, name="xr-cloud", daemon=True)
@@ -158,6 +155,22 @@ class XRBridge:
             for t in tasks:
                 t.cancel()
         await asyncio.to_thread(cloud.join, 10.0)
+
+    async def _bind(self, serve: Any) -> Any:
+        """Listen on ``config.port``, or on the next free one when it is taken (as viser does;
+        ``port_tries`` ports in all); port 0 = any free port."""
+        cfg = self.config
+        port = cfg.port
+        for attempt in range(max(1, cfg.port_tries)):
+            try:
+                return await serve(self._serve_ws, cfg.host, port, ssl=self.ssl,
+                                   process_request=self._http, max_size=1 << 20,
+                                   compression=None, ping_interval=10, ping_timeout=20)
+            except OSError as e:
+                if port == 0 or e.errno != errno.EADDRINUSE or attempt + 1 >= cfg.port_tries:
+                    raise
+                port += 1
+        raise AssertionError("unreachable")
 
     def _http(self, connection: Any, request: Any) -> Any:
         path = request.path.split("?", 1)[0]
