@@ -11,24 +11,38 @@ export PYOPENGL_PLATFORM ?= egl
 
 .PHONY: setup run test lint typecheck pytest browser-deps bench clean
 
+# PyTorch's own CPU wheel index (a GPU user sets TORCH_INDEX to a CUDA one, see README).
+TORCH_VERSION ?= 2.13.0
+TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
+
 $(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV) || { \
+	  echo "python3 -m venv failed: on Debian/Ubuntu install python3-venv (apt-get install -y python3-venv)"; \
+	  exit 1; }
 	$(BIN)/pip install -q --upgrade pip
-	# The CPU build of torch lies on this disk; installing the pin first keeps pip off the CUDA build.
-	$(BIN)/pip install -q torch==2.13.0
+	# torch first, so the project's plain torch requirement is already met: a wheel this machine
+	# already holds (pip's --find-links), else the pin from TORCH_INDEX (the CPU build by default).
+	$(BIN)/pip install -q --no-index torch==$(TORCH_VERSION) 2>/dev/null \
+	  || $(BIN)/pip install -q torch==$(TORCH_VERSION) --index-url $(TORCH_INDEX)
 	$(BIN)/pip install -q -e '.[test,distributed]'
 	touch $(STAMP)
 
+# The headset page's packages (static/node_modules), when npm is there; without npm the app
+# runs and the page says what is missing.
 setup: $(STAMP)
+	@if [ -f static/package.json ] && [ ! -d static/node_modules ]; then \
+	  if command -v npm >/dev/null 2>&1; then \
+	    cd static && npm ci --no-audit --no-fund --loglevel=error; \
+	  else echo "npm not found: the headset page needs it (apt-get install -y npm)"; fi; fi
 
+# Only the browser tests need a browser (the app itself runs without one on the server).
 browser-deps:
 	@if ! command -v chromium >/dev/null 2>&1; then \
-	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq chromium >/dev/null; \
-	  else echo "chromium missing: sudo apt-get install -y chromium"; fi; fi
-	@if [ -f static/package.json ] && [ ! -d static/node_modules ]; then \
-	  cd static && npm ci --no-audit --no-fund --loglevel=error; fi
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && \
+	    apt-get install -y -qq --no-install-recommends chromium >/dev/null; \
+	  else echo "chromium missing: sudo apt-get install -y --no-install-recommends chromium"; fi; fi
 
-run: setup browser-deps
+run: setup
 	$(BIN)/webteleop
 
 lint: setup

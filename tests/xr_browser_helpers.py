@@ -25,7 +25,7 @@ def ensure_node_modules() -> str | None:
         return None
     npm = shutil.which("npm")
     if npm is None:
-        return "static/node_modules is missing and npm is not installed (run make browser-deps)"
+        return "static/node_modules is missing and npm is not installed (run make setup)"
     res = subprocess.run([npm, "ci", "--no-audit", "--no-fund", "--loglevel=error"],
                          cwd=files.STATIC_DIR, capture_output=True, text=True, timeout=300,
                          check=False)
