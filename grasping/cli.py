@@ -40,8 +40,19 @@ def main(argv: list[str] | None = None) -> int:
     if name not in SUBCOMMANDS:
         print(f"grasping: unknown subcommand {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
+    from grasping.display import use_egl_without_display
+
+    use_egl_without_display()
     module = importlib.import_module(SUBCOMMANDS[name][0])
-    result = module.main(rest)
+    # The subcommands' usage lines read "grasping SUBCOMMAND" (argparse's default program
+    # name is the script's file name, which would drop the subcommand).
+    argv0 = sys.argv[0] if sys.argv else "grasping"
+    sys.argv[0] = f"grasping {name}"
+    try:
+        result = module.main(rest)
+    finally:
+        if sys.argv:
+            sys.argv[0] = argv0
     return int(result or 0)
 
 

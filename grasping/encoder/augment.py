@@ -94,18 +94,18 @@ def canonicalize(points: NDArray) -> NDArray[np.float32]:
 class AugmentConfig:
     """Probabilities and ranges of the random augmentations."""
 
-    p_jitter: float = 0.8
+    p_jitter: float = 0.8  # chance of Gaussian point jitter
     jitter_sigma: float = 0.01  # in normalised units (the cloud radius is 1)
-    jitter_clip: float = 0.04
-    p_resize: float = 0.8
+    jitter_clip: float = 0.04  # largest jitter per coordinate (normalised units)
+    p_resize: float = 0.8  # chance of a per-axis resize
     resize: tuple[float, float] = (0.85, 1.15)  # per-axis factor
     p_flip: float = 0.5  # per axis
     p_rotate: float = 1.0  # rotation about the optical axis (z), uniform angle
     tilt_deg: float = 10.0  # small random tilt of the view axis
-    p_crop: float = 0.3
+    p_crop: float = 0.3  # chance of a half-space cut (a partial view of the partial view)
     crop_keep: tuple[float, float] = (0.6, 0.9)  # fraction kept by the half-space cut
-    p_dropout: float = 0.5
-    dropout: tuple[float, float] = (0.0, 0.3)
+    p_dropout: float = 0.5  # chance of dropping points
+    dropout: tuple[float, float] = (0.0, 0.3)  # fraction of points dropped
 
 
 def _rot(axis: NDArray, angle: float) -> NDArray:

@@ -15,7 +15,7 @@ import json
 import shlex
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal
 
@@ -36,7 +36,7 @@ from grasping.encoder.shapeset import (
     ensure_shapeset,
 )
 from grasping.encoder.sources import all_types
-from grasping.errors import InvalidInputError
+from grasping.errors import InvalidInputError, TeleograspError
 
 GROUPS = ("same instance", "same type", "same category", "different category")
 
@@ -161,7 +161,13 @@ def evaluate(enc: PointCloudEncoder, ss: ShapeSet, query_views: int = 3, library
              baselines: bool = True, plot_path: Path | None = None) -> dict:
     """All figures of the evaluation as a dict (see the module docstring)."""
     q, lib = retrieval_sets(ss, ss.type_heldout, query_views, library_views)
+    if len(q) == 0 or len(lib) == 0:
+        raise InvalidInputError(
+            f"the shape set gives {len(q)} queries and {len(lib)} library clouds for its "
+            f"{int(ss.type_heldout.sum())} held-out types with --query-views {query_views} "
+            f"--library-views {library_views}: nothing to retrieve")
     res: dict = {"queries": int(len(q)), "library": int(len(lib)),
+                 "seen_in_training": bool(ss.meta.get("seen_in_training", False)),
                  "heldout_types": [n for n, h in zip(ss.type_names, ss.type_heldout) if h],
                  "chance_type": float(1.0 / max(ss.type_heldout.sum(), 1))}
     t0 = time.perf_counter()
@@ -189,14 +195,21 @@ def evaluate(enc: PointCloudEncoder, ss: ShapeSet, query_views: int = 3, library
 
 def drop_trained_types(ss: ShapeSet, enc: PointCloudEncoder) -> ShapeSet:
     """Never score a held-out type the encoder trained on (a shape set rebuilt after the object
-    library changed can split differently): such types are moved to the train side."""
+    library changed can split differently): such types are moved to the train side.
+
+    When that leaves no held-out type at all (e.g. ``build-shapes --size smoke`` against the
+    shipped weights, trained on the full set), the set's own split is kept and marked
+    ``meta["seen_in_training"]``: the report then says its figures are not held-out ones."""
     trained = set(enc.meta.get("train_types", []))
     leaked = [n for n, h in zip(ss.type_names, ss.type_heldout) if h and n in trained]
     if leaked:
-        print(f"note: {len(leaked)} held-out types were trained on, not scored: {leaked}")
         held = ss.type_heldout & ~np.isin(np.array(ss.type_names), list(trained))
-        ss = ShapeSet(ss.points, ss.type_idx, ss.instance_idx, ss.view_idx, ss.type_names,
-                      ss.type_categories, held, ss.meta)
+        if not held.any():
+            print(f"note: every held-out type of this shape set ({len(leaked)}) was in the "
+                  "encoder's training set: scoring them anyway, NOT a held-out figure")
+            return replace(ss, meta={**ss.meta, "seen_in_training": True})
+        print(f"note: {len(leaked)} held-out types were trained on, not scored: {leaked}")
+        ss = replace(ss, type_heldout=held)
     return ss
 
 
@@ -213,8 +226,10 @@ def smoke_heldout_set(enc: PointCloudEncoder, n_types: int = 10) -> ShapeSet:
 
 
 def format_report(res: dict) -> str:
-    lines = [f"retrieval on {len(res['heldout_types'])} held-out types: {res['queries']} partial "
-             f"views vs {res['library']} library clouds (own instance excluded), chance "
+    seen = (" (types the encoder trained on: NOT a held-out figure)"
+            if res.get("seen_in_training") else "")
+    lines = [f"retrieval on {len(res['heldout_types'])} held-out types{seen}: {res['queries']} "
+             f"partial views vs {res['library']} library clouds (own instance excluded), chance "
              f"{res['chance_type']:.3f}",
              f"  {'method':<12} {'top1 type':>10} {'top1 cat':>10} {'seconds':>8}"]
     for m in ("encoder", "descriptor", "chamfer"):
@@ -245,14 +260,14 @@ def format_report(res: dict) -> str:
 class EvalArgs:
     """Evaluate the contrastive encoder on held-out object types."""
 
-    size: Literal["full", "smoke"] = "full"
-    weights: Path = DEFAULT_WEIGHTS
+    size: Literal["full", "smoke"] = "full"  # smoke: a small fresh set of unseen types
+    weights: Path = DEFAULT_WEIGHTS  # encoder weights (.pt beside its .json)
     shapes: Path | None = None  # a shape-set .npz; default: the cached set for --size
-    out_dir: Path = DEFAULT_CACHE.parent / "eval"
-    query_views: int = 3
-    library_views: int = 2
-    baselines: bool = True
-    threads: int = 1
+    out_dir: Path = DEFAULT_CACHE.parent / "eval"  # report JSON and similarity plot
+    query_views: int = 3  # partial views per instance used as queries
+    library_views: int = 2  # further partial views per instance in the library
+    baselines: bool = True  # also score the descriptor and Chamfer baselines
+    threads: int = 1  # torch CPU threads
     fit_calibration: bool = False  # refit on train types and write it into the weights' JSON
     fpr_l: float = 0.01  # different-type pairs allowed above t_l = 0.9 when refitting
     fpr_r: float = 0.05  # different-category pairs allowed above t_r = 0.7 when refitting
@@ -261,6 +276,14 @@ class EvalArgs:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = tyro.cli(EvalArgs, args=argv, prog="grasping eval-encoder")
+    try:
+        return _run(args, argv)
+    except TeleograspError as e:
+        print(f"grasping eval-encoder: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _run(args: EvalArgs, argv: list[str]) -> int:
     torch.set_num_threads(args.threads)
     enc = load_encoder(args.weights)
     if args.shapes:

@@ -20,9 +20,9 @@ from torch import nn
 class ModelConfig:
     """Network shape."""
 
-    arch: Literal["pointnet", "dgcnn"] = "pointnet"
+    arch: Literal["pointnet", "dgcnn"] = "pointnet"  # encoder f: PointNet or DGCNN
     width: int = 32  # first layer channels; then 2w, 4w; h has 4w dimensions
-    projection_dim: int = 128  # z
+    projection_dim: int = 128  # dimensions of the projector output z
     k: int = 16  # DGCNN neighbours
 
     @property

@@ -215,11 +215,11 @@ def ensure_shapeset(cfg: ShapeSetConfig, out: Path | None = None, rebuild: bool 
 class BuildArgs:
     """Build (or load from cache) the contrastive pre-training shape set."""
 
-    size: Literal["full", "smoke"] = "full"
-    seed: int = 0
+    size: Literal["full", "smoke"] = "full"  # smoke: 16 types x 3 instances x 3 views
+    seed: int = 0  # seeds the shapes, the views and the held-out split
     out: Path | None = None  # default: ~/.cache/teleograsp/shapeset/shapeset_<hash>.npz
-    rebuild: bool = False
-    use_library: bool = True
+    rebuild: bool = False  # build again even when the cached file exists
+    use_library: bool = True  # include the object library's meshes (full size only)
 
 
 def config_for(size: str, seed: int = 0, use_library: bool = True) -> ShapeSetConfig:

@@ -38,26 +38,26 @@ from grasping.errors import InvalidInputError
 class TrainConfig:
     """SimCLR training of the contrastive point-cloud encoder."""
 
-    seed: int = 0
-    epochs: int = 10
-    batch_size: int = 64
-    lr: float = 1e-3
-    weight_decay: float = 1e-6
-    temperature: float = 0.1
-    points: int = 512
+    seed: int = 0  # seeds the model, the augmentations and the batches
+    epochs: int = 10  # passes over the train clouds
+    batch_size: int = 64  # clouds per batch (2x as many augmented views in the loss)
+    lr: float = 1e-3  # peak learning rate of the one-cycle schedule (AdamW)
+    weight_decay: float = 1e-6  # AdamW weight decay
+    temperature: float = 0.1  # NT-Xent temperature (the paper: 0.1)
+    points: int = 512  # points per cloud fed to the encoder
     threads: int = 1  # measured: 1 thread is 4x faster than 2 on this shared 2-core machine
-    p_same_cloud: float = 0.25
+    p_same_cloud: float = 0.25  # chance both views of a pair come from one cloud (else two views)
     steps_per_epoch: int | None = None  # default: train clouds / batch size
     max_minutes: float | None = None  # stop early (still evaluating) after this long
     stop_after: int | None = None  # end this invocation after N epochs (resume continues)
     embed_from: Literal["h", "z", "auto"] = "auto"  # auto: the better on train-type retrieval
     canonical: bool = True  # principal-axes input frame (augment.canonicalize)
-    shapes: Literal["full", "smoke"] = "full"
+    shapes: Literal["full", "smoke"] = "full"  # which cached shape set (build-shapes --size)
     shapes_path: Path | None = None  # a shape-set .npz instead of the cached one for --shapes
-    out_dir: Path = DEFAULT_CACHE.parent / "encoder_run"
-    resume: bool = False
-    evaluate: bool = True
-    progress: bool = True
+    out_dir: Path = DEFAULT_CACHE.parent / "encoder_run"  # checkpoints, weights, metadata
+    resume: bool = False  # continue from the checkpoint in --out-dir
+    evaluate: bool = True  # evaluate held-out retrieval after training
+    progress: bool = True  # show a progress bar
     model: ModelConfig = field(default_factory=ModelConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
 
