@@ -44,15 +44,7 @@ def main(argv: list[str] | None = None) -> int:
 
     use_egl_without_display()
     module = importlib.import_module(SUBCOMMANDS[name][0])
-    # The subcommands' usage lines read "grasping SUBCOMMAND" (argparse's default program
-    # name is the script's file name, which would drop the subcommand).
-    argv0 = sys.argv[0] if sys.argv else "grasping"
-    sys.argv[0] = f"grasping {name}"
-    try:
-        result = module.main(rest)
-    finally:
-        if sys.argv:
-            sys.argv[0] = argv0
+    result = module.main(rest)
     return int(result or 0)
 
 

@@ -24,11 +24,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from grasping.encoder.augment import prepare
 from grasping.encoder.calibration import Calibration
+from grasping.encoder.config import DEFAULT_WEIGHTS  # re-exported here too
 from grasping.encoder.model import ContrastiveModel, ModelConfig
 from grasping.errors import InvalidInputError, ModelWeightsError
-
-WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
-DEFAULT_WEIGHTS = WEIGHTS_DIR / "encoder.pt"
 
 
 @dataclass

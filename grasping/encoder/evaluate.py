@@ -17,16 +17,14 @@ import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-import torch
 import tyro
 from numpy.typing import NDArray
 
-from grasping.encoder.api import DEFAULT_WEIGHTS, PointCloudEncoder, load_encoder
-from grasping.encoder.baselines import chamfer_similarity, descriptor_similarity, prepared_batch
 from grasping.encoder.calibration import T_ROTATION, T_TRANSLATION, Calibration, fit_calibration
+from grasping.encoder.config import DEFAULT_WEIGHTS
 from grasping.encoder.shapeset import (
     DEFAULT_CACHE,
     ShapeSet,
@@ -37,6 +35,9 @@ from grasping.encoder.shapeset import (
 )
 from grasping.encoder.sources import all_types
 from grasping.errors import InvalidInputError, TeleograspError
+
+if TYPE_CHECKING:  # torch loads when an evaluation starts (a fast --help)
+    from grasping.encoder.api import PointCloudEncoder
 
 GROUPS = ("same instance", "same type", "same category", "different category")
 
@@ -143,6 +144,8 @@ def plot_distributions(sim_cal: NDArray, groups: NDArray, path: Path, title: str
 
 def encoding_speed(enc: PointCloudEncoder, clouds: NDArray, repeats: int = 3) -> float:
     """Objects per second on one CPU thread (normalise + resample + forward), best of repeats."""
+    import torch
+
     prev = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -174,6 +177,12 @@ def evaluate(enc: PointCloudEncoder, ss: ShapeSet, query_views: int = 3, library
     raw = encoder_raw_sim(enc, ss, q, lib)
     res["encoder"] = {**top1_accuracy(raw, ss, q, lib), "seconds": time.perf_counter() - t0}
     if baselines:
+        from grasping.encoder.baselines import (
+            chamfer_similarity,
+            descriptor_similarity,
+            prepared_batch,
+        )
+
         pq = prepared_batch(ss.points[q], enc.points)
         pl = prepared_batch(ss.points[lib], enc.points)
         for name, fn in (("descriptor", descriptor_similarity), ("chamfer", chamfer_similarity)):
@@ -284,6 +293,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: EvalArgs, argv: list[str]) -> int:
+    import torch
+
+    from grasping.encoder.api import load_encoder
+
     torch.set_num_threads(args.threads)
     enc = load_encoder(args.weights)
     if args.shapes:

@@ -9,25 +9,10 @@ and widths for held-out retrieval against objects/s on one core; see ``weights/R
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
-
 import torch
 from torch import nn
 
-
-@dataclass(frozen=True)
-class ModelConfig:
-    """Network shape."""
-
-    arch: Literal["pointnet", "dgcnn"] = "pointnet"  # encoder f: PointNet or DGCNN
-    width: int = 32  # first layer channels; then 2w, 4w; h has 4w dimensions
-    projection_dim: int = 128  # dimensions of the projector output z
-    k: int = 16  # DGCNN neighbours
-
-    @property
-    def feature_dim(self) -> int:
-        return 4 * self.width
+from grasping.encoder.config import ModelConfig  # re-exported: model.ModelConfig
 
 
 class PointMLP(nn.Module):

@@ -19,19 +19,22 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-import torch
 import tyro
 from tqdm import tqdm
 
-from grasping.encoder.api import PointCloudEncoder
 from grasping.encoder.augment import AugmentConfig, augment
-from grasping.encoder.loss import nt_xent
-from grasping.encoder.model import ContrastiveModel, ModelConfig, count_parameters
+from grasping.encoder.config import ModelConfig
 from grasping.encoder.shapeset import DEFAULT_CACHE, ShapeSet, config_for, ensure_shapeset
 from grasping.errors import InvalidInputError
+
+if TYPE_CHECKING:  # torch loads when training starts (a fast --help)
+    import torch
+
+    from grasping.encoder.api import PointCloudEncoder
+    from grasping.encoder.model import ContrastiveModel
 
 
 @dataclass
@@ -76,6 +79,8 @@ class PairSampler:
             raise InvalidInputError(f"need >= 2 train instances, got {len(self.instances)}")
 
     def batch(self, rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        import torch
+
         n = min(self.cfg.batch_size, len(self.instances))
         inst = rng.choice(self.instances, n, replace=False)
         a, b = [], []
@@ -94,6 +99,8 @@ class PairSampler:
 def _save_checkpoint(path: Path, model: ContrastiveModel, opt: torch.optim.Optimizer,
                      sched: torch.optim.lr_scheduler.LRScheduler, epoch: int,
                      rng: np.random.Generator, history: list[dict]) -> None:
+    import torch
+
     tmp = path.with_suffix(".tmp")
     torch.save({"model": model.state_dict(), "opt": opt.state_dict(),
                 "sched": sched.state_dict(), "epoch": epoch,
@@ -112,6 +119,12 @@ def command_line() -> str:
 
 def train(cfg: TrainConfig) -> tuple[PointCloudEncoder, dict]:
     """Train (or resume) and return the encoder and the run's metadata."""
+    import torch
+
+    from grasping.encoder.api import PointCloudEncoder
+    from grasping.encoder.loss import nt_xent
+    from grasping.encoder.model import ContrastiveModel, count_parameters
+
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     ss, ss_path = (ShapeSet.load(cfg.shapes_path), cfg.shapes_path) if cfg.shapes_path \
