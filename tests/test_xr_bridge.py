@@ -21,7 +21,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from websockets.exceptions import ConnectionClosed  # noqa: E402
 from websockets.sync.client import connect  # noqa: E402
 
-from grasping.errors import InvalidInputError  # noqa: E402
+from grasping.errors import InvalidInputError, ServiceUnavailableError  # noqa: E402
 from grasping.transforms import R_to_quat_wxyz  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
@@ -236,6 +236,25 @@ def test_serves_page_mesh_and_rejects_other_paths(kin, tmp_path):
         raise AssertionError(f"expected the redirect to reach the 503 page, got {r.status}")
     finally:
         bridge.stop()
+
+
+def test_a_taken_port_moves_to_the_next_free_one(kin):
+    import socket
+
+    session, _ = make_session(kin)
+    with socket.socket() as other:  # another program holds the port asked for
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        taken = other.getsockname()[1]
+        bridge = start_bridge(session, port=taken)
+        try:
+            assert bridge.port > taken and bridge.url.endswith(f":{bridge.port}/xr/")
+            blob = urllib.request.urlopen(f"http://127.0.0.1:{bridge.port}/xr/arm.bin").read()
+            assert blob[:4] == b"XRM1"
+        finally:
+            bridge.stop()
+        with pytest.raises(ServiceUnavailableError, match="in use|address"):
+            start_bridge(session, port=taken, port_tries=1)  # moving can be switched off
 
 
 @pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl CLI")
