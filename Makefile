@@ -35,12 +35,16 @@ setup: $(STAMP)
 	    cd static && npm ci --no-audit --no-fund --loglevel=error; \
 	  else echo "npm not found: the headset page needs it (apt-get install -y npm)"; fi; fi
 
-# Only the browser tests need a browser (the app itself runs without one on the server).
+# Only the tests need these (the app itself runs without a browser on the server): chromium for
+# the browser tests, libusb for the RealSense wheel (pyrealsense2) the driver tests load.
+TEST_APT := chromium libusb-1.0-0
 browser-deps:
-	@if ! command -v chromium >/dev/null 2>&1; then \
-	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && \
-	    apt-get install -y -qq --no-install-recommends chromium >/dev/null; \
-	  else echo "chromium missing: sudo apt-get install -y --no-install-recommends chromium"; fi; fi
+	@missing=""; command -v chromium >/dev/null 2>&1 || missing="chromium"; \
+	  ldconfig -p 2>/dev/null | grep -q libusb-1.0.so.0 || missing="$$missing libusb-1.0-0"; \
+	  if [ -n "$$missing" ]; then \
+	    if [ "$$(id -u)" = 0 ]; then apt-get update -qq && \
+	      apt-get install -y -qq --no-install-recommends $$missing >/dev/null; \
+	    else echo "missing:$$missing: sudo apt-get install -y --no-install-recommends $(TEST_APT)"; fi; fi
 
 run: setup
 	$(BIN)/webteleop
