@@ -40,6 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     if name not in SUBCOMMANDS:
         print(f"grasping: unknown subcommand {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
+    from grasping.display import use_egl_without_display
+
+    use_egl_without_display()
     module = importlib.import_module(SUBCOMMANDS[name][0])
     result = module.main(rest)
     return int(result or 0)

@@ -19,45 +19,48 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-import torch
 import tyro
 from tqdm import tqdm
 
-from grasping.encoder.api import PointCloudEncoder
 from grasping.encoder.augment import AugmentConfig, augment
-from grasping.encoder.loss import nt_xent
-from grasping.encoder.model import ContrastiveModel, ModelConfig, count_parameters
+from grasping.encoder.config import ModelConfig
 from grasping.encoder.shapeset import DEFAULT_CACHE, ShapeSet, config_for, ensure_shapeset
 from grasping.errors import InvalidInputError
+
+if TYPE_CHECKING:  # torch loads when training starts (a fast --help)
+    import torch
+
+    from grasping.encoder.api import PointCloudEncoder
+    from grasping.encoder.model import ContrastiveModel
 
 
 @dataclass
 class TrainConfig:
     """SimCLR training of the contrastive point-cloud encoder."""
 
-    seed: int = 0
-    epochs: int = 10
-    batch_size: int = 64
-    lr: float = 1e-3
-    weight_decay: float = 1e-6
-    temperature: float = 0.1
-    points: int = 512
+    seed: int = 0  # seeds the model, the augmentations and the batches
+    epochs: int = 10  # passes over the train clouds
+    batch_size: int = 64  # clouds per batch (2x as many augmented views in the loss)
+    lr: float = 1e-3  # peak learning rate of the one-cycle schedule (AdamW)
+    weight_decay: float = 1e-6  # AdamW weight decay
+    temperature: float = 0.1  # NT-Xent temperature (the paper: 0.1)
+    points: int = 512  # points per cloud fed to the encoder
     threads: int = 1  # measured: 1 thread is 4x faster than 2 on this shared 2-core machine
-    p_same_cloud: float = 0.25
+    p_same_cloud: float = 0.25  # chance both views of a pair come from one cloud (else two views)
     steps_per_epoch: int | None = None  # default: train clouds / batch size
     max_minutes: float | None = None  # stop early (still evaluating) after this long
     stop_after: int | None = None  # end this invocation after N epochs (resume continues)
     embed_from: Literal["h", "z", "auto"] = "auto"  # auto: the better on train-type retrieval
     canonical: bool = True  # principal-axes input frame (augment.canonicalize)
-    shapes: Literal["full", "smoke"] = "full"
+    shapes: Literal["full", "smoke"] = "full"  # which cached shape set (build-shapes --size)
     shapes_path: Path | None = None  # a shape-set .npz instead of the cached one for --shapes
-    out_dir: Path = DEFAULT_CACHE.parent / "encoder_run"
-    resume: bool = False
-    evaluate: bool = True
-    progress: bool = True
+    out_dir: Path = DEFAULT_CACHE.parent / "encoder_run"  # checkpoints, weights, metadata
+    resume: bool = False  # continue from the checkpoint in --out-dir
+    evaluate: bool = True  # evaluate held-out retrieval after training
+    progress: bool = True  # show a progress bar
     model: ModelConfig = field(default_factory=ModelConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
 
@@ -76,6 +79,8 @@ class PairSampler:
             raise InvalidInputError(f"need >= 2 train instances, got {len(self.instances)}")
 
     def batch(self, rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        import torch
+
         n = min(self.cfg.batch_size, len(self.instances))
         inst = rng.choice(self.instances, n, replace=False)
         a, b = [], []
@@ -94,6 +99,8 @@ class PairSampler:
 def _save_checkpoint(path: Path, model: ContrastiveModel, opt: torch.optim.Optimizer,
                      sched: torch.optim.lr_scheduler.LRScheduler, epoch: int,
                      rng: np.random.Generator, history: list[dict]) -> None:
+    import torch
+
     tmp = path.with_suffix(".tmp")
     torch.save({"model": model.state_dict(), "opt": opt.state_dict(),
                 "sched": sched.state_dict(), "epoch": epoch,
@@ -112,6 +119,12 @@ def command_line() -> str:
 
 def train(cfg: TrainConfig) -> tuple[PointCloudEncoder, dict]:
     """Train (or resume) and return the encoder and the run's metadata."""
+    import torch
+
+    from grasping.encoder.api import PointCloudEncoder
+    from grasping.encoder.loss import nt_xent
+    from grasping.encoder.model import ContrastiveModel, count_parameters
+
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     ss, ss_path = (ShapeSet.load(cfg.shapes_path), cfg.shapes_path) if cfg.shapes_path \
