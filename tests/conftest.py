@@ -3,7 +3,8 @@
 - Hypothesis is derandomised (examples follow from each test's source, the same on every run and
   machine), keeps no example database (a failure found once is not replayed into every later
   run of a clone; it is fixed and pinned as an explicit example instead) and has no deadline
-  (a loaded CI machine is slow, not wrong). ``HYPOTHESIS_PROFILE=explore`` searches randomly.
+  (a loaded CI machine is slow, not wrong); its caches live in the temp folder.
+  ``HYPOTHESIS_PROFILE=explore`` searches randomly.
 - MuJoCo's warnings go to Python's ``warnings``/logging instead of ``MUJOCO_LOG.TXT`` in the
   working directory, and the tests run in a temporary working directory, so nothing is written
   into the repository (subprocesses inherit it).
@@ -13,11 +14,16 @@ from __future__ import annotations
 
 import logging
 import os
+import tempfile
 from pathlib import Path
 
 import pytest
 from hypothesis import settings
+from hypothesis.configuration import set_hypothesis_home_dir
 
+# Hypothesis keeps caches (constants, unicode tables) under ./.hypothesis by default, the working
+# directory at its import: the repository root. Keep them in the temp folder instead.
+set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "teleograsp-hypothesis")
 settings.register_profile("ci", derandomize=True, database=None, deadline=None,
                           print_blob=True)
 settings.register_profile("explore", derandomize=False, database=None, deadline=None,
