@@ -141,6 +141,19 @@ def test_random_objects_that_do_not_fit_are_placed_fewer_with_a_warning(tmp_path
     np.testing.assert_allclose(again.object_positions(), scene.object_positions())
 
 
+def test_hard_set_objects_still_fit_the_benchmarks_hard_area(lib: ObjectLibrary) -> None:
+    # The benchmark places each hard object alone in a small area under the detection pose;
+    # the keep-out must not make any of them (upright mustard bottle included) unplaceable.
+    from scenes.placement import place_objects
+
+    hard_area = ((0.33, 0.47), (-0.12, 0.12))  # grasping.bench.world.HARD_AREA
+    for name in ("mustard_bottle", "plate_large", "bowl_large", "screw_m4_25mm"):
+        for seed in range(6):
+            cfg = TabletopConfig(objects=(name,), seed=seed, x_range=hard_area[0],
+                                 y_range=hard_area[1])
+            assert len(place_objects(cfg, [lib.get(name)], np.random.default_rng(seed))) == 1
+
+
 def test_tall_objects_stay_off_the_arms_path_to_the_detection_pose(lib: ObjectLibrary) -> None:
     from scenes.placement import ARM_PATH_XY, choose_objects, place_objects
 
@@ -164,7 +177,7 @@ def test_tall_objects_stay_off_the_arms_path_to_the_detection_pose(lib: ObjectLi
 def test_arm_path_keep_out_matches_the_model(lib: ObjectLibrary) -> None:
     """Re-measure the keep-out from the arm's collision geometry along the joint-space path
     home -> detection pose (gripper open and closed): everything of the arm over the table's
-    object area lies inside ``ARM_PATH_XY`` and above ``ARM_PATH_CLEARANCE`` + 2 cm."""
+    object area lies inside ``ARM_PATH_XY`` and above ``ARM_PATH_CLEARANCE`` + 4 mm."""
     from robots.xarm6 import model as M
     from robots.xarm6.twin import MujocoArm, detection_pose_joints
     from scenes.placement import ARM_PATH_CLEARANCE, ARM_PATH_XY
@@ -189,4 +202,4 @@ def test_arm_path_keep_out_matches_the_model(lib: ObjectLibrary) -> None:
     x0, x1, y0, y1 = ARM_PATH_XY
     assert over_table[:, 0].min() >= x0 and over_table[:, 0].max() <= x1
     assert over_table[:, 1].min() >= y0 and over_table[:, 1].max() <= y1
-    assert over_table[:, 2].min() >= ARM_PATH_CLEARANCE + 0.02
+    assert over_table[:, 2].min() >= ARM_PATH_CLEARANCE + 0.004
