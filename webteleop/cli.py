@@ -42,9 +42,11 @@ class WebteleopConfig:
         max_points: points per cloud update (downsampled).
         realtime: run the twin's physics no faster than wall-clock time.
         xr: also serve the WebXR headset page (implied by any other ``xr_*`` option).
-        xr_port: port of the headset page and its websocket (taken: the next free one).
-        xr_cert / xr_key: TLS certificate and key (PEM) for the headset page (WebXR needs a
-            secure context beyond localhost).
+        xr_port: port of the headset page and its websocket (None: 8443; taken: the next free
+            one).
+        xr_cert: TLS certificate (PEM) for the headset page (WebXR needs a secure context
+            beyond localhost).
+        xr_key: the certificate's private key (PEM).
         xr_self_signed: generate a self-signed certificate (needs the ``openssl`` CLI).
         robot_server: Zenoh endpoint of a robot server (e.g. ``tcp/10.0.0.2:7447``): drive its
             arm and cameras instead of an in-process twin.
