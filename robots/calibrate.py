@@ -88,7 +88,8 @@ class CalibrateConfig:
     """Also write the board image (PNG, 4000 px/m) for printing, then calibrate."""
     twin_table_z: float = C.TABLE_Z
     """Twin: the table top's height (m), to rehearse a table that is not at z = 0."""
-    twin_mount_error: tuple[float, float, float, float, float, float] = (0.0,) * 6
+    twin_mount_error: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0,
+                                                                         0.0)
     """Twin: the wrist camera's true mount relative to the nominal one, in the camera frame:
     dx, dy, dz (m), then rx, ry, rz (deg, extrinsic xyz)."""
     seed: int = 0
@@ -291,12 +292,13 @@ def run(cfg: CalibrateConfig) -> CellCalibration:
             close()
     cal.save(cfg.out)
     r = cal.residuals
+    moved_mm = np.linalg.norm(cal.T_link6_camera[:3, 3] - C.T_LINK6_CAMERA[:3, 3]) * 1000
+    turned_deg = np.rad2deg(rotation_angle(cal.T_link6_camera[:3, :3], C.T_LINK6_CAMERA[:3, :3]))
     print(f"teleograsp-calibrate: {cal.num_captures} captures; hand-eye spread "
           f"{r['hand_eye_translation_m'] * 1000:.2f} mm / {r['hand_eye_rotation_deg']:.2f} deg; "
           f"table z = {cal.table_z * 1000:.2f} mm (tilt {r['table_tilt_deg']:.2f} deg); "
-          f"mount moved {np.linalg.norm(cal.T_link6_camera[:3, 3] - C.T_LINK6_CAMERA[:3, 3]) * 1000:.1f}"
-          f" mm / {np.rad2deg(rotation_angle(cal.T_link6_camera[:3, :3], C.T_LINK6_CAMERA[:3, :3])):.2f}"
-          f" deg from nominal; written to {cfg.out}", flush=True)
+          f"mount {moved_mm:.1f} mm / {turned_deg:.2f} deg from nominal; written to {cfg.out}",
+          flush=True)
     return cal
 
 

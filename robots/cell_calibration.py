@@ -56,7 +56,8 @@ class UserCameraCalibration:
 class CellCalibration:
     """One cell's calibration (see the module docstring for the file)."""
 
-    T_link6_camera: NDArray[np.float64] = field(default_factory=lambda: C.T_LINK6_CAMERA.copy())
+    T_link6_camera: NDArray[np.float64] = field(
+        default_factory=C.T_LINK6_CAMERA.copy)
     table_z: float = C.TABLE_Z
     camera: CameraIntrinsics = D435I_640x480
     user_camera: UserCameraCalibration | None = None

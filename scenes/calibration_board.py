@@ -6,8 +6,9 @@ The board is a thin visual plane textured with :meth:`robots.charuco.BoardSpec.i
 to a PNG in a temporary folder: MuJoCo reads textures from files), 0.5 mm above the table top so
 the two surfaces do not fight in the depth buffer; it has no collision.
 
+    T_link6_camera = C.T_LINK6_CAMERA @ make_T(rot_x(0.02), [0.004, 0.0, 0.0])  # mount error
     model, data = build_calibration_scene(BoardSpec(), table_z=-0.01,
-                                          T_camera_nominal_camera=make_T(rot_x(0.02), [0.004, 0, 0]))
+                                          T_link6_camera=T_link6_camera)
 """
 
 from __future__ import annotations
