@@ -43,6 +43,10 @@ class WebteleopConfig:
         robot_server: Zenoh endpoint of a robot server (e.g. ``tcp/10.0.0.2:7447``): drive its
             arm and cameras instead of an in-process twin.
         grasp_service: Zenoh endpoint of a remote grasp service; None = detection in process.
+        calibration: a cell calibration file (``teleograsp-calibrate``): the session's safety
+            workspace takes its table plane. None = the twin's constants.
+        user_camera: with ``--robot-server``: the server's camera shown as the scene cloud
+            (``user``: the fixed camera, ``none``: the wrist camera only).
     """
 
     host: str = "127.0.0.1"
@@ -59,20 +63,33 @@ class WebteleopConfig:
     xr_self_signed: bool = False
     robot_server: str | None = None
     grasp_service: str | None = None
+    calibration: Path | None = None
+    user_camera: str = "user"
 
 
 def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None:
     """Build the twin, serve until ``stop_event`` is set (or SIGINT/SIGTERM), shut down."""
+    from grasping.errors import TeleograspError
+    from robots.cell_calibration import load_calibration
     from webteleop.app import AppConfig, TeleopApp
+    from webteleop.state import SessionConfig
     from webteleop.wiring import build_twin_rig, session_for
 
     token = new_token() if needs_token(cfg.host) else None
+    session_config = None
+    if cfg.calibration is not None:
+        try:
+            cal = load_calibration(cfg.calibration)
+        except TeleograspError as e:  # the message names the file and the field
+            raise SystemExit(f"webteleop: {e}") from None
+        session_config = SessionConfig(workspace=cal.workspace())
     rig: Any
     if cfg.robot_server is not None:
         from webteleop.remote import build_remote_rig
 
         print(f"webteleop: connecting to the robot server at {cfg.robot_server} ...", flush=True)
-        rig = build_remote_rig(cfg.robot_server, cfg.grasp_service, cfg.demos)
+        rig = build_remote_rig(cfg.robot_server, cfg.grasp_service, cfg.demos,
+                               user_camera=None if cfg.user_camera == "none" else cfg.user_camera)
     else:
         print(f"webteleop: building the twin (seed {cfg.seed}, {cfg.num_objects} objects) ...",
               flush=True)
@@ -82,7 +99,7 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
             from webteleop.remote import remote_searcher
 
             rig.searcher = remote_searcher(RemoteGraspService(cfg.grasp_service))
-    session = session_for(rig, token)
+    session = session_for(rig, token, session_config)
     # One user-camera capture serves both the viser cloud and the headset cloud.
     cloud_camera = None
     if rig.user_camera is not None:

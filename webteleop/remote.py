@@ -69,8 +69,14 @@ class RemoteRig:
 
 
 def build_remote_rig(robot_server: str, grasp_service: str | None = None,
-                     demos_dir: Path | None = None, timeout: float = 5.0) -> RemoteRig:
+                     demos_dir: Path | None = None, timeout: float = 5.0,
+                     user_camera: str | None = "user") -> RemoteRig:
     """Connect to a robot server (and a grasp service; None = detection in this process).
+
+    ``user_camera`` names the server's camera that gives the operator's scene cloud: ``user``
+    (the twin's fixed camera, or on the real rig the second RealSense that ``teleograsp-robot-
+    server --real --user-camera-serial ...`` serves, placed by the calibration), another served
+    camera, or None for the wrist camera only. A server without that camera is not an error.
 
     Raises:
         ServiceUnavailableError: the robot server does not answer within ``timeout`` s. A grasp
@@ -83,13 +89,15 @@ def build_remote_rig(robot_server: str, grasp_service: str | None = None,
     arm.connect()
     wrist = RemoteCamera(robot_server, camera="wrist", timeout=timeout)
     wrist.connect()
-    user = RemoteCamera(robot_server, camera="user", timeout=timeout)
-    user.connect()
-    try:
-        user.capture()
-    except Exception:  # the server has no user camera (the real rig has only the wrist one)
-        user.disconnect()
-        user = None
+    user = None
+    if user_camera is not None:
+        user = RemoteCamera(robot_server, camera=user_camera, timeout=timeout)
+        user.connect()
+        try:
+            user.capture()
+        except Exception:  # the server has no such camera (a real rig without a second one)
+            user.disconnect()
+            user = None
     service = None
     if grasp_service is not None:
         service = RemoteGraspService(grasp_service, timeout=max(timeout, 10.0))

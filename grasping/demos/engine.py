@@ -13,10 +13,11 @@ rules, :mod:`grasping.demos.analysis`, with IK reachability checks) and ``total`
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +36,9 @@ from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
 from grasping.transforms import inv_T, transform_points
 from robots.xarm6 import constants as C
+
+if TYPE_CHECKING:
+    from robots.cell_calibration import CellCalibration
 
 # Rules whose grasp carries the demonstration's approach shape (``Grasp.waypoints``).
 LEARNED_RULES = ("pseudo", "demonstrated", "orientation-only")
@@ -112,9 +116,13 @@ class EngineResult:
                 "timings_ms": {k: 1000.0 * v for k, v in self.timings.items()}}
 
 
-def start_pose_from_frame(frame: RGBDFrame) -> NDArray[np.float64]:
-    """``T_world_tcp`` when the wrist camera took ``frame`` (through the eye-in-hand pose)."""
-    return frame.T_world_camera @ inv_T(C.T_LINK6_CAMERA) @ C.T_LINK6_TCP
+def start_pose_from_frame(frame: RGBDFrame, T_link6_camera: NDArray | None = None
+                          ) -> NDArray[np.float64]:
+    """``T_world_tcp`` when the wrist camera took ``frame``, through the eye-in-hand pose
+    ``T_link6_camera`` (4, 4; default: the twin's ``C.T_LINK6_CAMERA``, or a cell's
+    :attr:`robots.cell_calibration.CellCalibration.T_link6_camera`)."""
+    X = C.T_LINK6_CAMERA if T_link6_camera is None else np.asarray(T_link6_camera, np.float64)
+    return frame.T_world_camera @ inv_T(X) @ C.T_LINK6_TCP
 
 
 class GraspEngine:
@@ -126,16 +134,31 @@ class GraspEngine:
         segmenter: passed to :func:`grasping.perception.detect.detect` (default geometric).
         kinematics: IK for the reachability check (default :class:`XArm6Kinematics`, built on
             first use; ``EngineConfig.check_reachability=False`` skips the check).
+        calibration: the cell's calibration (:class:`robots.cell_calibration.CellCalibration`,
+            from ``teleograsp-calibrate``): its ``T_link6_camera`` turns a frame's camera pose
+            into the start TCP pose and its ``table_z`` replaces the analysis's table height.
+            None = the twin's constants.
     """
 
     def __init__(self, library: DemoLibrary, encoder: Encoder | None = None,
                  segmenter: Any = None, kinematics: Kinematics | None = None,
-                 config: EngineConfig | None = None) -> None:
+                 config: EngineConfig | None = None,
+                 calibration: CellCalibration | None = None) -> None:
         if not isinstance(library, DemoLibrary):
             raise InvalidInputError(f"library must be a DemoLibrary, got {type(library).__name__}")
         self.library = library
         self.segmenter = segmenter
         self.config = config or EngineConfig()
+        self.T_link6_camera: NDArray[np.float64] = C.T_LINK6_CAMERA
+        if calibration is not None:
+            from robots.cell_calibration import CellCalibration as _Cal
+
+            if not isinstance(calibration, _Cal):
+                raise InvalidInputError(f"calibration must be a CellCalibration, got "
+                                        f"{type(calibration).__name__}")
+            self.T_link6_camera = np.asarray(calibration.T_link6_camera, dtype=np.float64)
+            self.config = dataclasses.replace(self.config, analysis=dataclasses.replace(
+                self.config.analysis, table_z=float(calibration.table_z)))
         self._encoder = encoder
         self._kinematics = kinematics
         self._cache_key: tuple[int, int] | None = None
@@ -195,8 +218,8 @@ class GraspEngine:
         t0 = time.perf_counter()
         det = detect(frame, self.segmenter)
         t1 = time.perf_counter()
-        T_start = start_pose_from_frame(frame) if T_world_tcp_start is None else np.asarray(
-            T_world_tcp_start, dtype=np.float64)
+        T_start = (start_pose_from_frame(frame, self.T_link6_camera) if T_world_tcp_start is None
+                   else np.asarray(T_world_tcp_start, dtype=np.float64))
         usable = [d for d in det.detections if len(d.points_camera) >= MIN_POINTS]
         sims = np.zeros((len(usable), 0))
         demos: list = []

@@ -4,6 +4,7 @@
     python -m robots.server --twin --scene-objects 5 --seed 3   # twin on a tabletop, cameras
     python -m robots.server --twin --frames rec/*.npz           # twin + recorded frames
     python -m robots.server --real --ip 192.168.1.222           # xArm6 + wrist RealSense
+    python -m robots.server --real --calibration cell.json --user-camera-serial 123456789012
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import tyro
 from grasping.errors import InvalidInputError, TeleograspError
 from grasping.frame import RGBDFrame
 from robots.arm import Arm
+from robots.cell_calibration import CellCalibration, load_calibration
 from robots.server.server import FrameSource, RobotServer, RobotServerConfig
 
 
@@ -53,6 +55,12 @@ class RobotServerCli:
     """Depth on the wire: u16 (0.1 mm units), f16 or f32."""
     compress: str = "none"
     """Frame compression: none or zlib (for slow links)."""
+    calibration: Path | None = None
+    """A cell calibration file (teleograsp-calibrate): the wrist camera's mount, the table plane
+    of the safety workspace and the user camera's pose. None = the twin's constants."""
+    user_camera_serial: str | None = None
+    """--real: a second RealSense (by serial) serving the 'user' camera, placed in the world by
+    the calibration's user_camera (required with it)."""
 
 
 class TwinCamera:
@@ -91,7 +99,8 @@ def _twin(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
         data = mujoco.MjData(model)
         mujoco.mj_resetDataKeyframe(model, data, model.keyframe("home").id)
         mujoco.mj_forward(model, data)
-    arm = MujocoArm(model, data, TwinConfig(realtime=cli.realtime))
+    workspace = _calibration(cli).workspace()
+    arm = MujocoArm(model, data, TwinConfig(realtime=cli.realtime, workspace=workspace))
     if cli.frames:
         return arm, {}
     from scenes.cameras import UserCamera, WristCamera
@@ -105,13 +114,27 @@ def _twin(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
 
 
 def _real(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
-    from robots.realsense import RealSenseCamera
+    from robots.realsense import RealSenseCamera, RealSenseConfig
     from robots.xarm6.real import XArm6Real, XArm6RealConfig
 
-    arm = XArm6Real(XArm6RealConfig(ip=cli.ip))
+    cal = _calibration(cli)
+    arm = XArm6Real(XArm6RealConfig(ip=cli.ip, workspace=cal.workspace()))
     if cli.frames:
         return arm, {}
-    return arm, {"wrist": RealSenseCamera(pose_source=arm.get_tcp_pose)}
+    cams: dict[str, FrameSource] = {
+        "wrist": RealSenseCamera(pose_source=arm.get_tcp_pose, T_link6_camera=cal.T_link6_camera)}
+    if cli.user_camera_serial:
+        if cal.user_camera is None:
+            raise InvalidInputError(
+                "--user-camera-serial needs a calibration file with a user_camera (run "
+                "teleograsp-calibrate --real --user-camera-serial ... and pass --calibration)")
+        cams["user"] = RealSenseCamera(RealSenseConfig(serial=cli.user_camera_serial),
+                                       T_world_camera=cal.user_camera.T_world_camera)
+    return arm, cams
+
+
+def _calibration(cli: RobotServerCli) -> CellCalibration:
+    return load_calibration(cli.calibration)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -119,7 +142,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     if cli.twin and cli.real:
         raise InvalidInputError("choose one of --twin and --real")
-    arm, cameras = _real(cli) if cli.real else _twin(cli)
+    try:
+        arm, cameras = _real(cli) if cli.real else _twin(cli)
+    except InvalidInputError as e:  # a bad calibration file or flag: say which, no traceback
+        print(f"robot server: {e}", file=sys.stderr)
+        return 1
     if cli.frames:
         from robots.server.replay_camera import ReplayCamera
 
