@@ -3,6 +3,7 @@
     grasping demos list ~/demos                 one line per demonstration, problems reported
     grasping demos remove ~/demos DEMO_ID
     grasping demos export ~/demos demos.hdf5    robomimic-layout HDF5 (needs h5py)
+    grasping demos export ~/demos out_dir --format lerobot [--fps 10]   LeRobot v2.1 folder
 """
 
 from __future__ import annotations
@@ -25,7 +26,11 @@ class Config:
     action: Annotated[Literal["list", "remove", "export"], tyro.conf.Positional]
     library: Annotated[Path, tyro.conf.Positional]
     target: Annotated[str | None, tyro.conf.Positional] = None
-    """demo id (remove) or output file (export)."""
+    """demo id (remove) or output file / folder (export)."""
+    format: Literal["robomimic", "lerobot"] = "robomimic"
+    """export: robomimic HDF5 (h5py) or a LeRobot dataset folder (pyarrow)."""
+    fps: float = 10.0
+    """export --format lerobot: nominal frames per second (one frame per waypoint)."""
 
 
 def run(cfg: Config) -> int:
@@ -44,11 +49,14 @@ def run(cfg: Config) -> int:
             lib.remove(cfg.target)
             print(f"removed {cfg.target}")
         else:
-            from grasping.demos.export import export_robomimic
+            from grasping.demos.export import export_lerobot, export_robomimic
 
             if not cfg.target:
-                raise TeleograspError("export needs an output file")
-            print(f"wrote {export_robomimic(lib, cfg.target)}")
+                raise TeleograspError("export needs an output file (or folder, for lerobot)")
+            if cfg.format == "lerobot":
+                print(f"wrote {export_lerobot(lib, cfg.target, fps=cfg.fps)}")
+            else:
+                print(f"wrote {export_robomimic(lib, cfg.target)}")
         for path, msg in lib.problems:
             print(f"skipped {path}: {msg}", file=sys.stderr)
         return 0
