@@ -279,6 +279,42 @@ def test_gripper_units_and_feedback():
         arm.set_gripper(0.02)
 
 
+def test_g2_force_command_reaches_the_sdk_and_the_readout_is_the_grippers():
+    arm, fake = make_arm(gripper_model="g2")
+    fake.gripper_obstacle_pos = 300.0  # a 30 mm object
+    st = arm.close_gripper(force=20.0)
+    call = fake.calls_to("set_gripper_g2_position")[-1]
+    assert call[1][0] == 0.0 and call[2]["force"] == 40 and call[2]["wait"] is True  # 20/50 N
+    assert not fake.calls_to("set_gripper_position")
+    assert st.closed and st.width == pytest.approx(0.03)
+    assert st.force == pytest.approx(20.0)  # read back over RS-485 (40 % of 50 N)
+    assert fake.calls_to("set_rs485_data")[-1][1][0] == [0x08, 0x03, 0x05, 0x00, 0x00, 0x01]
+    st = arm.set_gripper(0.05)
+    assert fake.calls_to("set_gripper_g2_position")[-1][1][0] == pytest.approx(50.0)
+    assert fake.calls_to("set_gripper_g2_position")[-1][2]["force"] == 100  # default: rated
+    assert st.force == 0.0 and st.width == pytest.approx(0.05)
+    with pytest.raises(InvalidInputError, match="gripper_model"):
+        XArm6RealConfig(gripper_model="robotiq")
+
+
+def test_g1_force_is_estimated_from_the_sdk_grasp_status(caplog):
+    arm, fake = make_arm()
+    fake.gripper_obstacle_pos = 300.0
+    with caplog.at_level("WARNING"):
+        st = arm.close_gripper(force=10.0)
+        arm.close_gripper(force=10.0)
+    assert [r.message for r in caplog.records].count(
+        "the xArm Gripper (G1) has no force setting in the SDK: a grip force of 10.0 N is not "
+        "applied (it grips at its own current)") == 1  # said once, not on every close
+    assert st.force == pytest.approx(10.0) and fake.calls_to("get_gripper_status")
+    fake.lose_object_after(0.0)  # nothing between the fingers any more: status leaves grasp
+    st = arm.get_state().gripper
+    assert st.force == 0.0 and st.width < 0.001
+    fake.gripper_status_supported = False  # old firmware: the width rule
+    fake.gripper_obstacle_pos = 300.0
+    assert arm.close_gripper().force == C.GRIPPER_MAX_FORCE
+
+
 def test_state_readout_matches_kinematics():
     arm, fake = make_arm()
     st = arm.get_state()
@@ -300,7 +336,8 @@ def test_fake_matches_the_real_sdk_signatures():
     for name, fn in inspect.getmembers(FakeXArmAPI, inspect.isfunction):
         if name.startswith("_") and name != "__init__" or name in ("names", "calls_to",
                                                                       "inject_error",
-                                                                      "drop_connection"):
+                                                                      "drop_connection",
+                                                                      "lose_object_after"):
             continue
         assert hasattr(real, name), f"the SDK has no {name}"
         real_params = list(inspect.signature(getattr(real, name)).parameters)

@@ -39,6 +39,10 @@ class FakeXArmAPI:
         self.q = np.array([0.0, -0.3, -0.6, 0.0, 0.9, 0.0])
         self.gripper_pos = 850.0
         self.gripper_obstacle_pos: float | None = None  # an object blocks closing here
+        self.gripper_target = 850.0  # the last commanded position (units)
+        self.gripper_force_pct = 0  # G2: the force read-out (% of rated)
+        self.gripper_status_supported = True  # firmware >= 3.4.3 answers get_gripper_status
+        self._lose_object_at: float | None = None
         self.gripper_err = 0
         self.move_delay_s = 0.0
         self.reachable = True
@@ -79,6 +83,18 @@ class FakeXArmAPI:
         self._state = 4
         for cb in list(self._err_cbs):
             cb({"error_code": self._error_code, "warn_code": self._warn_code})
+
+    def lose_object_after(self, seconds: float) -> None:
+        """The held object slips out ``seconds`` from now: the fingers then close on to their
+        target (what a position-controlled gripper does once nothing is between them)."""
+        self._lose_object_at = time.perf_counter() + float(seconds)
+
+    def _gripper_tick(self) -> None:
+        if self._lose_object_at is not None and time.perf_counter() >= self._lose_object_at:
+            self._lose_object_at = None
+            self.gripper_obstacle_pos = None
+            self.gripper_pos = self.gripper_target
+            self.gripper_force_pct = 0
 
     def drop_connection(self) -> None:
         """The Ethernet cable is pulled."""
@@ -296,15 +312,62 @@ class FakeXArmAPI:
         code = self._move_code()
         if code:
             return code
-        target = float(pos)
-        if self.gripper_obstacle_pos is not None and target < self.gripper_obstacle_pos:
-            target = self.gripper_obstacle_pos
-        self.gripper_pos = target
+        self._grip_to(float(pos), 0)
         return 0
+
+    def _grip_to(self, target: float, force_pct: int) -> None:
+        self.gripper_target = target
+        if self.gripper_obstacle_pos is not None and target < self.gripper_obstacle_pos:
+            self.gripper_pos = self.gripper_obstacle_pos
+            self.gripper_force_pct = force_pct
+        else:
+            self.gripper_pos = target
+            self.gripper_force_pct = 0
 
     def get_gripper_position(self, **kwargs: Any) -> tuple[int, float | None]:
         self._rec("get_gripper_position")
+        self._gripper_tick()
         return (0, self.gripper_pos) if self._connected else (-1, None)
+
+    def get_gripper_status(self) -> tuple[int, int]:
+        """Status & 3: 0 stopped, 1 moving, 2 stopped on an object (grasp state)."""
+        self._rec("get_gripper_status")
+        self._gripper_tick()
+        if not self._connected:
+            return -1, 0
+        if not self.gripper_status_supported:
+            return 10, 0
+        return 0, 2 if self.gripper_pos > self.gripper_target + 1 else 0
+
+    # --- xArm Gripper G2 ------------------------------------------------------------------
+    def set_gripper_g2_position(self, pos: Any, speed: Any = 100, force: Any = 50,
+                                wait: bool = False, timeout: Any = None, **kwargs: Any) -> int:
+        self._rec("set_gripper_g2_position", pos, speed=speed, force=force, wait=wait)
+        code = self._move_code()
+        if code:
+            return code
+        self._grip_to(float(pos) * 10.0, int(min(max(1, force), 100)))
+        return 0
+
+    def get_gripper_g2_position(self, **kwargs: Any) -> tuple[int, float | None]:
+        self._rec("get_gripper_g2_position")
+        self._gripper_tick()
+        return (0, self.gripper_pos / 10.0) if self._connected else (-1, None)
+
+    def set_rs485_data(self, datas: Any, min_res_len: int = 0, target: str = "robot",
+                       protocol: str = "modbus_rtu", use_503_port: bool = False,
+                       **kwargs: Any) -> tuple[int, list[int]]:
+        """Modbus RTU on the tool RS-485: answers the G2's force register read (id 8,
+        function 3, address 0x0500) with ``gripper_force_pct``."""
+        frame = list(datas)
+        self._rec("set_rs485_data", frame, min_res_len=min_res_len)
+        self._gripper_tick()
+        if not self._connected:
+            return -1, []
+        if frame == [0x08, 0x03, 0x05, 0x00, 0x00, 0x01]:
+            f = int(self.gripper_force_pct)
+            return 0, [0x08, 0x03, 0x02, f // 256, f % 256]
+        return 10, []
 
     def get_gripper_err_code(self, **kwargs: Any) -> tuple[int, int]:
         self._rec("get_gripper_err_code")

@@ -6,11 +6,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from grasping.errors import InvalidInputError
 from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.xarm6 import constants as C
 
 # The SDK's gripper units: 0 (closed) .. 850 (open) = 0 .. 85 mm.
 GRIPPER_UNITS_OPEN = 850
+GRIPPER_MODELS = ("g1", "g2")
+G2_STROKE_MM = 84.0  # set_gripper_g2_position's range (mm)
 
 
 @dataclass(frozen=True)
@@ -30,6 +33,11 @@ class XArm6RealConfig:
         servo_rate_hz: servo streaming rate (``set_servo_angle_j`` in mode 1).
         servo_watchdog_s: if no new servo target arrives for this long the stream holds still.
         gripper_speed: xArm Gripper speed (r/min, the SDK's unit, 1..5000).
+        gripper_model: ``"g1"`` (the xArm Gripper) or ``"g2"`` (the xArm Gripper G2). The SDK
+            sets and reports a grip force only for the G2 (``set_gripper_g2_position(force=)``,
+            1..100 % of ``gripper_max_force``); see :meth:`XArm6Real.set_gripper`.
+        gripper_g2_speed: G2 finger speed (mm/s, the SDK's unit, 15..225).
+        gripper_max_force: grip force (N) at 100 % on the G2 (and the G1's rated force).
         gripper_timeout: seconds to wait for the gripper to stop.
         clean_errors_on_connect: clear stale errors/warnings at connect instead of refusing.
         zero_tcp_offset: set the controller's TCP offset to zero at connect, so the SDK reports
@@ -52,8 +60,19 @@ class XArm6RealConfig:
     servo_watchdog_s: float = 0.25
     gripper_speed: float = 3000.0
     gripper_timeout: float = 5.0
+    gripper_model: str = "g1"
+    gripper_g2_speed: float = 100.0
+    gripper_max_force: float = C.GRIPPER_MAX_FORCE
     clean_errors_on_connect: bool = False
     zero_tcp_offset: bool = True
     path_check_samples: int = 20
     T_world_base: tuple[tuple[float, ...], ...] = field(
         default_factory=lambda: tuple(tuple(r) for r in np.eye(4).tolist()))
+
+    def __post_init__(self) -> None:
+        if self.gripper_model not in GRIPPER_MODELS:
+            raise InvalidInputError(f"gripper_model must be one of {GRIPPER_MODELS}, got "
+                                    f"{self.gripper_model!r}")
+        if not (np.isfinite(self.gripper_max_force) and self.gripper_max_force > 0):
+            raise InvalidInputError(f"gripper_max_force must be positive, got "
+                                    f"{self.gripper_max_force}")

@@ -26,7 +26,7 @@ from robots.arm import Arm, ArmState, GripperState
 from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
 from robots.xarm6.real import codes
-from robots.xarm6.real.config_real import GRIPPER_UNITS_OPEN, XArm6RealConfig
+from robots.xarm6.real.config_real import G2_STROKE_MM, GRIPPER_UNITS_OPEN, XArm6RealConfig
 from robots.xarm6.real.geometry import T_base_flange, T_to_xarm_pose, xarm_pose_to_T
 from robots.xarm6.real.servo import ServoStreamer
 
@@ -36,6 +36,10 @@ MODE_POSITION = 0
 MODE_SERVO = 1
 STATE_READY = 0
 STATE_STOP = 4
+G1_STATUS_GRASP = 2  # get_gripper_status() & 3: 0 stopped, 1 moving, 2 stopped on an object
+# Modbus RTU read of the G2's force register (id 8, function 3, address 0x0500, 1 register):
+# the frame the SDK's XArm.get_gripper_g2_force sends, through the public set_rs485_data.
+G2_READ_FORCE = (0x08, 0x03, 0x05, 0x00, 0x00, 0x01)
 
 
 def load_xarm_api() -> Callable[..., Any]:
@@ -70,6 +74,8 @@ class XArm6Real(Arm):
         self._mode = -1
         self._ready = False
         self._gripper_closed = False
+        self._grip_force = self.config.gripper_max_force
+        self._g1_force_warned = False
         self._halt = threading.Event()
         self.warnings: list[codes.XArmError] = []
         self.T_world_base = check_transform(np.asarray(self.config.T_world_base), "T_world_base")
@@ -272,13 +278,38 @@ class XArm6Real(Arm):
             return ArmState(q, dq, T_world_tcp, self._gripper_state(api), time.time())
 
     def _gripper_state(self, api: Any) -> GripperState:
+        if self.config.gripper_model == "g2":
+            mm = float(self._call("get_gripper_g2_position", api.get_gripper_g2_position))
+            width = float(np.clip(mm / 1000.0, 0.0, C.GRIPPER_STROKE))
+            return GripperState(width, self._g2_force(api), self._gripper_closed)
         pos = float(self._call("get_gripper_position", api.get_gripper_position))
         width = float(np.clip(pos / GRIPPER_UNITS_OPEN, 0.0, 1.0)) * C.GRIPPER_STROKE
-        # The xArm Gripper reports no force: a closed command held open by an object means it
-        # is squeezing at its rated force.
-        blocked = self._gripper_closed and width > 0.003
-        return GripperState(width, C.GRIPPER_MAX_FORCE if blocked else 0.0, self._gripper_closed)
+        return GripperState(width, self._g1_force_estimate(api, width), self._gripper_closed)
 
+    def _g2_force(self, api: Any) -> float:
+        """The G2's force read-out (N): its register 0x0500 (1..100 % of the rated force), read
+        over the tool RS-485 the way the SDK's own ``get_gripper_g2_force`` does."""
+        resp = self._call("set_rs485_data", api.set_rs485_data, list(G2_READ_FORCE),
+                          min_res_len=5)
+        if resp is None or len(resp) < 2:
+            raise codes.api_error("set_rs485_data (G2 force)", 10)
+        pct = int(resp[-2]) * 256 + int(resp[-1])
+        return float(np.clip(pct, 0, 100)) / 100.0 * self.config.gripper_max_force
+
+    def _g1_force_estimate(self, api: Any, width: float) -> float:
+        """The xArm Gripper (G1) reports no force, and the SDK offers no force setting for it
+        (only position and speed). This is a synthetic estimate: the commanded force while the
+        SDK's gripper status says it stopped on an object (``get_gripper_status() & 3 == 2``,
+        grasp state; firmware >= 3.4.3), else 0. Without the status (older firmware), a close
+        command held open by more than 3 mm counts as a grasp."""
+        if not self._gripper_closed:
+            return 0.0
+        code, status = api.get_gripper_status()
+        if code == 0:
+            gripping = (int(status) & 0x03) == G1_STATUS_GRASP
+        else:
+            gripping = width > 0.003
+        return self._grip_force if gripping else 0.0
     # --- motion ---------------------------------------------------------------------------
     def move_to_joints(self, q: Sequence[float] | NDArray, speed: float | None = None) -> None:
         q_to = self._validate_q(q, "joint target")
@@ -372,17 +403,41 @@ class XArm6Real(Arm):
                 raise self._fault
 
     def set_gripper(self, width: float, force: float | None = None) -> GripperState:
+        """Drive the fingers to ``width`` (m) with at most ``force`` (N; default and cap:
+        ``gripper_max_force``).
+
+        The G2 gets the force with the move (``set_gripper_g2_position(pos mm, speed,
+        force %)``) and reads it back from the gripper. The G1's SDK has no force setting (the
+        gripper closes at its own fixed current), so there the force only scales the synthetic
+        read-out (:meth:`_g1_force_estimate`), and a force below the rated one is logged once as
+        not applied."""
         if not np.isfinite(width):
             raise InvalidInputError(f"gripper width must be finite, got {width}")
         if force is not None and (not np.isfinite(force) or force < 0):
             raise InvalidInputError(f"gripper force must be finite and >= 0, got {force}")
+        f_max = self.config.gripper_max_force
+        f = f_max if force is None else min(float(force), f_max)
         w = float(np.clip(width, 0.0, C.GRIPPER_STROKE))
-        pos = round(w / C.GRIPPER_STROKE * GRIPPER_UNITS_OPEN)
         with self._lock:
             api = self._require()
             self._gripper_closed = w <= 0.001  # a close command (close_gripper)
-            self._moving("set_gripper_position", api.set_gripper_position, pos, wait=True,
-                         speed=self.config.gripper_speed, timeout=self.config.gripper_timeout)
+            self._grip_force = f
+            if self.config.gripper_model == "g2":
+                pct = int(np.clip(round(100.0 * f / f_max), 1, 100))
+                mm = float(np.clip(w * 1000.0, 0.0, G2_STROKE_MM))
+                self._moving("set_gripper_g2_position", api.set_gripper_g2_position, mm,
+                             speed=self.config.gripper_g2_speed, force=pct, wait=True,
+                             timeout=self.config.gripper_timeout)
+            else:
+                if f < f_max and not self._g1_force_warned:
+                    self._g1_force_warned = True
+                    log.warning("the xArm Gripper (G1) has no force setting in the SDK: a grip "
+                                "force of %.1f N is not applied (it grips at its own current)",
+                                f)
+                pos = round(w / C.GRIPPER_STROKE * GRIPPER_UNITS_OPEN)
+                self._moving("set_gripper_position", api.set_gripper_position, pos, wait=True,
+                             speed=self.config.gripper_speed,
+                             timeout=self.config.gripper_timeout)
             code, err = api.get_gripper_err_code()
             if code == 0 and err:
                 raise codes.gripper_error("set_gripper_position", err)
