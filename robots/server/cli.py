@@ -61,6 +61,8 @@ class RobotServerCli:
     user_camera_serial: str | None = None
     """--real: a second RealSense (by serial) serving the 'user' camera, placed in the world by
     the calibration's user_camera (required with it)."""
+    wrist_serial: str | None = None
+    """--real: the wrist RealSense's serial (None = the first found; name it with two)."""
 
 
 class TwinCamera:
@@ -114,7 +116,7 @@ def _twin(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
 
 
 def _real(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
-    from robots.realsense import RealSenseCamera, RealSenseConfig
+    from robots.realsense import RealSenseCamera, RealSenseConfig, UserRealSenseCamera
     from robots.xarm6.real import XArm6Real, XArm6RealConfig
 
     cal = _calibration(cli)
@@ -122,14 +124,10 @@ def _real(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
     if cli.frames:
         return arm, {}
     cams: dict[str, FrameSource] = {
-        "wrist": RealSenseCamera(pose_source=arm.get_tcp_pose, T_link6_camera=cal.T_link6_camera)}
+        "wrist": RealSenseCamera(RealSenseConfig(serial=cli.wrist_serial),
+                                 pose_source=arm.get_tcp_pose, T_link6_camera=cal.T_link6_camera)}
     if cli.user_camera_serial:
-        if cal.user_camera is None:
-            raise InvalidInputError(
-                "--user-camera-serial needs a calibration file with a user_camera (run "
-                "teleograsp-calibrate --real --user-camera-serial ... and pass --calibration)")
-        cams["user"] = RealSenseCamera(RealSenseConfig(serial=cli.user_camera_serial),
-                                       T_world_camera=cal.user_camera.T_world_camera)
+        cams["user"] = UserRealSenseCamera(cli.user_camera_serial, cal.user_camera)
     return arm, cams
 
 
