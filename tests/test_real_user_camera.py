@@ -37,7 +37,8 @@ def _record(path: Path, seed: int, intr: dict) -> np.ndarray:
 
 @pytest.fixture
 def rs(tmp_path, monkeypatch) -> FakeRealSense:
-    wrist_intr = {**INTR, "width": 64, "height": 48, "ppy": 24.0}
+    wrist_intr = {**INTR, "width": 640, "height": 480, "fx": 615.0, "fy": 615.0, "ppx": 320.0,
+                  "ppy": 240.0}  # the D435i at the size the wrist camera streams
     _record(tmp_path / "wrist.npz", 0, wrist_intr)
     _record(tmp_path / "user.npz", 1, INTR)
     fake = FakeRealSense({WRIST: tmp_path / "wrist.npz", USER: tmp_path / "user.npz"})
