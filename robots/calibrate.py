@@ -14,8 +14,8 @@ same board pose. The result is a versioned calibration file (:mod:`robots.cell_c
     teleograsp-calibrate --twin-table-z -0.01 --twin-mount-error 0.004 0 0 0 1 0   # a twin
                                                          # with a known error, to check it
 
-Print the board (``--write-board board.png``) at 100 % and measure one square: pass it as
-``--board.square`` (metres).
+Print the board (``teleograsp-calibrate --write-board board.png`` writes it and exits) at
+100 %, glue it flat on the table, measure one square and pass it as ``--board.square`` (m).
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ class CalibrateConfig:
     method: str = "park"
     """Hand-eye method: tsai, park, horaud, andreff, daniilidis."""
     write_board: Path | None = None
-    """Also write the board image (PNG, 4000 px/m) for printing, then calibrate."""
+    """Only write the board image (PNG, 4000 px/m, print at 100 %) and exit."""
     twin_table_z: float = C.TABLE_Z
     """Twin: the table top's height (m), to rehearse a table that is not at z = 0."""
     twin_mount_error: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0,
@@ -276,12 +276,6 @@ def _real(cfg: CalibrateConfig) -> tuple[Arm, FrameSource, FrameSource | None, A
 
 def run(cfg: CalibrateConfig) -> CellCalibration:
     """Build the arm and cameras, calibrate, write the file; return the calibration."""
-    if cfg.write_board is not None:
-        import cv2
-
-        cv2.imwrite(str(cfg.write_board), cfg.board.image(4000.0))
-        print(f"teleograsp-calibrate: board image written to {cfg.write_board} "
-              f"({cfg.board.size[0] * 1000:.0f} x {cfg.board.size[1] * 1000:.0f} mm at 100 %)")
     arm, wrist, user, close = _real(cfg) if cfg.real else _twin(cfg)
     try:
         cal = calibrate_cell(arm, wrist, cfg, user=user if (cfg.real or cfg.user_camera) else None)
@@ -302,9 +296,24 @@ def run(cfg: CalibrateConfig) -> CellCalibration:
     return cal
 
 
+def write_board_image(board: BoardSpec, path: Path, px_per_m: float = 4000.0) -> Path:
+    """The board as a PNG to print at 100 % (4000 px/m = 101.6 dpi)."""
+    import cv2
+
+    if not cv2.imwrite(str(path), board.image(px_per_m)):
+        raise InvalidInputError(f"cannot write the board image to {path}")
+    sx, sy = board.size
+    print(f"teleograsp-calibrate: board image written to {path} ({sx * 1000:.0f} x "
+          f"{sy * 1000:.0f} mm at {px_per_m * 0.0254:.1f} dpi); measure a square after printing")
+    return path
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     cfg = tyro.cli(CalibrateConfig, args=argv)
     try:
+        if cfg.write_board is not None:
+            write_board_image(cfg.board, cfg.write_board)
+            return 0
         run(cfg)
     except TeleograspError as e:
         print(f"teleograsp-calibrate: {e}", file=sys.stderr)

@@ -72,6 +72,27 @@ def test_cli_reports_a_board_it_cannot_see(tmp_path):
     assert not out.exists()
 
 
+def test_cli_writes_the_board_to_print(tmp_path):
+    import cv2
+
+    out = tmp_path / "board.png"
+    from robots.calibrate import main
+
+    assert main(["--write-board", str(out), "--board.square", "0.03", "--board.marker",
+                 "0.022"]) == 0
+    img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
+    assert img.shape == (600, 840)  # 5 x 7 squares of 30 mm at 4000 px/m
+    K = D435I_640x480
+    # The printed image, seen head-on, is the board it describes.
+    spec = BoardSpec(square=0.03, marker=0.022)
+    view = cv2.resize(img, (560, 400))
+    canvas = np.full((K.height, K.width), 255, np.uint8)
+    canvas[40:440, 40:600] = view
+    obs = detect_board(np.repeat(canvas[..., None], 3, axis=2), K, spec)
+    assert obs is not None and obs.num_corners == 24
+    assert not (tmp_path / "calibration.json").exists()
+
+
 def _cal() -> CellCalibration:
     T = C.T_LINK6_CAMERA @ mount_error_T((0.002, 0.0, -0.001, 0.5, 0.0, -0.3))
     user = UserCameraCalibration(make_T(np.eye(3), [1.0, 0.5, 0.6]), D435I_640x480)
