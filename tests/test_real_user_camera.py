@@ -90,7 +90,7 @@ def test_robot_server_serves_the_second_realsense_as_its_user_camera(rs, tmp_pat
                           camera=D435I_640x480, user_camera=_user_cal())
     path = cal.save(tmp_path / "cell.json")
     arm, cams = _real(RobotServerCli(real=True, calibration=path, user_camera_serial=USER,
-                                     wrist_serial=WRIST))
+                                     wrist_serial=WRIST, gripper_model="g2"))
     assert sorted(cams) == ["user", "wrist"]
     cams["wrist"].connect()  # type: ignore[attr-defined]
     assert rs.started[-1]["serial"] == WRIST
@@ -102,6 +102,7 @@ def test_robot_server_serves_the_second_realsense_as_its_user_camera(rs, tmp_pat
     user.disconnect()
     np.testing.assert_allclose(cams["wrist"].T_link6_camera, cal.T_link6_camera)  # type: ignore
     assert arm.config.workspace.table_z == -0.01  # type: ignore[attr-defined]
+    assert arm.config.gripper_model == "g2"  # type: ignore[attr-defined]
     # A calibration without the user camera: a clear refusal, no traceback.
     cal.with_(user_camera=None).save(path)
     assert main(["--real", "--calibration", str(path), "--user-camera-serial", USER]) == 1

@@ -63,6 +63,8 @@ class RobotServerCli:
     the calibration's user_camera (required with it)."""
     wrist_serial: str | None = None
     """--real: the wrist RealSense's serial (None = the first found; name it with two)."""
+    gripper_model: str = "g1"
+    """--real: g1 (the xArm Gripper) or g2 (the xArm Gripper G2, whose force the SDK sets)."""
 
 
 class TwinCamera:
@@ -120,7 +122,8 @@ def _real(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
     from robots.xarm6.real import XArm6Real, XArm6RealConfig
 
     cal = _calibration(cli)
-    arm = XArm6Real(XArm6RealConfig(ip=cli.ip, workspace=cal.workspace()))
+    arm = XArm6Real(XArm6RealConfig(ip=cli.ip, workspace=cal.workspace(),
+                                    gripper_model=cli.gripper_model))
     if cli.frames:
         return arm, {}
     cams: dict[str, FrameSource] = {
