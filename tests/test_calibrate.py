@@ -185,3 +185,29 @@ def test_robot_server_refuses_a_bad_calibration_file(tmp_path, capsys):
     assert main(["--twin", "--calibration", str(bad), "--listen", "tcp/127.0.0.1:0"]) == 1
     err = capsys.readouterr().err
     assert str(bad) in err and "'T_link6_camera' is missing" in err
+
+
+def test_webteleop_takes_the_table_plane_from_the_calibration(tmp_path, monkeypatch):
+    from webteleop import wiring
+    from webteleop.cli import main
+
+    bad = tmp_path / "bad.json"
+    bad.write_text("[]")
+    with pytest.raises(SystemExit, match="expected a JSON object") as e:
+        main(["--calibration", str(bad), "--port", "0"])
+    assert str(bad) in str(e.value)
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def session_for(rig, token=None, config=None):
+        seen["config"] = config
+        raise Stop
+
+    monkeypatch.setattr(wiring, "build_twin_rig", lambda *a, **k: object())
+    monkeypatch.setattr(wiring, "session_for", session_for)
+    path = _cal().save(tmp_path / "cell.json")
+    with pytest.raises(Stop):
+        main(["--calibration", str(path), "--port", "0", "--xr-port", "None"])
+    assert seen["config"].workspace.table_z == -0.015
