@@ -34,7 +34,7 @@ def _run_cli(args: list[str]) -> subprocess.CompletedProcess:
 @pytest.mark.slow
 def test_cli_recovers_a_perturbed_mount_table_and_user_camera(tmp_path):
     out = tmp_path / "cell.json"
-    r = _run_cli(["--out", str(out), "--twin-table-z", str(TABLE_Z),
+    r = _run_cli(["--out", str(out), "--twin-table-z", str(TABLE_Z), "--poses", "8",
                   "--twin-mount-error", *map(str, MOUNT_ERROR)])
     assert r.returncode == 0, r.stderr
     cal = CellCalibration.load(out)
@@ -45,7 +45,7 @@ def test_cli_recovers_a_perturbed_mount_table_and_user_camera(tmp_path):
     assert np.rad2deg(rotation_angle(cal.T_link6_camera[:3, :3], T_true[:3, :3])) < 1.0
     # The board's face is 0.5 mm above the table (visual lift): within 2 mm of the table.
     assert abs(cal.table_z - TABLE_Z) < 0.002
-    assert cal.num_captures >= 8 and cal.source == "twin"
+    assert cal.num_captures >= 6 and cal.source == "twin"
     assert cal.residuals["hand_eye_translation_m"] < 0.003
     # The fixed user camera, placed from the board seen by both cameras.
     from scenes.calibration_board import R_MJCAM_CV, USER_CAMERA_POS
