@@ -209,5 +209,5 @@ def test_webteleop_takes_the_table_plane_from_the_calibration(tmp_path, monkeypa
     monkeypatch.setattr(wiring, "session_for", session_for)
     path = _cal().save(tmp_path / "cell.json")
     with pytest.raises(Stop):
-        main(["--calibration", str(path), "--port", "0", "--xr-port", "None"])
+        main(["--calibration", str(path), "--port", "0"])
     assert seen["config"].workspace.table_z == -0.015
