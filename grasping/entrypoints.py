@@ -15,6 +15,7 @@ COMMANDS: dict[str, str] = {
     "teleograsp-twin": "robots.xarm6.cli",
     "teleograsp-robot-server": "robots.server.cli",
     "teleograsp-grasp-service": "grasping.service.cli",
+    "teleograsp-calibrate": "robots.calibrate",
 }
 """Console script name -> the module whose ``main()`` it runs."""
 
@@ -42,3 +43,7 @@ def teleograsp_robot_server() -> Any:
 
 def teleograsp_grasp_service() -> Any:
     return _run("teleograsp-grasp-service")
+
+
+def teleograsp_calibrate() -> Any:
+    return _run("teleograsp-calibrate")
