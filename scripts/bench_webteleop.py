@@ -115,7 +115,8 @@ class WsCounter:
 
         async def run() -> None:
             async with websockets.connect(f"ws://127.0.0.1:{port}", max_size=None,
-                                          subprotocols=proto) as ws:
+                                          subprotocols=proto,  # the app's own page
+                                          origin=f"http://localhost:{port}") as ws:
                 while not self._stop.is_set():
                     try:
                         m = await asyncio.wait_for(ws.recv(), 0.1)

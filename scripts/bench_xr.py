@@ -85,12 +85,12 @@ def direct_baseline(session: TeleopSession, n: int) -> list[float]:
     return out
 
 
-def python_client(url: str, session: TeleopSession, n: int) -> list[float]:
+def python_client(url: str, session: TeleopSession, n: int, cookie: str = "") -> list[float]:
     from websockets.sync.client import connect
 
     T0, out = session.T_target, []
     q = R_to_quat_wxyz(T0[:3, :3]).tolist()
-    with connect(url) as ws:
+    with connect(url, additional_headers={"Cookie": cookie}) as ws:  # as the served page
         ws.send(json.dumps({"type": "take_control"}))
         for i, d in enumerate(path_offsets(n)):
             msg = {"type": "pose", "seq": i + 1, "position": (T0[:3, 3] + d).tolist(), "wxyz": q}
@@ -145,7 +145,7 @@ def main(cfg: BenchConfig) -> None:
     try:
         direct = direct_baseline(session, n)
         print(f"  (c) session.set_target directly (IK alone):   {stats(direct)}")
-        py = python_client(url, session, n)
+        py = python_client(url, session, n, bridge.page_cookie())
         print(f"  (b) Python websocket client round trip:       {stats(py)}  "
               f"overhead x{np.median(py) / np.median(direct):.2f} of IK")
         why = ensure_node_modules()

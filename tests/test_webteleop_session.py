@@ -206,7 +206,8 @@ def test_viewer_is_refused_and_stop_halts_execute(kin):
     n = len(arm.commands)
     viewer.execute()
     viewer.record_waypoint()
-    assert len(arm.commands) == n and len(s.waypoints) == 3 and "viewer" in s.status
+    assert len(arm.commands) == n and len(s.waypoints) == 3
+    assert "viewer" in s.status_for("b2") and "viewer" not in s.status  # told to b2 alone
     arm.step_delay = 5.0
     assert boss.execute()
     time.sleep(0.1)
@@ -255,8 +256,8 @@ def test_token_needed_beyond_loopback(kin):
     arm = InstantArm(XArm6Kinematics())
     s = TeleopSession(arm, kin, token=token)
     h = ClientHandle(s, "remote")
-    assert not h.take_control() and "token" in s.status
-    assert not h.authenticate("guess") and "wrong" in s.status
+    assert not h.take_control() and "token" in s.status_for("remote")
+    assert not h.authenticate("guess") and "wrong" in s.status_for("remote")
     assert not h.authenticate(None)  # type: ignore[arg-type]  (garbage from a browser)
     assert not h.take_control()
     assert h.authenticate(token) and h.take_control() and h.has_control

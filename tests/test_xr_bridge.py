@@ -41,10 +41,16 @@ def make_session(kin, token: str | None = None, **cfg) -> tuple[TeleopSession, I
                          config=SessionConfig(simulate_rate_hz=cfg.pop("rate", 0.0))), arm
 
 
-class Client:
-    """A scripted page: sends JSON, collects every JSON message it receives."""
+_PAGE_COOKIES: dict[str, str] = {}
 
-    def __init__(self, url: str, **kw: Any) -> None:
+
+class Client:
+    """A scripted page: sends JSON, collects every JSON message it receives. It presents the
+    cookie the bridge's page carries (``page=False``: a script that never loaded the page)."""
+
+    def __init__(self, url: str, page: bool = True, **kw: Any) -> None:
+        if page and url in _PAGE_COOKIES:
+            kw.setdefault("additional_headers", {"Cookie": _PAGE_COOKIES[url]})
         self.ws = connect(url, **kw)
         self.seen: list[dict[str, Any]] = []
 
@@ -76,7 +82,9 @@ class Client:
 
 
 def ws_url(bridge) -> str:
-    return f"ws://127.0.0.1:{bridge.port}/xr/ws"
+    url = f"ws://127.0.0.1:{bridge.port}/xr/ws"
+    _PAGE_COOKIES[url] = bridge.page_cookie()
+    return url
 
 
 def pose_msg(seq: int, T: np.ndarray) -> dict[str, Any]:
@@ -244,7 +252,7 @@ def test_https_with_self_signed_certificate(kin, tmp_path):
     bridge = start_bridge(session, port=0, self_signed=True, cert_dir=tmp_path)
     try:
         assert bridge.url.startswith("https://")
-        ctx = ssl.create_default_context(cafile=str(tmp_path / "cert.pem"))
+        ctx = ssl.create_default_context(cafile=str(tmp_path / "ca.pem"))  # what docs trust
         blob = urllib.request.urlopen(f"https://localhost:{bridge.port}/xr/arm.bin",
                                       context=ctx).read()
         assert blob[:4] == b"XRM1"

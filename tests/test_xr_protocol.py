@@ -7,6 +7,7 @@ import os
 import shutil
 import ssl
 import struct
+import subprocess
 import time
 
 import numpy as np
@@ -160,6 +161,39 @@ def test_self_signed_certificate(tmp_path):
     assert ("IP Address", "127.0.0.1") in info["subjectAltName"]
     again = certs.generate_self_signed(tmp_path / "c")  # kept, not regenerated
     assert again == (cert, key) and cert.read_bytes() == again[0].read_bytes()
+    text = subprocess.run(["openssl", "x509", "-in", str(cert), "-noout", "-text"],
+                          capture_output=True, text=True, check=True).stdout
+    assert "CA:FALSE" in text and "TLS Web Server Authentication" in text  # a leaf
+    not_after = ssl.cert_time_to_seconds(info["notAfter"])
+    assert not_after - time.time() < 31 * 86_400  # short-lived
+    ca = subprocess.run(["openssl", "x509", "-in", str(tmp_path / "c/ca.pem"), "-noout",
+                         "-text"], capture_output=True, text=True, check=True).stdout
+    assert "pathlen:0" in ca and "Permitted" in ca and "DNS:localhost" in ca
+    ok = subprocess.run(["openssl", "verify", "-CAfile", str(tmp_path / "c/ca.pem"),
+                         str(cert)], capture_output=True, text=True, check=False)
+    assert ok.returncode == 0, ok.stderr
+    # a name outside the constraints cannot be signed by that authority: a leaf for it fails
+    bad = subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days",
+                          "1", "-subj", "/CN=evil", "-keyout", str(tmp_path / "e.key"),
+                          "-out", str(tmp_path / "e.pem"), "-addext",
+                          "subjectAltName=DNS:evil.example.com", "-CA",
+                          str(tmp_path / "c/ca.pem"), "-CAkey", str(tmp_path / "c/ca-key.pem")],
+                         capture_output=True, text=True, check=False)
+    if bad.returncode == 0:
+        res = subprocess.run(["openssl", "verify", "-CAfile", str(tmp_path / "c/ca.pem"),
+                              str(tmp_path / "e.pem")], capture_output=True, text=True)
+        assert res.returncode != 0 and "subtree violation" in res.stdout + res.stderr
+    # an old-style self-signed CA:TRUE pair is replaced by a leaf
+    old = tmp_path / "old"
+    old.mkdir()
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "825",
+                    "-subj", "/CN=old", "-keyout", str(old / "key.pem"), "-out",
+                    str(old / "cert.pem"), "-addext", "basicConstraints=critical,CA:TRUE"],
+                   capture_output=True, check=True)
+    new_cert, _ = certs.generate_self_signed(old, ["localhost"])
+    assert "CA:FALSE" in subprocess.run(["openssl", "x509", "-in", str(new_cert), "-noout",
+                                         "-ext", "basicConstraints"], capture_output=True,
+                                        text=True, check=True).stdout
     with pytest.raises(InvalidInputError, match="does not exist"):
         certs.server_context(tmp_path / "none.pem", key)
     (tmp_path / "bad.pem").write_text("junk")

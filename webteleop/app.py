@@ -5,6 +5,13 @@ wrist camera), the twin's (real arm's) current state, the virtual xArm as a tran
 the proposed grasps drawn as grippers (colour = provenance: initial vs demonstration-adjusted) and
 the recorded waypoints as small frames joined by a line. Per browser: the draggable gripper gizmo
 (locked unless that browser holds control) and the panel (:mod:`webteleop.panel`).
+
+Who may connect: a websocket whose ``Origin`` is not this app's page (nor an ``allow_origins``
+entry) is closed (code 1008) before viser reads a single message from it. viser 1.1 offers no
+hook into its HTTP handshake, so this is the earliest point (right after the upgrade) rather
+than an HTTP 403; the connection never gets a panel, so it can neither watch the GUI nor act.
+A browser on the app's own page is vouched for (on loopback it may take control without a
+token); a client without ``Origin`` (not a browser page) needs the token.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from viser.extras import ViserUrdf
 from grasping.transforms import R_to_quat_wxyz
 from robots.xarm6 import constants as C
 from webteleop import drawing
+from webteleop.access import OriginPolicy, WarningLimiter
 from webteleop.panel import ClientPanel
 from webteleop.ports import Camera
 from webteleop.session import SessionEvent, TeleopSession
@@ -44,6 +52,8 @@ class AppConfig:
         point_size: rendered point size (m).
         arm_hz: twin-state refresh rate (Hz).
         preview_rgba: colour of the translucent virtual arm.
+        allow_origins: origins besides the app's own page whose websockets are accepted
+            (``scheme://host[:port]``).
     """
 
     host: str = "127.0.0.1"
@@ -54,6 +64,7 @@ class AppConfig:
     point_size: float = 0.006
     arm_hz: float = 20.0
     preview_rgba: tuple[float, float, float, float] = (0.35, 0.65, 1.0, 0.35)
+    allow_origins: tuple[str, ...] = ()
 
 
 def load_urdf() -> yourdfpy.URDF:
@@ -103,7 +114,14 @@ class TeleopApp:
         self._panels_lock = threading.Lock()
         self.cloud_updates = 0
         self.cloud_paused = False  # the benchmark sends its own clouds
+        self._origin_verdict: dict[int, tuple[str, str]] = {}  # viser id -> (verdict, addr)
+        self.refused_origins = 0
+        self._warn = WarningLimiter(log)
         self.server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
+        self.origins = OriginPolicy(cfg.host, self.port, ("http",), cfg.allow_origins)
+        # viser has no public handshake hook: its transport's connect callbacks run right after
+        # the upgrade and before the connection's first message is read.
+        self.server._websock_server.on_client_connect(self._check_origin)  # noqa: SLF001
         self.server.gui.configure_theme(control_width="large", dark_mode=False)
         sc = self.server.scene
         sc.add_grid("/table", width=1.6, height=1.6, cell_size=0.1, position=(0.3, 0.0, 0.0))
@@ -136,8 +154,26 @@ class TeleopApp:
         return f"http://{host}:{self.port}"
 
     # ---------------------------------------------------------------------- clients
+    async def _check_origin(self, conn: Any) -> None:
+        """Close a websocket whose ``Origin`` is foreign (on viser's event loop)."""
+        ws = self.server._websock_server._live_connections.get(conn.client_id)  # noqa: SLF001
+        if ws is None:
+            return
+        origin = ws.request.headers.get("Origin") if ws.request is not None else None
+        verdict = self.origins.check(origin)
+        address = str(ws.remote_address[0]) if ws.remote_address else "?"
+        self._origin_verdict[int(conn.client_id)] = (verdict, address)
+        if verdict == "foreign":
+            self.refused_origins += 1
+            self._warn.warn(f"origin:{address}", "viser websocket from %s refused: foreign "
+                            "Origin %r", address, origin)
+            await ws.close(1008, "Origin not allowed")
+
     def _on_connect(self, client: viser.ClientHandle) -> None:
-        panel = ClientPanel(self, client)
+        verdict, address = self._origin_verdict.pop(int(client.client_id), ("absent", "?"))
+        if verdict == "foreign":
+            return
+        panel = ClientPanel(self, client, vouched=verdict == "ours", address=address)
         with self._panels_lock:
             self.panels[client.client_id] = panel
         self.session._say(f"client {panel.handle.client_id} connected (viewer)")  # noqa: SLF001

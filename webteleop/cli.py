@@ -43,6 +43,9 @@ class WebteleopConfig:
         robot_server: Zenoh endpoint of a robot server (e.g. ``tcp/10.0.0.2:7447``): drive its
             arm and cameras instead of an in-process twin.
         grasp_service: Zenoh endpoint of a remote grasp service; None = detection in process.
+        allow_origin: web origins (``scheme://host[:port]``) besides the app's own pages whose
+            websockets may connect (e.g. a reverse proxy's address); any other ``Origin`` is
+            refused.
     """
 
     host: str = "127.0.0.1"
@@ -59,6 +62,7 @@ class WebteleopConfig:
     xr_self_signed: bool = False
     robot_server: str | None = None
     grasp_service: str | None = None
+    allow_origin: tuple[str, ...] = ()
 
 
 def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None:
@@ -91,14 +95,15 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
         cloud_camera = SharedCamera(rig.user_camera, 0.25)
     app = TeleopApp(session, cloud_camera, rig.wrist_camera,
                     AppConfig(host=cfg.host, port=cfg.port, cloud_hz=cfg.cloud_hz,
-                              max_points=cfg.max_points))
+                              max_points=cfg.max_points, allow_origins=cfg.allow_origin))
     xr = None
     if cfg.xr_port is not None:
         from webteleop.xr import start_bridge
 
         xr = start_bridge(session, cfg.host, cfg.xr_port, cloud_camera=cloud_camera,
                           cert=cfg.xr_cert, key=cfg.xr_key, self_signed=cfg.xr_self_signed,
-                          max_points=min(cfg.max_points, 30_000))
+                          max_points=min(cfg.max_points, 30_000),
+                          allow_origins=cfg.allow_origin)
     print(f"webteleop: open {app.url}", flush=True)
     if xr is not None:
         print(f"webteleop: headset (WebXR) page {xr.url}", flush=True)

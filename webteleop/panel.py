@@ -29,12 +29,14 @@ NO_DEMO_CHOICE: list[str] = [NO_DEMO]
 class ClientPanel:
     """The GUI and gizmo of one connected browser."""
 
-    def __init__(self, app: TeleopApp, client: viser.ClientHandle) -> None:
+    def __init__(self, app: TeleopApp, client: viser.ClientHandle, *, vouched: bool = True,
+                 address: str | None = None) -> None:
         self.app = app
         self.client = client
         self.closed = False
         session = app.session
-        self.handle = ClientHandle(session, app.client_id_for(client.client_id))
+        self.handle = ClientHandle(session, app.client_id_for(client.client_id),
+                                   vouched=vouched, address=address)
         self._gizmo_lock = threading.Lock()
         self._gizmo_dirty = False
         gui = client.gui
@@ -78,7 +80,8 @@ class ClientPanel:
             self.demo = gui.add_dropdown("Demonstration", NO_DEMO_CHOICE, initial_value=NO_DEMO)
             self.delete_btn = gui.add_button("Delete demonstration")
         with gui.add_folder("Status"):
-            self.status_md = gui.add_markdown(f"**Status:** {session.status}")
+            self.status_md = gui.add_markdown(
+                f"**Status:** {session.status_for(self.handle.client_id)}")
             self.image = gui.add_image(np.zeros((60, 80, 3), np.uint8), label="wrist camera")
         self._bind()
         self._refresh_objects()
@@ -142,7 +145,7 @@ class ClientPanel:
     def _cloud_toggled(self) -> None:
         if not self.handle.has_control:
             self.app.session.refuse(f"camera toggle refused: client {self.handle.client_id} "
-                                    "is a viewer", self.handle.client_id)
+                                    "is a viewer", self.handle.client_id, private=True)
         else:
             self.app.cloud_source = "wrist" if self.wrist_cloud.value else "user"
         self.wrist_cloud.value = self.app.cloud_source == "wrist"
@@ -166,7 +169,7 @@ class ClientPanel:
                 pos, q = self._latest
                 if not self.handle.has_control:
                     self.app.session.refuse(f"gizmo refused: client {self.handle.client_id} "
-                                            "is a viewer", self.handle.client_id)
+                                            "is a viewer", self.handle.client_id, private=True)
                     self._sync_gizmo(force=True)
                 else:
                     self.handle.set_target_pose(pos, q)
@@ -194,6 +197,9 @@ class ClientPanel:
         try:
             if ev.kind == "status":
                 self.status_md.content = f"**Status:** {ev.message}"
+            elif ev.kind == "refused":
+                if ev.source == self.handle.client_id:  # a refusal is told to its asker only
+                    self.status_md.content = f"**Status:** {ev.message}"
             elif ev.kind == "target":
                 self._sync_gizmo()
             elif ev.kind == "mode":
@@ -217,7 +223,10 @@ class ClientPanel:
         if holder == me:
             return f"**{me}: you have control.**"
         who = f"{holder} has control" if holder else "nobody has control"
-        need = " Enter the access token first." if not s.control.is_authenticated(me) else ""
+        need = ""
+        if not s.control.is_authenticated(me):
+            need = (" Enter the access token first." if s.control.token is not None
+                    else " This page was not served by this app: view only.")
         return f"{me}: viewer ({who}).{need}"
 
     def _refresh_control(self) -> None:

@@ -120,6 +120,9 @@ class TeleopSession(SessionActions):
         self._stop = threading.Event()
         self._worker: threading.Thread | None = None
         self._motion_owner: str | None = None
+        self._said = 0  # counts status lines; a client's private refusal remembers its number
+        self._status_said = 0
+        self._private_status: dict[str, tuple[int, str]] = {}
         q0 = np.asarray(arm.get_state().q, dtype=np.float64).copy()
         T0 = np.asarray(self.kin.fk(q0), dtype=np.float64)
         self._s = _State(T_target=T0, q_preview=q0, R_fixed=T0[:3, :3].copy())
@@ -149,14 +152,36 @@ class TeleopSession(SessionActions):
     def _say(self, message: str, level: Literal["info", "refused", "error"] = "info",
              source: str | None = None) -> None:
         with self._lock:
+            self._said += 1
+            self._status_said = self._said
             self._s.status = message
             self._log.append(LogLine(time.time(), level, message))
         log.info("%s: %s", level, message)
         self._emit("status", source, message)
 
-    def refuse(self, message: str, source: str | None = None) -> None:
-        """Report a refused request in the status line and the log."""
-        self._say(message, "refused", source)
+    def refuse(self, message: str, source: str | None = None, *, private: bool = False) -> None:
+        """Report a refused request: in the status line and the log, or with ``private`` (a
+        viewer's refused action, a wrong token) to ``source`` alone (a ``refused`` event; the
+        shared status line is left as it was)."""
+        if not private or source is None:
+            self._say(message, "refused", source)
+            return
+        with self._lock:
+            self._said += 1
+            self._private_status[source] = (self._said, message)
+            if len(self._private_status) > 1000:
+                self._private_status.pop(next(iter(self._private_status)))
+            self._log.append(LogLine(time.time(), "refused", message))
+        log.debug("refused (to %s): %s", source, message)
+        self._emit("refused", source, message)
+
+    def status_for(self, client_id: str) -> str:
+        """The status line as ``client_id`` sees it (its own refusal if that is newer)."""
+        with self._lock:
+            mine = self._private_status.get(client_id)
+            if mine is not None and mine[0] > self._status_said:
+                return mine[1]
+            return self._s.status
 
     @property
     def status(self) -> str:

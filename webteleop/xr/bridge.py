@@ -5,7 +5,12 @@ changes through the session's events).
 
 Each websocket is one client of the session's :class:`~webteleop.control.ControlArbiter`: one
 client at a time holds control, and when the session has an access token (any binding beyond
-loopback) a client must present it first. Client messages are checked by
+loopback) a client must present it first.
+
+Who may connect: the websocket handshake is refused (HTTP 403) when its ``Origin`` is not this
+bridge's page (nor an ``allow_origins`` entry). The page this bridge serves carries a per-run
+secret in a ``SameSite=Strict``, ``HttpOnly`` cookie; on loopback (no token) a websocket that
+presents it may take control, one that does not may only watch. Client messages are checked by
 :mod:`webteleop.xr.protocol`; a bad one is logged and answered with an ``error``, and the
 connection and the session go on. A dropped connection releases control and stops any motion
 that client started; its pending gizmo updates are discarded.
@@ -14,8 +19,10 @@ that client started; its pending gizmo updates are discarded.
 from __future__ import annotations
 
 import asyncio
+import hmac
 import itertools
 import logging
+import secrets
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -24,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from grasping.errors import InvalidInputError, ServiceUnavailableError
+from webteleop.access import OriginPolicy, WarningLimiter
 from webteleop.control import needs_token
 from webteleop.ports import Camera
 from webteleop.session import SessionEvent, TeleopSession
@@ -50,6 +58,7 @@ class BridgeConfig:
         arm_hz: rate at which the real arm's state is checked and sent when it moved (Hz).
         max_message_bytes: the largest client message accepted.
         static_dir: the page's folder.
+        allow_origins: origins besides the bridge's own page whose websockets are accepted.
     """
 
     host: str = "127.0.0.1"
@@ -63,6 +72,7 @@ class BridgeConfig:
     arm_hz: float = 15.0
     max_message_bytes: int = protocol.MAX_MESSAGE_BYTES
     static_dir: Path = files.STATIC_DIR
+    allow_origins: tuple[str, ...] = ()
 
 
 class XRBridge:
@@ -86,6 +96,10 @@ class XRBridge:
         self.arm = ArmGeometry()
         self.clients: dict[str, Client] = {}
         self.rejected_total = 0
+        self.refused_handshakes = 0
+        self.page_secret = secrets.token_urlsafe(24)
+        self.origins: OriginPolicy | None = None
+        self._warn = WarningLimiter(log)
         self.cloud_frames_sent = 0
         self._ids = itertools.count(1)
         self._jobs = ThreadPoolExecutor(1, thread_name_prefix="xr-session")
@@ -150,6 +164,9 @@ class XRBridge:
                          process_request=self._http, max_size=1 << 20, compression=None,
                          ping_interval=10, ping_timeout=20) as server:
             self._port = int(next(iter(server.sockets)).getsockname()[1])
+            self.origins = OriginPolicy(self.config.host, self._port,
+                                        ("https",) if self.ssl else ("http",),
+                                        self.config.allow_origins)
             tasks = [asyncio.create_task(self._arm_loop())]
             cloud = threading.Thread(target=self._cloud_loop, name="xr-cloud", daemon=True)
             self._ready.set()
@@ -159,21 +176,54 @@ class XRBridge:
                 t.cancel()
         await asyncio.to_thread(cloud.join, 10.0)
 
+    @property
+    def cookie_name(self) -> str:
+        return f"teleograsp_xr_{self._port}"
+
+    def page_cookie(self) -> str:
+        """The ``Cookie`` header value the served page presents (scripts may send it too)."""
+        return f"{self.cookie_name}={self.page_secret}"
+
+    def _has_page_cookie(self, request: Any) -> bool:
+        for header in request.headers.get_all("Cookie"):
+            for part in str(header).split(";"):
+                name, _, value = part.strip().partition("=")
+                if name == self.cookie_name and hmac.compare_digest(
+                        value.encode("utf-8", "replace"), self.page_secret.encode()):
+                    return True
+        return False
+
     def _http(self, connection: Any, request: Any) -> Any:
         path = request.path.split("?", 1)[0]
         if path == "/xr/ws":
+            origin = request.headers.get("Origin")
+            if self.origins is None or self.origins.check(origin) == "foreign":
+                self.refused_handshakes += 1
+                address = connection.remote_address[0] if connection.remote_address else "?"
+                self._warn.warn(f"origin:{address}", "xr websocket from %s refused: foreign "
+                                "Origin %r", address, origin)
+                return connection.respond(403, "Origin not allowed\n")
             return None
-        return http_response(path, self.config.static_dir, self.arm)
+        response = http_response(path, self.config.static_dir, self.arm)
+        if path in ("/xr/", "/xr/index.html") and response.status_code == 200:
+            secure = "; Secure" if self.ssl else ""
+            response.headers["Set-Cookie"] = (f"{self.page_cookie()}; Path=/xr; HttpOnly; "
+                                              f"SameSite=Strict{secure}")
+        return response
 
     # ------------------------------------------------------------------ clients
     async def _serve_ws(self, ws: Any) -> None:
-        c = Client(self.session, f"xr-{next(self._ids)}", ws)
+        vouched = ws.request is not None and self._has_page_cookie(ws.request)
+        address = str(ws.remote_address[0]) if ws.remote_address else "?"
+        c = Client(self.session, f"xr-{next(self._ids)}", ws, vouched=vouched, address=address)
         self.clients[c.id] = c
-        log.info("xr client %s connected from %s", c.id, ws.remote_address)
+        log.info("xr client %s connected from %s (%s)", c.id, ws.remote_address,
+                 "its page" if vouched else "no page cookie")
         c.push(set(messages.SESSION_KIND_TO_MESSAGE.values()),
                {"type": "welcome", "protocol": protocol.PROTOCOL_VERSION, "client_id": c.id,
                 "mesh_url": "arm.bin", "mesh_names": self.arm.names,
-                "needs_token": self.session.control.token is not None,
+                "needs_token": not self.session.control.is_authenticated(c.id)
+                and self.session.control.token is not None,
                 "max_points": self.config.max_points})
         writer = asyncio.create_task(self._writer(c))
         try:
@@ -208,7 +258,8 @@ class XRBridge:
     def _reject(self, c: Client, why: str, ref: str | None = None) -> None:
         c.rejected += 1
         self.rejected_total += 1
-        log.warning("xr client %s: rejected message: %s", c.id, why)
+        self._warn.warn(f"reject:{c.handle.session.control.address_of(c.id)}",
+                        "xr client %s: rejected message: %s", c.id, why[:200])
         c.push(message={"type": "error", "message": why, "rejected": ref})
 
     def _dispatch(self, c: Client, raw: str | bytes) -> None:
@@ -224,7 +275,7 @@ class XRBridge:
             holder = s.control.holder
             why = (f"{msg.type} refused: client {c.id} does not hold control"
                    + (f" (client {holder} has it)" if holder else " (take control first)"))
-            s.refuse(why, c.id)
+            s.refuse(why, c.id, private=True)
             self._reject(c, why, msg.type)
             return
         if msg.type == "hello":
@@ -284,6 +335,12 @@ class XRBridge:
 
     def _on_event(self, ev: SessionEvent) -> None:
         loop = self._loop
+        if ev.kind == "refused" and loop is not None and not loop.is_closed():
+            try:  # a refusal is told to the client that asked, nobody else
+                loop.call_soon_threadsafe(self._tell, ev.source, ev.message)
+            except RuntimeError:
+                pass
+            return
         kind = messages.SESSION_KIND_TO_MESSAGE.get(ev.kind)
         if loop is None or kind is None or loop.is_closed():
             return
@@ -291,6 +348,11 @@ class XRBridge:
             loop.call_soon_threadsafe(self._mark, kind, ev.source)
         except RuntimeError:  # the loop closed meanwhile
             pass
+
+    def _tell(self, client_id: str | None, message: str) -> None:
+        c = self.clients.get(client_id or "")
+        if c is not None:
+            c.push(message={"type": "status", "message": message, "level": "refused"})
 
     def _mark(self, kind: str, source: str | None) -> None:
         for c in list(self.clients.values()):

@@ -17,10 +17,11 @@ from webteleop.xr.armview import ArmGeometry
 class Client:
     """One websocket client: its session handle, what it must be sent next, its gizmo queue."""
 
-    def __init__(self, session: TeleopSession, client_id: str, ws: Any) -> None:
+    def __init__(self, session: TeleopSession, client_id: str, ws: Any, *,
+                 vouched: bool = True, address: str | None = None) -> None:
         self.id = client_id
         self.ws = ws
-        self.handle = ClientHandle(session, client_id)
+        self.handle = ClientHandle(session, client_id, vouched=vouched, address=address)
         self.dirty: set[str] = set()
         self.outbox: list[str] = []
         self.cloud: bytes | None = None

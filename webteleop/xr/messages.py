@@ -72,15 +72,17 @@ def grasps(session: TeleopSession) -> dict[str, Any]:
 
 
 def status(session: TeleopSession) -> dict[str, Any]:
-    lines = session.log_lines(1)
-    level = lines[-1].level if lines else "info"
-    return {"type": "status", "message": session.status, "level": level}
+    text = session.status
+    level = next((ln.level for ln in reversed(session.log_lines(50)) if ln.message == text),
+                 "info")
+    return {"type": "status", "message": text, "level": level}
 
 
 def state(session: TeleopSession, client_id: str) -> dict[str, Any]:
     ctl = session.control
     return {"type": "state", "busy": session.busy, "holder": ctl.holder,
-            "you": ctl.holder == client_id, "needs_token": ctl.token is not None,
+            "you": ctl.holder == client_id,
+            "needs_token": ctl.token is not None and not ctl.is_authenticated(client_id),
             "authenticated": ctl.is_authenticated(client_id),
             "follow_mode": session.follow_mode, "waypoints": len(session.waypoints),
             "demos": len(session.demo_entries())}
