@@ -12,6 +12,12 @@ from numpy.typing import NDArray
 from grasping.errors import InvalidInputError, WorkspaceViolationError
 from robots.xarm6 import constants as C
 
+MIN_JOINT_SPEED = 0.05
+"""rad/s: the slowest joint speed a command may ask for (a full 2 pi turn in ~2 min). Slower
+requests are refused: a near-zero speed would hold the motion lane for ever."""
+MIN_TCP_SPEED = 0.005
+"""m/s: the slowest TCP speed a command may ask for (the workspace's diagonal in ~7 min)."""
+
 
 @dataclass(frozen=True)
 class Workspace:
@@ -27,6 +33,8 @@ class Workspace:
     table_clearance: float = 0.002
     max_joint_speed: float = C.JOINT_SPEED_LIMIT
     max_tcp_speed: float = C.MAX_TCP_SPEED
+    min_joint_speed: float = MIN_JOINT_SPEED
+    min_tcp_speed: float = MIN_TCP_SPEED
 
     def contains(self, p: NDArray) -> bool:
         p = np.asarray(p, dtype=np.float64).reshape(3)
@@ -59,16 +67,37 @@ class Workspace:
         return np.clip(p, lo, np.asarray(self.upper))
 
     def cap_joint_speed(self, speed: float | None) -> float:
-        s = self.max_joint_speed if speed is None else float(speed)
-        if not np.isfinite(s) or s <= 0:
-            raise InvalidInputError(f"joint speed must be positive and finite, got {speed}")
+        """``speed`` (rad/s; None = the cap) capped at ``max_joint_speed``.
+
+        Raises:
+            InvalidInputError: not a finite number, or below ``min_joint_speed``.
+        """
+        s = self.max_joint_speed if speed is None else _speed(speed, "joint speed")
+        if not np.isfinite(s) or s < self.min_joint_speed:
+            raise InvalidInputError(f"joint speed must be finite and at least "
+                                    f"{self.min_joint_speed} rad/s, got {speed}")
         return min(s, self.max_joint_speed)
 
     def cap_tcp_speed(self, speed: float | None) -> float:
-        s = C.DEFAULT_TCP_SPEED if speed is None else float(speed)
-        if not np.isfinite(s) or s <= 0:
-            raise InvalidInputError(f"TCP speed must be positive and finite, got {speed}")
+        """``speed`` (m/s; None = the default) capped at ``max_tcp_speed``.
+
+        Raises:
+            InvalidInputError: not a finite number, or below ``min_tcp_speed``.
+        """
+        s = C.DEFAULT_TCP_SPEED if speed is None else _speed(speed, "TCP speed")
+        if not np.isfinite(s) or s < self.min_tcp_speed:
+            raise InvalidInputError(f"TCP speed must be finite and at least "
+                                    f"{self.min_tcp_speed} m/s, got {speed}")
         return min(s, self.max_tcp_speed)
+
+
+def _speed(v: object, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise InvalidInputError(f"{what} must be a number, got {v!r}")
+    try:
+        return float(v)
+    except OverflowError:  # an int too large for a float
+        raise InvalidInputError(f"{what} {v} is out of range") from None
 
 
 DEFAULT_WORKSPACE = Workspace()

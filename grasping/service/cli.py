@@ -1,6 +1,6 @@
 """``python -m grasping.service``: run the grasp service.
 
-    python -m grasping.service --listen tcp/0.0.0.0:7448                   # perception.detect
+    python -m grasping.service --listen tcp/0.0.0.0:7448 --key-file ~/.teleograsp.key
     python -m grasping.service --handler engine --demos ~/demos            # the GraspEngine
     python -m grasping.service --handler mypkg.grasps:make_handler          # your own
 """
@@ -32,6 +32,9 @@ class GraspServiceCli:
     """Demonstration library folder for the 'engine' handler."""
     name: str = "default"
     """The service's name in the key expressions."""
+    key_file: str | None = None
+    """Shared-key file; required to listen beyond loopback (clients find it through
+    $TELEOGRASP_ZENOH_KEY_FILE)."""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,7 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     try:
         service = GraspService(load_handler(cli.handler, cli.demos),
-                               GraspServiceConfig(listen=cli.listen, name=cli.name),
+                               GraspServiceConfig(listen=cli.listen, name=cli.name,
+                                                  key_file=cli.key_file),
                                handler_name=cli.handler)
         service.start()
     except TeleograspError as e:

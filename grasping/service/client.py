@@ -97,7 +97,8 @@ class RemoteGraspService:
         """Send ``frame`` (and the arm's joints ``q`` (6,) at capture, for the engine); the
         service's grasps in the handler's order, and its detections."""
         extra = {} if q is None else {"q": np.asarray(q, dtype=np.float64).tolist()}
-        payload = codec.encode_frame(frame, self.depth_codec, self.compress, **extra)
+        payload = codec.encode_frame(frame, self.depth_codec, self.compress,
+                                     _timeout=self.timeout, **extra)
         t0 = time.perf_counter()
         header, arrays = self._call("request", payload, self.timeout)
         rtt = time.perf_counter() - t0

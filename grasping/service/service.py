@@ -19,7 +19,21 @@ import numpy as np
 from grasping.service.detections import encode_detections
 from grasping.service.handlers import GraspHandler, extract_detections, normalize_result
 from robots.server import codec
-from robots.server.transport import Queryables, grasp_key, open_session
+from robots.server.transport import (
+    Lane,
+    Queryables,
+    grasp_key,
+    load_key,
+    open_session,
+    require_key,
+)
+
+LANES: dict[str, Lane] = {
+    "grasp": Lane(max_bytes=32 << 20, max_pending=4, max_wait_s=30.0),
+    "ping": Lane(max_bytes=4 << 10, max_pending=16),
+}
+"""The grasp service's lanes: requests carry a frame (up to 32 MiB, also after
+decompression); a ping is tiny and never waits behind a request."""
 
 
 @dataclass(frozen=True)
@@ -29,10 +43,13 @@ class GraspServiceConfig:
     Attributes:
         listen: Zenoh endpoint to listen on.
         name: the service's name in the key expressions.
+        key_file: the shared-key file (None: ``$TELEOGRASP_ZENOH_KEY_FILE``, else no key,
+            allowed only on loopback).
     """
 
     listen: str = "tcp/127.0.0.1:7448"
     name: str = "default"
+    key_file: str | None = None
 
 
 class GraspService:
@@ -53,8 +70,10 @@ class GraspService:
         self.requests_served = 0
 
     def start(self) -> None:
-        self._session = open_session(listen=[self.config.listen])
-        self._queryables = Queryables(self._session)
+        key = load_key(self.config.key_file)
+        require_key(self.config.listen, key, "grasp service")
+        self._session = open_session(listen=[self.config.listen], key=key)
+        self._queryables = Queryables(self._session, LANES)
         key = grasp_key(self.config.name)
         self._queryables.serve(key, self._answer, lane="grasp")
         self._queryables.serve(key.replace("/request", "/ping"), self._ping, lane="ping")

@@ -4,6 +4,7 @@
     python -m robots.server --twin --scene-objects 5 --seed 3   # twin on a tabletop, cameras
     python -m robots.server --twin --frames rec/*.npz           # twin + recorded frames
     python -m robots.server --real --ip 192.168.1.222           # xArm6 + wrist RealSense
+    python -m robots.server --real --listen tcp/0.0.0.0:7447 --key-file ~/.teleograsp.key
 """
 
 from __future__ import annotations
@@ -53,6 +54,9 @@ class RobotServerCli:
     """Depth on the wire: u16 (0.1 mm units), f16 or f32."""
     compress: str = "none"
     """Frame compression: none or zlib (for slow links)."""
+    key_file: str | None = None
+    """Shared-key file (one line, e.g. `openssl rand -hex 32`); required to listen beyond
+    loopback. Clients find it through $TELEOGRASP_ZENOH_KEY_FILE."""
 
 
 class TwinCamera:
@@ -126,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         cameras = {"wrist": ReplayCamera(list(cli.frames))}
     server = RobotServer(arm, cameras, RobotServerConfig(
         listen=cli.listen, name=cli.name, frame_hz=cli.frame_hz, state_hz=cli.state_hz,
-        depth_codec=cli.depth_codec, compress=cli.compress))
+        depth_codec=cli.depth_codec, compress=cli.compress, key_file=cli.key_file))
     try:
         server.start()
     except TeleograspError as e:

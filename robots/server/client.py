@@ -29,15 +29,17 @@ from robots.server.transport import check_endpoint, open_session, request, robot
 class _RobotLink:
     """A Zenoh session to one robot server (shared by a RemoteArm and a RemoteCamera)."""
 
-    def __init__(self, endpoint: str, name: str, session: Any = None) -> None:
+    def __init__(self, endpoint: str, name: str, session: Any = None,
+                 key: str | None = None) -> None:
         self.endpoint = check_endpoint(endpoint)
         self.name = name
         self.session = session
+        self.key = key
         self._own = session is None
 
     def open(self) -> None:
         if self.session is None:
-            self.session = open_session(connect=[self.endpoint])
+            self.session = open_session(connect=[self.endpoint], key=self.key)
 
     def close(self) -> None:
         if self._own and self.session is not None:
@@ -49,7 +51,8 @@ class _RobotLink:
         if self.session is None:
             raise NotConnectedError(f"not connected to the robot server at {self.endpoint}: "
                                     "call connect() first")
-        payload = codec.pack(header or {}, arrays)
+        # The server drops the command unrun once this caller has given up waiting.
+        payload = codec.pack({**(header or {}), "_timeout": float(timeout)}, arrays)
         return request(self.session, robot_key(self.name, f"cmd/{verb}"), payload, timeout,
                        "robot server", self.endpoint)
 
@@ -73,11 +76,13 @@ class RemoteArm(Arm):
         timeout: seconds for state and stop requests (and for ``connect`` to find the server).
         motion_timeout: seconds a motion request may take.
         session: an open Zenoh session to reuse (else one is opened at ``connect``).
+        key: the server's shared key (None: the file ``$TELEOGRASP_ZENOH_KEY_FILE`` names).
     """
 
     def __init__(self, endpoint: str, name: str = "xarm6", timeout: float = 3.0,
-                 motion_timeout: float = 120.0, session: Any = None) -> None:
-        self._link = _RobotLink(endpoint, name, session)
+                 motion_timeout: float = 120.0, session: Any = None,
+                 key: str | None = None) -> None:
+        self._link = _RobotLink(endpoint, name, session, key)
         self.timeout, self.motion_timeout = float(timeout), float(motion_timeout)
         self._connected = False
 
@@ -128,8 +133,8 @@ class RemoteCamera(Camera):
     first): ``capture()`` asks for a fresh frame; ``subscribe`` gets the published stream."""
 
     def __init__(self, endpoint: str, camera: str | None = "wrist", name: str = "xarm6",
-                 timeout: float = 3.0, session: Any = None) -> None:
-        self._link = _RobotLink(endpoint, name, session)
+                 timeout: float = 3.0, session: Any = None, key: str | None = None) -> None:
+        self._link = _RobotLink(endpoint, name, session, key)
         self.camera = camera
         self.timeout = float(timeout)
         self._subscribers: list[Any] = []

@@ -4,6 +4,12 @@ A message is ``b"TGM1"``, a little-endian uint32 header length, a UTF-8 JSON hea
 bytes of the arrays the header lists (name, dtype, shape, offset, size; optionally zlib-compressed
 as a whole). Frames travel as rgb uint8 + depth uint16 in units of ``depth_scale`` metres
 (default 0.1 mm, range 6.5 m: exact to 0.05 mm, half the bytes of float32) or float16/float32.
+
+:func:`unpack` trusts nothing: the message, its header and its body *after decompression* are
+held to ``max_bytes`` (decompression stops at the limit, so a zlib bomb costs at most that much
+memory and time), the array table is checked entry by entry (plain numeric dtypes, shapes that
+match the sizes, arrays inside the body), and every failure is an
+:class:`~grasping.errors.InvalidInputError` naming the field.
 """
 
 from __future__ import annotations
@@ -26,6 +32,12 @@ MAGIC = b"TGM1"
 DEPTH_CODECS = ("u16", "f16", "f32")
 COMPRESSIONS = ("none", "zlib")
 DEFAULT_DEPTH_SCALE = 1e-4  # m per uint16 unit
+MAX_MESSAGE_BYTES = 64 << 20
+"""The default limit of :func:`unpack` (message and decompressed body, bytes)."""
+MAX_HEADER_BYTES = 1 << 20
+MAX_ARRAYS = 64
+ARRAY_DTYPES = frozenset(np.dtype(t).str for t in (
+    "u1", "i1", "<u2", "<i2", "<u4", "<i4", "<u8", "<i8", "<f2", "<f4", "<f8", "?"))
 
 
 def pack(header: dict[str, Any], arrays: dict[str, NDArray] | None = None,
@@ -48,29 +60,91 @@ def pack(header: dict[str, Any], arrays: dict[str, NDArray] | None = None,
     return MAGIC + struct.pack("<I", len(head)) + head + body
 
 
-def unpack(data: bytes | bytearray | memoryview) -> tuple[dict[str, Any], dict[str, NDArray]]:
-    """One message -> (header, arrays). Raises InvalidInputError on a foreign or cut message."""
+def unpack(data: bytes | bytearray | memoryview, max_bytes: int = MAX_MESSAGE_BYTES
+           ) -> tuple[dict[str, Any], dict[str, NDArray]]:
+    """One message -> (header, arrays), every size held to ``max_bytes`` (see the module).
+
+    Raises:
+        InvalidInputError: foreign, cut, oversized (raw or decompressed) or malformed message.
+    """
     mv = memoryview(data)
+    if len(mv) > max_bytes:
+        raise InvalidInputError(f"teleograsp message of {len(mv)} bytes exceeds the limit of "
+                                f"{max_bytes}")
     if len(mv) < 8 or bytes(mv[:4]) != MAGIC:
         raise InvalidInputError("not a teleograsp message (bad magic)")
     (n,) = struct.unpack("<I", mv[4:8])
+    if n > MAX_HEADER_BYTES:
+        raise InvalidInputError(f"teleograsp message header of {n} bytes exceeds the limit of "
+                                f"{MAX_HEADER_BYTES}")
     if 8 + n > len(mv):
         raise InvalidInputError("truncated teleograsp message header")
     try:
         header = json.loads(bytes(mv[8:8 + n]))
-    except ValueError as e:
-        raise InvalidInputError(f"corrupt teleograsp message header: {e}") from e
+    except (ValueError, RecursionError) as e:  # UnicodeDecodeError is a ValueError
+        raise InvalidInputError(f"corrupt teleograsp message header: {e}") from None
+    if not isinstance(header, dict):
+        raise InvalidInputError("teleograsp message header must be a JSON object")
     body: bytes | memoryview = mv[8 + n:]
-    if header.pop("_compress", "none") == "zlib":
-        body = zlib.decompress(body)
+    compress = header.pop("_compress", "none")
+    if compress == "zlib":
+        body = _inflate(body, max_bytes)
+    elif compress != "none":
+        raise InvalidInputError(f"teleograsp message _compress must be one of {COMPRESSIONS}, "
+                                f"got {compress!r}")
+    table = header.pop("_arrays", [])
+    if not isinstance(table, list) or len(table) > MAX_ARRAYS:
+        raise InvalidInputError(f"teleograsp message _arrays must be a list of at most "
+                                f"{MAX_ARRAYS} entries")
     arrays = {}
-    for t in header.pop("_arrays", []):
-        end = t["offset"] + t["size"]
-        if end > len(body):
-            raise InvalidInputError(f"teleograsp message array {t['name']!r} is truncated")
-        arrays[t["name"]] = np.frombuffer(body[t["offset"]:end], dtype=np.dtype(t["dtype"])
-                                          ).reshape(t["shape"])
+    for i, t in enumerate(table):
+        name, dtype, shape = _array_entry(t, i, len(body))
+        arrays[name] = np.frombuffer(body[t["offset"]:t["offset"] + t["size"]],
+                                     dtype=dtype).reshape(shape)  # checked by _array_entry
     return header, arrays
+
+
+def _inflate(body: bytes | memoryview, max_bytes: int) -> bytes:
+    """zlib-decompress ``body``, never producing more than ``max_bytes``."""
+    d = zlib.decompressobj()
+    try:
+        out = d.decompress(body, max_bytes + 1)
+    except zlib.error as e:
+        raise InvalidInputError(f"teleograsp message body is not valid zlib: {e}") from None
+    if len(out) > max_bytes or d.unconsumed_tail:
+        raise InvalidInputError(f"teleograsp message body expands beyond the limit of "
+                                f"{max_bytes} bytes (decompression stopped)")
+    if not d.eof:
+        raise InvalidInputError("teleograsp message body is a truncated zlib stream")
+    return out
+
+
+def _is_count(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 1 << 62
+
+
+def _array_entry(t: Any, i: int, body_len: int) -> tuple[str, np.dtype, tuple[int, ...]]:
+    if not isinstance(t, dict):
+        raise InvalidInputError(f"teleograsp message _arrays[{i}] must be an object")
+    name, dtype, shape = t.get("name"), t.get("dtype"), t.get("shape")
+    where = f"teleograsp message array {name!r}" if isinstance(name, str) else \
+        f"teleograsp message _arrays[{i}]"
+    if not isinstance(name, str) or len(name) > 64:
+        raise InvalidInputError(f"{where}: 'name' must be a string of at most 64 characters")
+    if dtype not in ARRAY_DTYPES:
+        raise InvalidInputError(f"{where}: dtype {dtype!r} is not accepted (plain numbers only)")
+    if not isinstance(shape, list) or len(shape) > 8 or not all(_is_count(d) for d in shape):
+        raise InvalidInputError(f"{where}: 'shape' must be a list of at most 8 sizes")
+    offset, size = t.get("offset"), t.get("size")
+    if not isinstance(offset, int) or not isinstance(size, int) or not _is_count(offset) \
+            or not _is_count(size):
+        raise InvalidInputError(f"{where}: 'offset' and 'size' must be non-negative integers")
+    dt = np.dtype(dtype)
+    if int(np.prod(shape, dtype=object)) * dt.itemsize != size:
+        raise InvalidInputError(f"{where}: shape {shape} of {dtype} does not fill {size} bytes")
+    if offset + size > body_len:
+        raise InvalidInputError(f"{where} is truncated")
+    return name, dt, tuple(int(d) for d in shape)
 
 
 # --- frames ---------------------------------------------------------------------------------
@@ -93,15 +167,27 @@ def encode_frame(frame: RGBDFrame, depth_codec: str = "u16", compress: str = "no
 
 
 def frame_from_message(header: dict[str, Any], arrays: dict[str, NDArray]) -> RGBDFrame:
+    """The frame of a decoded frame message.
+
+    Raises:
+        InvalidInputError: not a frame message, or a field missing or of the wrong kind.
+    """
     if header.get("kind") != "frame":
         raise InvalidInputError(f"expected a frame message, got {header.get('kind')!r}")
-    depth = arrays["depth"]
-    if header["depth_codec"] == "u16":
-        depth = depth.astype(np.float32) * np.float32(header["depth_scale"])
-    k = header["intrinsics"]
-    K = CameraIntrinsics(int(k["width"]), int(k["height"]), k["fx"], k["fy"], k["cx"], k["cy"])
-    return RGBDFrame(arrays["rgb"], depth.astype(np.float32), K,
-                     np.asarray(header["T_world_camera"]), float(header["stamp"]))
+    try:
+        depth = arrays["depth"]
+        if header["depth_codec"] == "u16":
+            depth = depth.astype(np.float32) * np.float32(header["depth_scale"])
+        k = header["intrinsics"]
+        K = CameraIntrinsics(int(k["width"]), int(k["height"]), k["fx"], k["fy"], k["cx"],
+                             k["cy"])
+        return RGBDFrame(arrays["rgb"], depth.astype(np.float32), K,
+                         np.asarray(header["T_world_camera"], dtype=np.float64),
+                         float(header["stamp"]))
+    except KeyError as e:
+        raise InvalidInputError(f"frame message lacks {e}") from None
+    except (TypeError, ValueError, OverflowError, AttributeError) as e:
+        raise InvalidInputError(f"frame message has a bad field: {e}") from None
 
 
 def decode_frame(data: bytes) -> RGBDFrame:

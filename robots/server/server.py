@@ -5,10 +5,18 @@ Cameras are named (``wrist``, ``user``); each publishes on ``frame/<name>`` and 
 ``cmd/capture`` with ``{"camera": name}``. All captures run on one camera thread (a rendered
 camera's GL context belongs to the thread that made it).
 
-Commands run on two lanes: motions (``move_to_joints``, ``move_cartesian``, ``set_gripper``) one
-at a time on the ``motion`` lane; ``stop`` and ``get_state`` on the ``control`` lane, so a stop
-reaches the arm while a move is still running. The arm's own checks (limits, workspace) run here,
-and their errors go back to the caller as the same project error classes.
+Commands run on lanes (:data:`LANES`): motions (:data:`MOTION_COMMANDS`) one at a time on the
+``motion`` lane; ``stop`` and ``get_state`` on the ``control`` lane, so a stop reaches the arm
+while a move is still running. Each lane decodes its own requests under its own size limit, so
+nothing sent to the motion lane (however large, or a zlib bomb) delays a stop. Stop means stop:
+it drops every motion still waiting (they answer "cancelled by Stop"), then halts the running
+one; a motion whose caller has given up (its ``_timeout`` passed while it waited) is dropped
+unrun, and one still running when its caller gives up is stopped. The arm's own checks (limits,
+workspace, the speed floor of :mod:`robots.safety`) run here, and their errors go back to the
+caller as the same project error classes.
+
+A new command: write ``_<verb>(header, arrays) -> bytes`` and add it to :meth:`RobotServer.start`
+with its lane (a motion: the ``motion`` lane with ``overdue=self._overdue``).
 """
 
 from __future__ import annotations
@@ -26,9 +34,25 @@ from grasping.errors import InvalidInputError, ServiceUnavailableError
 from grasping.frame import RGBDFrame
 from robots.arm import Arm
 from robots.server import codec
-from robots.server.transport import Queryables, open_session, robot_key
+from robots.server.transport import (
+    Lane,
+    Queryables,
+    load_key,
+    open_session,
+    require_key,
+    robot_key,
+)
 
 log = logging.getLogger(__name__)
+
+LANES: dict[str, Lane] = {
+    "control": Lane(max_bytes=64 << 10, max_pending=64),
+    "camera": Lane(max_bytes=64 << 10, max_pending=8),
+    "motion": Lane(max_bytes=8 << 20, max_pending=4, cancellable=True),
+}
+"""The robot server's lanes; the motion lane accepts the largest requests (8 MiB: 65k
+waypoints) and Stop cancels its waiting commands."""
+MOTION_COMMANDS = ("move_to_joints", "move_cartesian", "set_gripper")
 
 
 class FrameSource(Protocol):
@@ -49,6 +73,8 @@ class RobotServerConfig:
         state_hz: arm states published per second.
         depth_codec: ``u16`` (0.1 mm units), ``f16`` or ``f32`` depth on the wire.
         compress: ``none`` or ``zlib`` for published and captured frames.
+        key_file: the shared-key file (None: ``$TELEOGRASP_ZENOH_KEY_FILE``, else no key, which
+            is allowed only when listening on loopback).
     """
 
     listen: str = "tcp/127.0.0.1:7447"
@@ -57,6 +83,7 @@ class RobotServerConfig:
     state_hz: float = 20.0
     depth_codec: str = "u16"
     compress: str = "none"
+    key_file: str | None = None
 
 
 class RobotServer:
@@ -87,17 +114,19 @@ class RobotServer:
             connect = getattr(cam, "connect", None)
             if callable(connect) and not getattr(cam, "is_connected", False):
                 self._camera_exec.submit(connect).result()
-        self._session = open_session(listen=[cfg.listen])
+        key = load_key(cfg.key_file)
+        require_key(cfg.listen, key, "robot server")
+        self._session = open_session(listen=[cfg.listen], key=key)
         leaves = ["state", *(f"frame/{name}" for name in self.cameras)]
         self._publishers = {leaf: self._session.declare_publisher(self.key(leaf))
                             for leaf in leaves}
-        q = self._queryables = Queryables(self._session)
+        q = self._queryables = Queryables(self._session, LANES)
         q.serve(self.key("cmd/get_state"), self._get_state, lane="control")
         q.serve(self.key("cmd/stop"), self._stop_arm, lane="control")
         q.serve(self.key("cmd/capture"), self._capture, lane="camera")
-        q.serve(self.key("cmd/move_to_joints"), self._move_to_joints, lane="motion")
-        q.serve(self.key("cmd/move_cartesian"), self._move_cartesian, lane="motion")
-        q.serve(self.key("cmd/set_gripper"), self._set_gripper, lane="motion")
+        for verb in MOTION_COMMANDS:
+            q.serve(self.key(f"cmd/{verb}"), getattr(self, f"_{verb}"), lane="motion",
+                    overdue=self._overdue)
         self._stop.clear()
         loops: list[tuple[Any, float]] = [(self._publish_state, cfg.state_hz)]
         if self.cameras and cfg.frame_hz > 0:
@@ -180,16 +209,23 @@ class RobotServer:
         return self._state_reply()
 
     def _stop_arm(self, header: dict, arrays: dict) -> bytes:
+        if self._queryables is not None:
+            self._queryables.cancel("motion")  # first: nothing queued may start after this
         self.arm.stop()
         return self._state_reply()
+
+    def _overdue(self) -> None:
+        """A motion is still running and its caller has given up: nobody watches it, stop."""
+        if self._queryables is not None:
+            self._queryables.cancel("motion")
+        self.arm.stop()
 
     def _capture(self, header: dict, arrays: dict) -> bytes:
         return self.encode_capture(header.get("camera"))
 
     def _move_to_joints(self, header: dict, arrays: dict) -> bytes:
-        if "q" not in header:
-            raise InvalidInputError("move_to_joints needs 'q'")
-        self.arm.move_to_joints(np.asarray(header["q"], dtype=np.float64), header.get("speed"))
+        q = _numbers(header, "q", "move_to_joints", 6)
+        self.arm.move_to_joints(q, _optional_number(header, "speed", "move_to_joints"))
         return self._state_reply()
 
     def _move_cartesian(self, header: dict, arrays: dict) -> bytes:
@@ -198,11 +234,41 @@ class RobotServer:
         wps = np.asarray(arrays["waypoints"], dtype=np.float64)
         if wps.ndim != 3 or wps.shape[1:] != (4, 4):
             raise InvalidInputError(f"waypoints must be (N, 4, 4), got {wps.shape}")
-        self.arm.move_cartesian(list(wps), header.get("speed"))
+        if not np.all(np.isfinite(wps)):
+            raise InvalidInputError("move_cartesian waypoints must be finite")
+        self.arm.move_cartesian(list(wps), _optional_number(header, "speed", "move_cartesian"))
         return self._state_reply()
 
     def _set_gripper(self, header: dict, arrays: dict) -> bytes:
-        if "width" not in header:
-            raise InvalidInputError("set_gripper needs 'width'")
-        g = self.arm.set_gripper(float(header["width"]), header.get("force"))
+        width = _numbers(header, "width", "set_gripper", None)
+        g = self.arm.set_gripper(float(width), _optional_number(header, "force", "set_gripper"))
         return codec.ok(gripper={"width": g.width, "force": g.force, "closed": g.closed})
+
+
+def _number(v: Any, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InvalidInputError(f"{what} must be a number, got {type(v).__name__}")
+    try:
+        f = float(v)
+    except OverflowError:
+        raise InvalidInputError(f"{what} is out of range") from None
+    if not np.isfinite(f):
+        raise InvalidInputError(f"{what} must be finite, got {f}")
+    return f
+
+
+def _numbers(header: dict, name: str, command: str, n: int | None) -> Any:
+    """Field ``name``: a list of ``n`` finite numbers (n=None: one number)."""
+    if name not in header:
+        raise InvalidInputError(f"{command} needs {name!r}")
+    v = header[name]
+    if n is None:
+        return _number(v, f"{command} {name}")
+    if not isinstance(v, list) or len(v) != n:
+        raise InvalidInputError(f"{command} {name} must be a list of {n} numbers")
+    return np.array([_number(x, f"{command} {name}[{i}]") for i, x in enumerate(v)])
+
+
+def _optional_number(header: dict, name: str, command: str) -> float | None:
+    v = header.get(name)
+    return None if v is None else _number(v, f"{command} {name}")

@@ -98,6 +98,7 @@ class MujocoArm(Arm):
         self.step_callback = step_callback
         self._connected = False
         self._stop = threading.Event()
+        self._stop_epoch = 0  # counts stop() calls: a command that began before one never runs
         self._lock = threading.RLock()
         self._nsteps = 0
         self.sim_time = 0.0  # simulated seconds stepped by this arm
@@ -212,9 +213,13 @@ class MujocoArm(Arm):
         with self._lock:
             self.data.ctrl[self._act] = self.data.qpos[self._qadr]
 
-    def _run(self, traj: JointTrajectory) -> None:
-        """Track ``traj`` with velocity feed-forward, then settle on its last point."""
+    def _run(self, traj: JointTrajectory, epoch: int | None = None) -> None:
+        """Track ``traj`` with velocity feed-forward, then settle on its last point. ``epoch``:
+        the stop count when the command began (a stop since then: nothing moves)."""
         self._stop.clear()
+        if epoch is not None and epoch != self._stop_epoch:
+            self._hold_here()
+            return
         self._begin_realtime()
         dt = self.model.opt.timestep
         lo, hi = C.JOINT_LOWER, C.JOINT_UPPER
@@ -248,6 +253,7 @@ class MujocoArm(Arm):
             WorkspaceViolationError: the TCP would leave the safety workspace on the way.
         """
         self._require()
+        epoch = self._stop_epoch
         q_goal = np.asarray(q, dtype=np.float64)
         check_joint_limits(q_goal, "move_to_joints target")
         v = self.config.workspace.cap_joint_speed(speed if speed is not None
@@ -258,7 +264,7 @@ class MujocoArm(Arm):
         for s in np.linspace(0.0, 1.0, n)[1:]:
             T = T_world_base @ self.kin.fk(q0 + s * (q_goal - q0))
             self.config.workspace.check(T, "move_to_joints path")
-        self._run(time_parameterize(np.stack([q0, q_goal]), v))
+        self._run(time_parameterize(np.stack([q0, q_goal]), v), epoch)
 
     def plan_cartesian(self, waypoints: Sequence[NDArray],
                        speed: float | None = None) -> JointTrajectory:
@@ -290,8 +296,9 @@ class MujocoArm(Arm):
         """Move the TCP along straight lines through ``waypoints`` (each ``T_world_tcp``
         (4, 4)), at most ``speed`` m/s. The whole path is solved first; nothing moves if any
         part of it is unreachable or outside the workspace."""
+        epoch = self._stop_epoch  # a stop while planning cancels the motion
         traj = self.plan_cartesian(waypoints, speed)
-        self._run(traj)
+        self._run(traj, epoch)
 
     def set_gripper(self, width: float, force: float | None = None) -> GripperState:
         """Drive the pads towards opening ``width`` (m; >= 0.085 opens fully) with a grip force
@@ -326,7 +333,9 @@ class MujocoArm(Arm):
         return self.gripper_state()
 
     def stop(self) -> None:
-        """Halt all motion: the running command returns at its next step, holding position."""
+        """Halt all motion: the running command returns at its next step, holding position;
+        one still being planned or checked does not start."""
+        self._stop_epoch += 1
         self._stop.set()
         if self._lock.acquire(blocking=False):
             try:
