@@ -1,0 +1,130 @@
+"""Benchmark: Stop's round trip to a robot server (the twin, in its own process) while the
+server decodes the largest messages it accepts.
+
+Conditions (each: ``n`` Stops, one after another, from a RemoteArm):
+1. idle: nothing else is sent (the baseline).
+2. largest accepted: 4 senders keep the motion lane full of 8 MiB ``move_cartesian`` requests
+   (the lane's limit; decoded, then refused by the arm's checks).
+3. zlib bombs: 4 senders keep the motion lane full of ~1 MB requests that inflate to 1 GiB
+   (decompression stops at the 8 MiB limit).
+
+    python scripts/bench_stop.py --size smoke
+    python scripts/bench_stop.py --size full
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import sys
+import threading
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np
+import tyro
+
+from robots.server import codec
+from robots.server.client import RemoteArm
+from robots.server.server import LANES
+from robots.server.transport import open_session, robot_key
+from tests.distributed_helpers import Procs, endpoint, free_port
+
+
+@dataclass
+class BenchConfig:
+    size: Literal["smoke", "full"] = "smoke"
+    """smoke: 30 Stops per condition; full: 200."""
+
+
+def largest_move(max_bytes: int) -> bytes:
+    """An uncompressed move_cartesian request just under ``max_bytes``: N (4, 4) waypoints."""
+    n = (max_bytes - 4096) // 128
+    wps = np.zeros((n, 4, 4))
+    wps[:, :, :] = np.eye(4)
+    return codec.pack({"speed": 0.1, "_timeout": 2.0}, {"waypoints": wps})
+
+
+def zlib_bomb(expanded: int) -> bytes:
+    z = zlib.compressobj(9)
+    chunk = b"\0" * (1 << 20)
+    body = b"".join(z.compress(chunk) for _ in range(expanded >> 20)) + z.flush()
+    n = expanded // 128
+    head = (f'{{"_compress":"zlib","_arrays":[{{"name":"waypoints","dtype":"<f8","shape":'
+            f'[{n},4,4],"offset":0,"size":{n * 128}}}]}}').encode()
+    return codec.MAGIC + struct.pack("<I", len(head)) + head + body
+
+
+def stop_rtts(arm: RemoteArm, n: int) -> list[float]:
+    out = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        arm.stop()
+        out.append(time.perf_counter() - t0)
+        time.sleep(0.01)
+    return out
+
+
+def flood(ep: str, payload: bytes, halt: threading.Event, senders: int) -> list[threading.Thread]:
+    key = robot_key("xarm6", "cmd/move_cartesian")
+    session = open_session(connect=[ep])
+
+    def run() -> None:
+        while not halt.is_set():
+            for _ in session.get(key, payload=payload, timeout=10.0):
+                pass
+    threads = [threading.Thread(target=run, daemon=True) for _ in range(senders)]
+    for t in threads:
+        t.start()
+    threads.append(threading.Thread(target=lambda: (halt.wait(), time.sleep(2),
+                                                    session.close()), daemon=True))
+    threads[-1].start()
+    return threads
+
+
+def stats(xs: list[float]) -> str:
+    a = np.asarray(xs) * 1000.0
+    return (f"median {np.median(a):7.2f} ms   p95 {np.percentile(a, 95):7.2f} ms   "
+            f"max {a.max():7.2f} ms   (n={a.size})")
+
+
+def main(cfg: BenchConfig) -> None:
+    n = 30 if cfg.size == "smoke" else 200
+    port = free_port()
+    ep = endpoint(port)
+    procs = Procs()
+    try:
+        procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0",
+                    "--state-hz", "0", "--no-realtime", ready="ready", timeout=120)
+        arm = RemoteArm(ep, timeout=5.0)
+        arm.connect()
+        limit = LANES["motion"].max_bytes
+        big, bomb = largest_move(limit), zlib_bomb(1 << 30)
+        print(f"bench_stop ({cfg.size}): Stop round trip to a twin robot server process; "
+              f"motion-lane limit {limit / 2**20:.0f} MiB")
+        base = stop_rtts(arm, n)
+        print(f"  idle:                                   {stats(base)}")
+        for name, payload in ((f"decoding {len(big) / 2**20:.1f} MiB requests", big),
+                              (f"zlib bombs ({len(bomb) / 1e6:.1f} MB -> 1 GiB)", bomb)):
+            halt = threading.Event()
+            threads = flood(ep, payload, halt, 4)
+            time.sleep(1.0)
+            under = stop_rtts(arm, n)
+            halt.set()
+            for t in threads:
+                t.join(15)
+            print(f"  {name:<40s}{stats(under)}   x{np.median(under) / np.median(base):.2f} "
+                  f"of idle")
+        arm.disconnect()
+    finally:
+        procs.cleanup()
+
+
+if __name__ == "__main__":
+    main(tyro.cli(BenchConfig))
