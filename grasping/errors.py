@@ -43,6 +43,10 @@ class DemoFormatError(TeleograspError):
     """A demonstration file or library folder is corrupt, foreign or of an unknown version."""
 
 
+class StorageError(TeleograspError):
+    """Data could not be written (a full disk, no permission); nothing partial was kept."""
+
+
 class ModelWeightsError(TeleograspError):
     """Model weights are missing or do not match the network; nothing is ever downloaded."""
 

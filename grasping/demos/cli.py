@@ -16,6 +16,7 @@ import tyro
 
 from grasping.demos.library import DemoLibrary
 from grasping.errors import TeleograspError
+from grasping.text import printable
 
 
 @dataclass(frozen=True)
@@ -29,32 +30,38 @@ class Config:
 
 
 def run(cfg: Config) -> int:
+    """Run one action; every failure is a one-line message (file and problem) and exit 1.
+    ``list`` and ``export`` open the library read-only: they never write into it."""
+    lib: DemoLibrary | None = None
     try:
         if not cfg.library.is_dir():
-            raise TeleograspError(f"{cfg.library}: no such library folder")
-        lib = DemoLibrary(cfg.library)
+            raise TeleograspError(f"{printable(cfg.library)}: no such library folder")
+        lib = DemoLibrary(cfg.library, read_only=cfg.action != "remove")
         if cfg.action == "list":
             for d in lib:
-                print(f"{d.demo_id}  {d.label:<24} {d.num_waypoints:2d} waypoints  "
-                      f"{d.operator}  frame={'yes' if d.frame is not None else 'no'}")
-            print(f"{len(lib)} demonstrations, labels {lib.labels()}")
+                print(f"{d.demo_id}  {printable(d.label, 40):<24} {d.num_waypoints:2d} "
+                      f"waypoints  {printable(d.operator, 60)}  "
+                      f"frame={'yes' if d.frame is not None else 'no'}")
+            print(f"{len(lib)} demonstrations, labels "
+                  f"[{', '.join(printable(x, 40) for x in lib.labels())}]")
         elif cfg.action == "remove":
             if not cfg.target:
                 raise TeleograspError("remove needs a demo id")
             lib.remove(cfg.target)
-            print(f"removed {cfg.target}")
+            print(f"removed {printable(cfg.target)}")
         else:
             from grasping.demos.export import export_robomimic
 
             if not cfg.target:
                 raise TeleograspError("export needs an output file")
-            print(f"wrote {export_robomimic(lib, cfg.target)}")
-        for path, msg in lib.problems:
-            print(f"skipped {path}: {msg}", file=sys.stderr)
+            print(f"wrote {printable(export_robomimic(lib, cfg.target))}")
         return 0
-    except TeleograspError as e:
-        print(f"grasping demos: {e}", file=sys.stderr)
+    except (TeleograspError, OSError) as e:
+        print(f"grasping demos: {printable(e, 400)}", file=sys.stderr)
         return 1
+    finally:
+        for path, msg in lib.problems if lib is not None else []:
+            print(f"skipped {printable(path)}: {printable(msg, 400)}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,6 +33,11 @@ LABEL_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.+-]{0,63}$")
 MAX_WAYPOINTS = 64
 
 
+MAX_COORDINATE = 100.0
+"""m: no point or pose of a demonstration lies farther from the robot (finite but absurd
+values, e.g. x1e300, are refused at load)."""
+
+
 def validate_label(label: object) -> str:
     """Check a label is a plain name (used in file names and shown in the UI).
 
@@ -119,6 +124,12 @@ class Demonstration:
         if np.any(np.diff(ts) < 0):
             raise InvalidInputError(f"timestamps must not decrease, got {ts.tolist()}")
         raw = check_transform(self.T_world_tcp_grasp_raw, "T_world_tcp_grasp_raw")
+        for name, xyz in (("points_camera", pts), ("T_world_camera", T_wc[:3, 3]),
+                          ("waypoints", W[:, :3, 3]), ("T_world_tcp_grasp_raw", raw[:3, 3])):
+            if xyz.size and float(np.abs(xyz).max()) > MAX_COORDINATE:
+                raise InvalidInputError(
+                    f"{name} has a coordinate of {float(np.abs(xyz).max()):.3g} m; a "
+                    f"demonstration lies within {MAX_COORDINATE:g} m of the robot")
         if not isinstance(self.operator, str) or len(self.operator) > 128:
             raise InvalidInputError("operator must be a string of at most 128 characters")
         if not np.isfinite(self.created):

@@ -11,32 +11,48 @@ Layout (format version 1)::
 
 Writes are atomic (a folder is built under a temporary name and renamed into place; the index is
 replaced with ``os.replace``), so a crash mid-write loses nothing stored before and leaves no half
-demonstration. Loading validates every folder; a corrupt or foreign one is reported in
-:attr:`DemoLibrary.problems` by name and skipped. Demo ids are generated here, never derived from
-labels, and labels are validated (no ``/``, ``..``), so no label can reach outside the folder.
-One writer at a time per folder.
+demonstration. Loading validates every folder in isolation (:func:`read_demo_folder`: sizes
+before reading, no links, permissions, JSON depth, absurd coordinates); a bad one is reported in
+:attr:`DemoLibrary.problems` by name and skipped, and the library opens. Demo ids are generated
+here, never derived from labels, and labels are validated (no ``/``, ``..``), so no label can
+reach outside the folder.
+
+Several writers (processes) may share a folder: every change holds ``.lock`` (``flock``), and
+the index is rebuilt from the folders on disk under it, so it lists exactly what is there. The
+library removes only what it made itself: temporary entries named as it names them
+(``.tmp-<demo id>-<pid>``, ``.trash-<demo id>-<pid>``, ``.<file>.tmp-<pid>``), owned by this
+user, of a process that no longer runs. ``read_only=True`` (``grasping demos list``) writes
+nothing at all.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
+import re
 import shutil
+import stat
 import time
 import uuid
 from dataclasses import replace
 from pathlib import Path
+from typing import Any, Iterator
 
 from grasping.demos.demonstration import Demonstration, validate_label
 from grasping.demos.storage import (
+    MAX_META_BYTES,
+    META_NAME,
     fsync_dir,
     read_demo_folder,
+    read_regular_file,
     read_versioned_json,
+    storage_error,
     write_atomic,
     write_demo_folder,
 )
-from grasping.errors import DemoFormatError, InvalidInputError
+from grasping.errors import DemoFormatError, InvalidInputError, StorageError
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +61,12 @@ LIBRARY_VERSION = 1
 MARKER_NAME = "teleograsp-demos.json"
 INDEX_NAME = "index.json"
 DEMOS_DIR = "demos"
+LOCK_NAME = ".lock"
+DEMO_ID_RE = re.compile(r"^\d{8}T\d{6}-[0-9a-f]{8}$")
+_LEFTOVER_RE = re.compile(r"^\.(?:tmp|trash)-(\d{8}T\d{6}-[0-9a-f]{8})-(\d{1,7})$")
+_ROOT_LEFTOVER_RE = re.compile(
+    r"^\.(?:index\.json|teleograsp-demos\.json)\.tmp-(\d{1,7})$")
+PID_MAX = 4_194_304  # Linux's largest pid_max
 
 
 def new_demo_id() -> str:
@@ -53,11 +75,14 @@ def new_demo_id() -> str:
 
 
 def _pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` may be running (unsure counts as running)."""
+    if not 0 < pid <= PID_MAX:
+        return True  # not a pid this library wrote: never treated as dead
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:
+    except (PermissionError, OverflowError, OSError):
         return True
     return True
 
@@ -68,6 +93,8 @@ class DemoLibrary:
     Args:
         root: the library folder. Created (with its marker) when missing or empty; a folder that
             holds other files but no marker is refused.
+        read_only: open without writing anything (no marker, no clean-up, no index); a folder
+            that is not a library is refused instead of created, and ``add``/``remove`` raise.
 
     Attributes:
         problems: ``(path, message)`` for every folder that failed to load (skipped).
@@ -77,13 +104,19 @@ class DemoLibrary:
         DemoFormatError: ``root`` is a foreign folder, or a marker of another version.
     """
 
-    def __init__(self, root: str | Path | None = None) -> None:
+    def __init__(self, root: str | Path | None = None, *, read_only: bool = False) -> None:
         self.root: Path | None = None if root is None else Path(root).expanduser().resolve()
+        self.read_only = read_only
         self._demos: dict[str, Demonstration] = {}
         self.problems: list[tuple[str, str]] = []
         self.version = 0
+        self._demos_dir_ok = True
         if self.root is not None:
-            self._open()
+            try:
+                self._open()
+            except OSError as e:  # no permission on the folder itself, a vanished folder
+                raise DemoFormatError(f"{self.root}: cannot open the library "
+                                      f"({e.strerror or e})") from None
 
     # --- opening ------------------------------------------------------------------------
     def _open(self) -> None:
@@ -93,14 +126,21 @@ class DemoLibrary:
             raise DemoFormatError(f"{root}: not a folder")
         marker = root / MARKER_NAME
         if not marker.exists():
+            if self.read_only:
+                raise DemoFormatError(f"{root}: not a teleograsp demonstration library (no "
+                                      f"{MARKER_NAME})")
             if root.exists() and any(root.iterdir()):
                 raise DemoFormatError(
                     f"{root}: not a teleograsp demonstration library (no {MARKER_NAME}); refusing "
                     "to write into a foreign folder")
-            (root / DEMOS_DIR).mkdir(parents=True, exist_ok=True)
-            write_atomic(marker, json.dumps(
-                {"format": LIBRARY_FORMAT, "version": LIBRARY_VERSION}).encode())
-            self._write_index()
+            try:
+                (root / DEMOS_DIR).mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise storage_error(e, root, "cannot create the library") from None
+            with self._locked():
+                write_atomic(marker, json.dumps(
+                    {"format": LIBRARY_FORMAT, "version": LIBRARY_VERSION}).encode())
+                self._write_index()
             return
         read_versioned_json(marker, LIBRARY_FORMAT, LIBRARY_VERSION,
                             "a teleograsp demonstration library marker")
@@ -109,10 +149,29 @@ class DemoLibrary:
     def _load_all(self) -> None:
         assert self.root is not None
         demos_dir = self.root / DEMOS_DIR
-        demos_dir.mkdir(exist_ok=True)
-        for entry in sorted(demos_dir.iterdir()):
-            if entry.name.startswith("."):
-                self._clean_leftover(entry)
+        if demos_dir.is_symlink() or (demos_dir.exists() and not demos_dir.is_dir()):
+            self._demos_dir_ok = False
+            self._problem(demos_dir, "not a folder (or a link): no demonstration can be read "
+                          "or saved until it is moved away")
+            return
+        if not demos_dir.exists():
+            if self.read_only:
+                return
+            with self._locked():
+                demos_dir.mkdir(exist_ok=True)
+        try:
+            entries = sorted(demos_dir.iterdir())
+        except OSError as e:
+            self._demos_dir_ok = False
+            self._problem(demos_dir, f"unreadable ({e.strerror})")
+            return
+        if not self.read_only:
+            self._clean_leftovers(entries)
+        for entry in entries:
+            if entry.name.startswith(".") or not entry.exists():
+                continue
+            if entry.is_symlink():
+                self._problem(entry, "a link (the library follows no links)")
                 continue
             if not entry.is_dir():
                 self._problem(entry, "not a demonstration folder")
@@ -121,6 +180,9 @@ class DemoLibrary:
                 demo = read_demo_folder(entry)
             except DemoFormatError as e:
                 self._problem(entry, str(e))
+                continue
+            except (OSError, RecursionError, MemoryError, ValueError) as e:  # last resort
+                self._problem(entry, f"unreadable ({type(e).__name__}: {e})")
                 continue
             self._demos[demo.demo_id or entry.name] = demo
         listed = self._read_index_ids()
@@ -131,38 +193,95 @@ class DemoLibrary:
     def _read_index_ids(self) -> list[str]:
         assert self.root is not None
         path = self.root / INDEX_NAME
-        try:
-            idx = json.loads(path.read_text())
-            return [str(d["demo_id"]) for d in idx["demos"]]
-        except FileNotFoundError:
+        if not path.exists() and not path.is_symlink():
             return []
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as e:
+        try:
+            idx = json.loads(read_regular_file(path, 64 << 20).decode("utf-8"))
+            return [str(d["demo_id"]) for d in idx["demos"]]
+        except (DemoFormatError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError,
+                RecursionError) as e:
             self._problem(path, f"unreadable index ({e}); the folders are used instead")
             return []
 
-    def _clean_leftover(self, entry: Path) -> None:
-        """Remove a temporary folder or file left by a writer that died (its pid is gone)."""
+    def _clean_leftovers(self, entries: list[Path]) -> None:
+        """Remove temporary entries of writers that died: only names this library makes,
+        owned by this user, not links, whose pid no longer runs."""
+        assert self.root is not None
+        candidates = [(e, _LEFTOVER_RE.match(e.name)) for e in entries]
         try:
-            pid = int(entry.name.rsplit("-", 1)[-1])
-        except ValueError:
+            candidates += [(e, _ROOT_LEFTOVER_RE.match(e.name)) for e in self.root.iterdir()]
+        except OSError:
+            pass
+        for entry, m in candidates:
+            if m is None:
+                continue
+            pid = int(m.groups()[-1])
+            try:
+                st = entry.lstat()
+            except OSError:
+                continue
+            if stat.S_ISLNK(st.st_mode) or st.st_uid != os.getuid() or _pid_alive(pid):
+                continue
+            with self._locked():
+                if stat.S_ISDIR(st.st_mode):
+                    shutil.rmtree(entry, ignore_errors=True)
+                else:
+                    entry.unlink(missing_ok=True)
+            log.info("removed %s left by an interrupted write (process %d)", entry, pid)
+
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[None]:
+        """Hold the library's lock file (other processes' changes wait)."""
+        if self.root is None:
+            yield
             return
-        if not _pid_alive(pid) or pid == os.getpid():
-            shutil.rmtree(entry, ignore_errors=True) if entry.is_dir() else entry.unlink(True)
-            log.info("removed %s left by an interrupted write", entry)
+        import fcntl
+
+        try:
+            fd = os.open(self.root / LOCK_NAME, os.O_RDWR | os.O_CREAT | getattr(
+                os, "O_NOFOLLOW", 0), 0o600)
+        except OSError as e:
+            raise storage_error(e, self.root, "cannot lock the library") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            yield
+        finally:
+            os.close(fd)  # releases the lock
 
     def _problem(self, path: Path, message: str) -> None:
         self.problems.append((str(path), message))
         log.warning("demonstration library: skipped %s: %s", path, message)
 
     def _write_index(self) -> None:
-        if self.root is None:
+        """Rebuild ``index.json`` from the folders on disk (call with the lock held)."""
+        if self.root is None or self.read_only:
             return
-        entries = [{"demo_id": d.demo_id, "label": d.label, "created": d.created,
-                    "operator": d.operator, "num_waypoints": d.num_waypoints}
-                   for d in self.list()]
+        demos_dir = self.root / DEMOS_DIR
+        entries: list[dict[str, Any]] = []
+        try:
+            names = sorted(p.name for p in demos_dir.iterdir() if DEMO_ID_RE.match(p.name))
+        except OSError:
+            names = []
+        for name in names:
+            d = self._demos.get(name)
+            if d is not None:
+                entries.append({"demo_id": name, "label": d.label, "created": d.created,
+                                "operator": d.operator, "num_waypoints": d.num_waypoints})
+                continue
+            entry = _index_entry(demos_dir / name)
+            if entry is not None:
+                entries.append(entry)
+        entries.sort(key=lambda e: (e["created"], e["demo_id"]))
         write_atomic(self.root / INDEX_NAME, json.dumps(
             {"format": LIBRARY_FORMAT, "version": LIBRARY_VERSION, "demos": entries},
             indent=1).encode())
+
+    def _writable(self) -> None:
+        if self.read_only:
+            raise InvalidInputError(f"the library {self.root} was opened read-only")
+        if not self._demos_dir_ok:
+            raise DemoFormatError(f"{self.root}/{DEMOS_DIR} is not a usable folder; move it "
+                                  "away to save demonstrations again")
 
     # --- editing ------------------------------------------------------------------------
     def add(self, demo: Demonstration) -> Demonstration:
@@ -174,10 +293,17 @@ class DemoLibrary:
             demo_id = new_demo_id()
         stored = replace(demo, demo_id=demo_id)
         if self.root is not None:
-            write_demo_folder(self.root / DEMOS_DIR, stored)
-        self._demos[demo_id] = stored
+            self._writable()
+            with self._locked():
+                write_demo_folder(self.root / DEMOS_DIR, stored)
+                self._demos[demo_id] = stored
+                try:
+                    self._write_index()
+                except StorageError as e:  # the demonstration is saved; the listing lags
+                    log.warning("index not updated: %s", e)
+        else:
+            self._demos[demo_id] = stored
         self.version += 1
-        self._write_index()
         return stored
 
     def remove(self, demo_id: str) -> Demonstration:
@@ -188,15 +314,25 @@ class DemoLibrary:
         """
         if demo_id not in self._demos:
             raise InvalidInputError(f"no demonstration with id {demo_id!r}")
-        demo = self._demos.pop(demo_id)
         if self.root is not None:
+            self._writable()
             demos_dir = self.root / DEMOS_DIR
             trash = demos_dir / f".trash-{demo_id}-{os.getpid()}"
-            os.replace(demos_dir / demo_id, trash)
-            fsync_dir(demos_dir)
-            shutil.rmtree(trash, ignore_errors=True)
+            with self._locked():
+                try:
+                    os.replace(demos_dir / demo_id, trash)
+                    fsync_dir(demos_dir)
+                except FileNotFoundError:
+                    log.info("demonstration %s was already removed by another writer", demo_id)
+                except OSError as e:
+                    raise storage_error(e, demos_dir, f"demonstration {demo_id} was not "
+                                        "removed") from None
+                shutil.rmtree(trash, ignore_errors=True)
+                demo = self._demos.pop(demo_id)
+                self._write_index()
+        else:
+            demo = self._demos.pop(demo_id)
         self.version += 1
-        self._write_index()
         return demo
 
     # --- reading ------------------------------------------------------------------------
@@ -235,3 +371,17 @@ class DemoLibrary:
     def __repr__(self) -> str:
         where = "memory" if self.root is None else str(self.root)
         return f"DemoLibrary({where}: {len(self)} demonstrations, {len(self.labels())} labels)"
+
+
+def _index_entry(folder: Path) -> dict[str, Any] | None:
+    """The index line of a folder another writer added (from its ``meta.json``), or None."""
+    try:
+        meta = json.loads(read_regular_file(folder / META_NAME, MAX_META_BYTES).decode("utf-8"))
+        entry = {"demo_id": folder.name, "label": str(meta["label"]),
+                 "created": float(meta["created"]), "operator": str(meta.get("operator", "")),
+                 "num_waypoints": int(meta["num_waypoints"])}
+    except (DemoFormatError, UnicodeDecodeError, ValueError, KeyError, TypeError,
+            RecursionError, OverflowError):
+        return None
+    return entry if entry["created"] == entry["created"] else None
+
