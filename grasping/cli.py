@@ -13,6 +13,7 @@ Each subcommand is a tyro CLI of its own: ``grasping SUBCOMMAND --help``.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -41,7 +42,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"grasping: unknown subcommand {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
     module = importlib.import_module(SUBCOMMANDS[name][0])
-    result = module.main(rest)
+    try:
+        result = module.main(rest)
+    except KeyboardInterrupt:
+        return 130
+    except Exception as e:  # the last edge: a message, not a traceback (unless asked for)
+        if os.environ.get("TELEOGRASP_TRACEBACK"):
+            raise
+        from grasping.text import printable
+
+        print(f"grasping {name}: error: {printable(type(e).__name__)}: {printable(e, 600)} "
+              "(set TELEOGRASP_TRACEBACK=1 for the traceback)", file=sys.stderr)
+        return 1
     return int(result or 0)
 
 

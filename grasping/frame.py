@@ -156,17 +156,34 @@ class RGBDFrame:
         Raises:
             InvalidInputError: the file is missing a field or its contents are invalid.
         """
+        import zipfile
+        import zlib
+
         try:
             with np.load(path, allow_pickle=False) as z:
+                if not hasattr(z, "files"):
+                    raise InvalidInputError(f"{path}: a single array, not an RGB-D frame .npz")
                 missing = {"rgb", "depth", "K", "T_world_camera"} - set(z.files)
                 if missing:
                     raise InvalidInputError(f"{path}: missing fields {sorted(missing)}")
                 rgb, depth = z["rgb"], z["depth"]
                 size = z["size"] if "size" in z.files else np.array(depth.shape[::-1])
+                size = np.asarray(size)
+                if size.shape != (2,) or not np.issubdtype(size.dtype, np.number) \
+                        or not np.all(np.isfinite(size)) or not np.all((size > 0) & (size < 1e5)):
+                    raise InvalidInputError(f"{path}: field 'size' must be (width, height), two "
+                                            f"positive numbers; got shape {size.shape}")
                 K = CameraIntrinsics.from_K(z["K"], int(size[0]), int(size[1]))
-                stamp = float(z["stamp"]) if "stamp" in z.files else 0.0
+                stamp = 0.0
+                if "stamp" in z.files:
+                    st = np.asarray(z["stamp"])
+                    if st.size != 1 or not np.issubdtype(st.dtype, np.number):
+                        raise InvalidInputError(f"{path}: field 'stamp' must be one number")
+                    stamp = float(st.reshape(-1)[0])
                 return cls(rgb, depth, K, z["T_world_camera"], stamp)
-        except (OSError, ValueError) as e:
-            if isinstance(e, InvalidInputError):
-                raise
-            raise InvalidInputError(f"{path}: not a readable RGB-D frame ({e})") from e
+        except InvalidInputError:
+            raise
+        except (OSError, ValueError, EOFError, IndexError, KeyError, TypeError, OverflowError,
+                zipfile.BadZipFile, zlib.error) as e:
+            what = "an empty file" if isinstance(e, EOFError) else f"{type(e).__name__}: {e}"
+            raise InvalidInputError(f"{path}: not a readable RGB-D frame ({what})") from None

@@ -11,6 +11,7 @@ Examples::
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -18,12 +19,20 @@ from pathlib import Path
 
 import tyro
 
-from grasping.errors import TeleograspError
+import numpy as np
+
+from grasping.errors import InvalidInputError, TeleograspError
 from grasping.frame import RGBDFrame
 from grasping.perception.detect import DetectionConfig, detect
 from grasping.perception.frame_io import load_frame
-from grasping.perception.overlay import save_overlay
+from grasping.perception.overlay import check_image_path, save_overlay
 from grasping.perception.segmentation import Segmenter
+from grasping.text import printable
+
+MAX_DEPTH_M = 10.0
+"""A median valid depth beyond this (m) is taken for millimetres (a tabletop camera sees
+less than a metre; a D435i reaches 10 m at most)."""
+MAX_OBJECTS = 50
 
 
 @dataclass
@@ -59,13 +68,56 @@ class DetectArgs:
     segmenter."""
 
 
-def _frame_from(args: DetectArgs) -> tuple[RGBDFrame, str]:
+def _check_args(args: DetectArgs) -> None:
+    """Everything about the arguments that can be checked before any work."""
     sources = [args.frame is not None, args.scene_seed is not None,
                args.synthetic_seed is not None]
     if sum(sources) != 1:
         raise TeleograspError("give exactly one of --frame, --scene-seed, --synthetic-seed")
+    for name in ("scene_seed", "synthetic_seed"):
+        v = getattr(args, name)
+        if v is not None and not 0 <= v < 2**63:
+            raise InvalidInputError(f"--{name.replace('_', '-')} must be a non-negative "
+                                    f"integer, got {v}")
+    if not 1 <= args.num_objects <= MAX_OBJECTS:
+        raise InvalidInputError(f"--num-objects must be 1..{MAX_OBJECTS}, got {args.num_objects}")
+    if args.overlay is not None:
+        check_image_path(args.overlay)
+    for flag, path, suffix in (("--output", args.output, None),
+                               ("--save-frame", args.save_frame, ".npz")):
+        if path is None:
+            continue
+        if path.is_dir():
+            raise InvalidInputError(f"{flag} {path}: is a folder; give a file name")
+        if not path.parent.is_dir():
+            raise InvalidInputError(f"{flag} {path}: the folder {path.parent} does not exist "
+                                    "(it is not created)")
+        if not os.access(path.parent, os.W_OK):
+            raise InvalidInputError(f"{flag} {path}: the folder {path.parent} is not writable")
+        if suffix is not None and path.suffix.lower() != suffix:
+            raise InvalidInputError(f"{flag} {path}: give a file name ending in {suffix}")
+
+
+def check_depth_units(frame: RGBDFrame, source: str) -> None:
+    """Refuse depth that looks like millimetres (frames carry metres).
+
+    Raises:
+        InvalidInputError: the median valid depth is beyond :data:`MAX_DEPTH_M`.
+    """
+    d = frame.depth[np.isfinite(frame.depth) & (frame.depth > 0)]
+    if d.size and float(np.median(d)) > MAX_DEPTH_M:
+        raise InvalidInputError(
+            f"{source}: the depth looks like millimetres (median {float(np.median(d)):.1f}); "
+            "frames carry metres: divide by 1000, or give a 16-bit PNG with --depth and the "
+            "camera JSON's depth_scale")
+
+
+def _frame_from(args: DetectArgs) -> tuple[RGBDFrame, str]:
+    _check_args(args)
     if args.frame is not None:
-        return load_frame(args.frame, args.depth, args.camera), args.frame.stem
+        frame = load_frame(args.frame, args.depth, args.camera)
+        check_depth_units(frame, str(args.depth or args.frame))
+        return frame, args.frame.stem
     if args.scene_seed is not None:
         from grasping.perception.scene_capture import capture_detection_frame
 
@@ -93,6 +145,8 @@ def run(args: DetectArgs) -> dict:
     overlay = args.overlay
     if overlay is None:
         folder = args.frame.parent if args.frame is not None else Path(tempfile.gettempdir())
+        if not os.access(folder, os.W_OK):
+            folder = Path(tempfile.gettempdir())
         overlay = folder / f"{name}_detect_overlay.png"
     save_overlay(overlay, frame, result)
     out = result.to_dict()
@@ -105,14 +159,21 @@ def main(argv: list[str] | None = None) -> int:
     args = tyro.cli(DetectArgs, args=argv, prog="grasping detect")
     try:
         out = run(args)
+        text = json.dumps(out, indent=1)
+        if args.output is not None:
+            try:
+                args.output.write_text(text)
+            except OSError as e:
+                raise InvalidInputError(f"--output {args.output}: cannot write it "
+                                        f"({e.strerror})") from None
+        else:
+            print(text)
     except TeleograspError as e:
-        print(f"grasping detect: error: {e}", file=sys.stderr)
+        print(f"grasping detect: error: {printable(e, 600)}", file=sys.stderr)
         return 2
-    text = json.dumps(out, indent=1)
-    if args.output is not None:
-        args.output.write_text(text)
-    else:
-        print(text)
+    except OSError as e:  # a file vanished or a disk filled up meanwhile
+        print(f"grasping detect: error: {printable(e, 600)}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -30,24 +30,51 @@ def load_camera_json(path: str | Path) -> tuple[CameraIntrinsics, np.ndarray, fl
     """
     path = Path(path)
     try:
-        d = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise InvalidInputError(f"{path}: not a readable camera JSON file ({e})") from e
+        if path.stat().st_size > MAX_CAMERA_JSON_BYTES:
+            raise InvalidInputError(f"{path}: larger than {MAX_CAMERA_JSON_BYTES} bytes; not a "
+                                    "camera file")
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise InvalidInputError(f"{path}: not a readable camera JSON file ({e})") from None
+    except RecursionError:
+        raise InvalidInputError(f"{path}: nested too deeply; not a camera file") from None
+    if not isinstance(d, dict):
+        raise InvalidInputError(f"{path}: must hold a JSON object")
+    k = d.get("intrinsics")
+    if not isinstance(k, dict):
+        raise InvalidInputError(f"{path}: needs 'intrinsics' (width, height, fx, fy, cx, cy)")
+    vals = {name: _field_number(k, name, f"{path}: intrinsics") for name in
+            ("width", "height", "fx", "fy", "cx", "cy")}
     try:
-        k = d["intrinsics"]
-        intr = CameraIntrinsics(int(k["width"]), int(k["height"]), float(k["fx"]),
-                                float(k["fy"]), float(k["cx"]), float(k["cy"]))
-        T = np.asarray(d["T_world_camera"], dtype=np.float64)
-    except (KeyError, TypeError, ValueError) as e:
-        if isinstance(e, InvalidInputError):
-            raise
-        raise InvalidInputError(
-            f"{path}: needs 'intrinsics' (width, height, fx, fy, cx, cy) and "
-            f"'T_world_camera' (4x4); problem: {e!r}") from e
-    scale = float(d.get("depth_scale", 0.001))
-    if not np.isfinite(scale) or scale <= 0:
+        intr = CameraIntrinsics(int(vals["width"]), int(vals["height"]), vals["fx"],
+                                vals["fy"], vals["cx"], vals["cy"])
+        T = np.asarray(d.get("T_world_camera"), dtype=np.float64)
+        if T.shape != (4, 4):
+            raise InvalidInputError(f"'T_world_camera' must be 4x4, got shape {T.shape}")
+    except (TypeError, ValueError, OverflowError) as e:
+        raise InvalidInputError(f"{path}: {e}") from None
+    scale = _field_number(d, "depth_scale", str(path), 0.001)
+    if scale <= 0:
         raise InvalidInputError(f"{path}: depth_scale must be positive, got {scale}")
-    return intr, T, scale, float(d.get("stamp", 0.0))
+    return intr, T, scale, _field_number(d, "stamp", str(path), 0.0)
+
+
+MAX_CAMERA_JSON_BYTES = 1 << 20
+
+
+def _field_number(d: dict, name: str, where: str, default: float | None = None) -> float:
+    if name not in d and default is not None:
+        return default
+    v = d.get(name)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InvalidInputError(f"{where}: {name!r} must be a number, got {v!r}"[:300])
+    try:
+        f = float(v)
+    except OverflowError:
+        raise InvalidInputError(f"{where}: {name!r} is out of range") from None
+    if not np.isfinite(f):
+        raise InvalidInputError(f"{where}: {name!r} must be finite, got {f}")
+    return f
 
 
 def load_frame_png(rgb_path: str | Path, depth_path: str | Path,
@@ -58,6 +85,9 @@ def load_frame_png(rgb_path: str | Path, depth_path: str | Path,
         InvalidInputError: a file is missing or unreadable, the depth is not 16-bit, or the
             sizes disagree with each other or with the intrinsics.
     """
+    for p in (rgb_path, depth_path):
+        if not Path(p).is_file():
+            raise InvalidInputError(f"{p}: no such image file")
     rgb_bgr = cv2.imread(str(rgb_path), cv2.IMREAD_COLOR)
     if rgb_bgr is None:
         raise InvalidInputError(f"{rgb_path}: not a readable colour image")

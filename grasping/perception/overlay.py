@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from grasping.errors import InvalidInputError
 from grasping.frame import RGBDFrame
 from grasping.perception.detect import DetectionResult
 
@@ -70,8 +71,41 @@ def render_overlay(frame: RGBDFrame, result: DetectionResult, alpha: float = 0.4
 
 
 def save_overlay(path: str | Path, frame: RGBDFrame, result: DetectionResult) -> Path:
-    """Render the overlay and write it as a PNG; returns the path."""
+    """Render the overlay and write it as a PNG; returns the path. No folder is created.
+
+    Raises:
+        InvalidInputError: the path's folder does not exist, it is not a ``.png``, or the
+            image cannot be written there.
+    """
+    path = check_image_path(path)
+    try:
+        ok = cv2.imwrite(str(path), render_overlay(frame, result)[..., ::-1])
+    except cv2.error as e:
+        raise InvalidInputError(f"{path}: cannot write the overlay ({e})") from None
+    if not ok:
+        raise InvalidInputError(f"{path}: cannot write the overlay there")
+    return path
+
+
+def check_image_path(path: str | Path) -> Path:
+    """``path`` if a PNG can be written there: a ``.png`` name in an existing, writable folder
+    (checked before any work; no folder is ever created).
+
+    Raises:
+        InvalidInputError: naming what is wrong with ``path``.
+    """
+    import os
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), render_overlay(frame, result)[..., ::-1])
+    if path.suffix.lower() != ".png":
+        raise InvalidInputError(f"{path}: the overlay is a PNG image; give a file name ending "
+                                "in .png")
+    if path.is_dir():
+        raise InvalidInputError(f"{path}: is a folder; give a file name ending in .png")
+    folder = path.parent
+    if not folder.is_dir():
+        raise InvalidInputError(f"{path}: the folder {folder} does not exist (it is not "
+                                "created)")
+    if not os.access(folder, os.W_OK):
+        raise InvalidInputError(f"{path}: the folder {folder} is not writable")
     return path
