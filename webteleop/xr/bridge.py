@@ -263,6 +263,15 @@ class XRBridge:
         c.push(message={"type": "error", "message": why, "rejected": ref})
 
     def _dispatch(self, c: Client, raw: str | bytes) -> None:
+        """Handle one frame; whatever it holds, the sender gets an answer (an ``error`` for a
+        bad one) and its connection stays open."""
+        try:
+            self._dispatch_checked(c, raw)
+        except Exception as e:  # noqa: BLE001 - a message must never close its connection
+            log.debug("xr client %s: message failed", c.id, exc_info=True)
+            self._reject(c, f"message could not be handled ({type(e).__name__})")
+
+    def _dispatch_checked(self, c: Client, raw: str | bytes) -> None:
         try:
             msg = protocol.parse(raw, self.config.max_message_bytes)
         except InvalidInputError as e:

@@ -28,15 +28,30 @@ Check = Callable[[Any, str], Any]
 
 
 def _number(v: Any, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InvalidInputError(f"{what} must be a finite number, got {_short(v)}")
+    try:
+        f = float(v)
+    except OverflowError:  # an integer beyond a float's range
+        raise InvalidInputError(f"{what} must be a finite number, got an integer of "
+                                f"{len(str(abs(v)))} digits") from None
+    if not math.isfinite(f):
         raise InvalidInputError(f"{what} must be a finite number, got {v!r}")
-    return float(v)
+    return f
+
+
+def _short(v: Any) -> str:
+    try:
+        text = repr(v)
+    except Exception:  # noqa: BLE001 - any object; this only builds a message
+        text = f"a {type(v).__name__}"
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _vector(n: int) -> Check:
     def check(v: Any, what: str) -> list[float]:
         if not isinstance(v, list) or len(v) != n:
-            raise InvalidInputError(f"{what} must be a list of {n} numbers, got {v!r}")
+            raise InvalidInputError(f"{what} must be a list of {n} numbers, got {_short(v)}")
         return [_number(x, f"{what}[{i}]") for i, x in enumerate(v)]
     return check
 
@@ -59,21 +74,26 @@ def _text(max_len: int) -> Check:
     def check(v: Any, what: str) -> str:
         if not isinstance(v, str) or len(v) > max_len:
             raise InvalidInputError(f"{what} must be a string of at most {max_len} characters")
+        try:
+            v.encode("utf-8")
+        except UnicodeEncodeError:  # a lone surrogate (JSON "\ud800")
+            raise InvalidInputError(f"{what} must be valid Unicode text (it holds a lone "
+                                    "surrogate)") from None
         return v
     return check
 
 
 def _choice(options: tuple[str, ...]) -> Check:
     def check(v: Any, what: str) -> str:
-        if v not in options:
-            raise InvalidInputError(f"{what} must be one of {list(options)}, got {v!r}")
+        if not isinstance(v, str) or v not in options:
+            raise InvalidInputError(f"{what} must be one of {list(options)}, got {_short(v)}")
         return str(v)
     return check
 
 
 def _sequence(v: Any, what: str) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**53:
-        raise InvalidInputError(f"{what} must be a non-negative integer, got {v!r}")
+        raise InvalidInputError(f"{what} must be a non-negative integer, got {_short(v)}")
     return int(v)
 
 
@@ -81,7 +101,7 @@ def _index_or_null(v: Any, what: str) -> int | None:
     if v is None:
         return None
     if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 10_000:
-        raise InvalidInputError(f"{what} must be an object index or null, got {v!r}")
+        raise InvalidInputError(f"{what} must be an object index or null, got {_short(v)}")
     return int(v)
 
 
@@ -132,15 +152,18 @@ def parse(raw: str | bytes, max_bytes: int = MAX_MESSAGE_BYTES) -> ClientMessage
         obj = json.loads(raw, parse_constant=_reject_constant)
     except (json.JSONDecodeError, RecursionError) as e:
         raise InvalidInputError(f"message is not valid JSON: {e}") from None
+    except ValueError as e:  # e.g. an integer literal past Python's digit limit
+        raise InvalidInputError(f"message is not usable JSON: {str(e)[:120]}") from None
     if not isinstance(obj, dict):
         raise InvalidInputError(f"message must be a JSON object, got {type(obj).__name__}")
     kind = obj.get("type")
     if not isinstance(kind, str) or kind not in CLIENT_SCHEMA:
-        raise InvalidInputError(f"unknown message type {kind!r} (known: {sorted(CLIENT_SCHEMA)})")
+        raise InvalidInputError(f"unknown message type {_short(kind)} (known: "
+                                f"{sorted(CLIENT_SCHEMA)})")
     schema = CLIENT_SCHEMA[kind]
     extra = sorted(set(obj) - set(schema) - {"type"})
     if extra:
-        raise InvalidInputError(f"{kind}: unknown field(s) {extra}")
+        raise InvalidInputError(f"{kind}: unknown field(s) {_short(extra)}")
     fields: dict[str, Any] = {}
     for name, (check, required) in schema.items():
         if name not in obj:
