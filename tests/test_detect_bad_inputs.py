@@ -4,7 +4,6 @@ field (exit 2), never a traceback; it creates no folders; millimetre depth is ca
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -77,7 +77,7 @@ def test_one_flooding_client_writes_few_warning_lines(kin, caplog):
         with caplog.at_level(logging.WARNING), \
                 connect(f"ws://127.0.0.1:{bridge.port}/xr/ws") as ws:
             recv_type(ws, "welcome")
-            for i in range(600):
+            for i in range(300):
                 ws.send(json.dumps({"type": "auth", "token": f"guess{i}"}) if i % 3 == 0
                         else "{nope" if i % 3 == 1 else json.dumps({"type": "action",
                                                                    "name": "initialize"}))

@@ -181,7 +181,8 @@ def test_self_signed_certificate(tmp_path):
                          capture_output=True, text=True, check=False)
     if bad.returncode == 0:
         res = subprocess.run(["openssl", "verify", "-CAfile", str(tmp_path / "c/ca.pem"),
-                              str(tmp_path / "e.pem")], capture_output=True, text=True)
+                              str(tmp_path / "e.pem")], capture_output=True, text=True,
+                             check=False)
         assert res.returncode != 0 and "subtree violation" in res.stdout + res.stderr
     # an old-style self-signed CA:TRUE pair is replaced by a leaf
     old = tmp_path / "old"

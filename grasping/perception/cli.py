@@ -17,9 +17,8 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-import tyro
-
 import numpy as np
+import tyro
 
 from grasping.errors import InvalidInputError, TeleograspError
 from grasping.frame import RGBDFrame
