@@ -156,9 +156,6 @@ class RGBDFrame:
         Raises:
             InvalidInputError: the file is missing a field or its contents are invalid.
         """
-        import zipfile
-        import zlib
-
         try:
             with np.load(path, allow_pickle=False) as z:
                 if not hasattr(z, "files"):
@@ -181,9 +178,11 @@ class RGBDFrame:
                         raise InvalidInputError(f"{path}: field 'stamp' must be one number")
                     stamp = float(st.reshape(-1)[0])
                 return cls(rgb, depth, K, z["T_world_camera"], stamp)
-        except InvalidInputError:
-            raise
-        except (OSError, ValueError, EOFError, IndexError, KeyError, TypeError, OverflowError,
-                zipfile.BadZipFile, zlib.error) as e:
+        except InvalidInputError as e:
+            if str(path) in str(e):
+                raise
+            raise InvalidInputError(f"{path}: {e}") from None
+        except Exception as e:  # noqa: BLE001 - zip, zlib and the npy header parser
+            # (literal_eval) fail in many ways on hostile bytes; all are "not a frame"
             what = "an empty file" if isinstance(e, EOFError) else f"{type(e).__name__}: {e}"
             raise InvalidInputError(f"{path}: not a readable RGB-D frame ({what})") from None

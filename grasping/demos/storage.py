@@ -134,8 +134,8 @@ def load_npz_checked(data: bytes, path: Path) -> dict[str, np.ndarray]:
                     out[name[:-4]] = fmt.read_array(f, allow_pickle=False)
     except DemoFormatError:
         raise
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError, OverflowError,
-            NotImplementedError, RuntimeError) as e:
+    except Exception as e:  # noqa: BLE001 - zip, zlib and the npy header parser (literal_eval:
+        # SyntaxError, tokenize.TokenError, ValueError, ...) fail in many ways on hostile bytes
         raise DemoFormatError(f"{path}: not a valid .npz ({type(e).__name__}: {e})") from None
     return out
 
