@@ -21,7 +21,8 @@ from typing import Literal
 import tyro
 
 HERE = Path(__file__).resolve().parent
-BENCHES = ("twin", "scenes", "perception", "encoder", "engine", "webteleop", "xr", "distributed")
+BENCHES = ("twin", "scenes", "perception", "encoder", "engine", "webteleop", "xr", "distributed",
+           "stop")
 
 
 @dataclass(frozen=True)
