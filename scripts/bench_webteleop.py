@@ -106,7 +106,7 @@ class WsCounter:
 
         import viser
         import websockets
-        from websockets.typing import Subprotocol
+        from websockets.typing import Origin, Subprotocol
 
         self.bytes = 0
         self._stop = threading.Event()
@@ -116,7 +116,7 @@ class WsCounter:
         async def run() -> None:
             async with websockets.connect(f"ws://127.0.0.1:{port}", max_size=None,
                                           subprotocols=proto,  # the app's own page
-                                          origin=f"http://localhost:{port}") as ws:
+                                          origin=Origin(f"http://localhost:{port}")) as ws:
                 while not self._stop.is_set():
                     try:
                         m = await asyncio.wait_for(ws.recv(), 0.1)

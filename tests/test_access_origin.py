@@ -19,6 +19,7 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from websockets.exceptions import InvalidStatus  # noqa: E402
+from websockets.typing import Origin  # noqa: E402
 from websockets.sync.client import connect  # noqa: E402
 
 from grasping.errors import InvalidInputError  # noqa: E402
@@ -82,11 +83,11 @@ def test_bridge_refuses_foreign_origin_at_handshake(kin):
     try:
         url = f"ws://127.0.0.1:{bridge.port}/xr/ws"
         with pytest.raises(InvalidStatus) as e:
-            connect(url, origin=EVIL, additional_headers={"Cookie": bridge.page_cookie()})
+            connect(url, origin=Origin(EVIL), additional_headers={"Cookie": bridge.page_cookie()})
         assert e.value.response.status_code == 403
         assert bridge.refused_handshakes == 1 and not bridge.clients
         # its own page's origin connects
-        with connect(url, origin=f"http://localhost:{bridge.port}",
+        with connect(url, origin=Origin(f"http://localhost:{bridge.port}"),
                      additional_headers={"Cookie": bridge.page_cookie()}) as ws:
             recv_until(ws, lambda m: m["type"] == "welcome")
             ws.send(json.dumps({"type": "take_control"}))
@@ -160,13 +161,13 @@ def test_warning_limiter_summarises():
 def viser_connect(port: int, origin: str | None):
     import viser
     import websockets
-    from websockets.typing import Subprotocol
+    from websockets.typing import Origin, Subprotocol
 
     async def go() -> tuple[str, object]:
-        kw = {"origin": origin} if origin else {}
         async with websockets.connect(
                 f"ws://127.0.0.1:{port}", open_timeout=10, max_size=None,
-                subprotocols=[Subprotocol(f"viser-v{viser.__version__}")], **kw) as ws:
+                origin=Origin(origin) if origin else None,
+                subprotocols=[Subprotocol(f"viser-v{viser.__version__}")]) as ws:
             try:
                 while True:
                     await asyncio.wait_for(ws.recv(), 3.0)
