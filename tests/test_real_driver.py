@@ -309,3 +309,28 @@ def test_fake_matches_the_real_sdk_signatures():
     for prop in ("connected", "error_code", "warn_code", "state", "mode",
                  "realtime_joint_speeds"):
         assert isinstance(getattr(real, prop), property), prop
+
+
+def test_a_move_waiting_behind_another_never_starts_after_stop():
+    arm, fake = make_arm()
+    fake.move_delay_s = 5.0
+    errors: list[BaseException] = []
+
+    def worker(q):
+        try:
+            arm.move_to_joints(q)
+        except BaseException as e:  # noqa: BLE001
+            errors.append(e)
+
+    first = threading.Thread(target=worker, args=(Q_SAFE + 0.1,))
+    first.start()
+    time.sleep(0.1)
+    second = threading.Thread(target=worker, args=(Q_SAFE - 0.1,))  # waits for the lock
+    second.start()
+    time.sleep(0.1)
+    arm.stop()
+    first.join(3.0)
+    second.join(3.0)
+    targets = [c for c in fake.calls if c[0] == "set_servo_angle"]
+    assert len(targets) == 1 and len(errors) == 2
+    assert any("cancelled by Stop" in str(e) for e in errors)

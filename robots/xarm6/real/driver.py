@@ -68,6 +68,7 @@ class XArm6Real(Arm):
         self._servo: ServoStreamer | None = None
         self._mode = -1
         self._ready = False
+        self._stop_epoch = 0  # counts stop() calls: a command that began before one never moves
         self._gripper_closed = False
         self.warnings: list[codes.XArmError] = []
         self.T_world_base = check_transform(np.asarray(self.config.T_world_base), "T_world_base")
@@ -278,7 +279,14 @@ class XArm6Real(Arm):
         return GripperState(width, C.GRIPPER_MAX_FORCE if blocked else 0.0, self._gripper_closed)
 
     # --- motion ---------------------------------------------------------------------------
+    def _not_stopped_since(self, epoch: int, what: str) -> None:
+        """Refuse to start ``what`` if Stop was pressed after it began (it waited for the
+        command lock behind another motion, or was being checked)."""
+        if self._stop_epoch != epoch:
+            raise ArmError(f"{what} cancelled by Stop before it started")
+
     def move_to_joints(self, q: Sequence[float] | NDArray, speed: float | None = None) -> None:
+        epoch = self._stop_epoch
         q_to = self._validate_q(q, "joint target")
         self.config.workspace.check(self.T_world_tcp_of(q_to), "joint target")  # no SDK call yet
         v = self._joint_speed(speed)
@@ -288,11 +296,13 @@ class XArm6Real(Arm):
             q_from = np.asarray(self._call("get_servo_angle", api.get_servo_angle,
                                            is_radian=True), dtype=np.float64)[:6]
             self._check_joint_path(q_from, q_to)
+            self._not_stopped_since(epoch, "move_to_joints")
             self._ensure_mode(MODE_POSITION)
             self._moving("set_servo_angle", api.set_servo_angle, angle=q_to.tolist(), speed=v,
                          mvacc=acc, is_radian=True, wait=True, timeout=self.config.move_timeout)
 
     def move_cartesian(self, waypoints: Sequence[NDArray], speed: float | None = None) -> None:
+        epoch = self._stop_epoch
         if len(waypoints) == 0:
             raise InvalidInputError("move_cartesian needs at least one waypoint")
         Ts = [check_transform(T, f"waypoint {i}") for i, T in enumerate(waypoints)]
@@ -310,13 +320,16 @@ class XArm6Real(Arm):
                 if code != 0:
                     raise UnreachableError(f"waypoint {i} at {np.round(Ts[i][:3, 3], 3).tolist()} "
                                            f"m has no IK solution on the controller (code {code})")
+            self._not_stopped_since(epoch, "move_cartesian")
             self._ensure_mode(MODE_POSITION)
             for pose in poses:
+                self._not_stopped_since(epoch, "move_cartesian")
                 self._moving("set_position", api.set_position, x=pose[0], y=pose[1], z=pose[2],
                              roll=pose[3], pitch=pose[4], yaw=pose[5], speed=v_mm, mvacc=acc_mm,
                              is_radian=True, wait=True, timeout=self.config.move_timeout)
 
     def set_gripper(self, width: float, force: float | None = None) -> GripperState:
+        epoch = self._stop_epoch
         if not np.isfinite(width):
             raise InvalidInputError(f"gripper width must be finite, got {width}")
         if force is not None and (not np.isfinite(force) or force < 0):
@@ -325,6 +338,7 @@ class XArm6Real(Arm):
         pos = round(w / C.GRIPPER_STROKE * GRIPPER_UNITS_OPEN)
         with self._lock:
             api = self._require()
+            self._not_stopped_since(epoch, "set_gripper")
             self._gripper_closed = w <= 0.001  # a close command (close_gripper)
             self._moving("set_gripper_position", api.set_gripper_position, pos, wait=True,
                          speed=self.config.gripper_speed, timeout=self.config.gripper_timeout)
@@ -378,7 +392,9 @@ class XArm6Real(Arm):
     # --- stop -----------------------------------------------------------------------------
     def stop(self) -> None:
         """Halt at once (SDK ``emergency_stop``: state 4). Works from any thread, without the
-        command lock, so it can interrupt a blocking move."""
+        command lock, so it can interrupt a blocking move; a motion waiting for the lock (or
+        being checked) when Stop is pressed never starts."""
+        self._stop_epoch += 1
         servo = self._servo
         if servo is not None:
             servo.stop(join_timeout=0.5)
