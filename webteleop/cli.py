@@ -13,6 +13,7 @@ The headset (WebXR) page is served by the same process on ``--xr-port`` (see doc
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -128,7 +129,15 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    run(tyro.cli(WebteleopConfig, args=argv))
+    from grasping.errors import TeleograspError
+    from grasping.text import printable
+
+    cfg = tyro.cli(WebteleopConfig, args=argv)
+    try:
+        run(cfg)
+    except TeleograspError as e:  # a bad library folder, a taken port, a bad --allow-origin
+        print(f"webteleop: error: {printable(e, 600)}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":
