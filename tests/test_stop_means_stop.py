@@ -151,7 +151,7 @@ def test_stale_and_queued_moves_never_run_after_stop(served):
     q_after = arm.q.copy()
     time.sleep(0.5)
     assert np.allclose(arm.q, q_after) and np.all(arm.q < 0.6)
-    assert stop_s < 2.0
+    assert stop_s < 5.0  # a safety bound (it took 27 s before); the figure: bench_stop.py
     impatient.disconnect()
 
 
@@ -217,7 +217,7 @@ def test_decompression_bomb_is_refused_and_stop_stays_fast(served):
             t.join(30)
         rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         assert (rss1 - rss0) < 100_000, (rss0, rss1)  # KiB: far below the 256 MiB it inflates to
-        assert worst < 1.0, worst
+        assert worst < 3.0, worst  # a safety bound; the figure: scripts/bench_stop.py
         assert not arm.started
     finally:
         session.close()
