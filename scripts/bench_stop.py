@@ -3,10 +3,10 @@ server decodes the largest messages it accepts.
 
 Conditions (each: ``n`` Stops, one after another, from a RemoteArm):
 1. idle: nothing else is sent (the baseline).
-2. largest accepted: 4 senders keep the motion lane full of 8 MiB ``move_cartesian`` requests
-   (the lane's limit; decoded, then refused by the arm's checks).
+2. largest accepted: 4 senders keep the motion lane full of ``move_cartesian`` requests at
+   the lane's limit (2 MiB; decoded, then refused by the arm's checks).
 3. zlib bombs: 4 senders keep the motion lane full of ~1 MB requests that inflate to 1 GiB
-   (decompression stops at the 8 MiB limit).
+   (decompression stops at the limit).
 
     python scripts/bench_stop.py --size smoke
     python scripts/bench_stop.py --size full
@@ -14,6 +14,7 @@ Conditions (each: ``n`` Stops, one after another, from a RemoteArm):
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import struct
 import sys
@@ -22,7 +23,7 @@ import time
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -71,21 +72,33 @@ def stop_rtts(arm: RemoteArm, n: int) -> list[float]:
     return out
 
 
-def flood(ep: str, payload: bytes, halt: threading.Event, senders: int) -> list[threading.Thread]:
+def _flood_process(ep: str, kind: str, payload: bytes, halt: Any, answered: Any,
+                   senders: int) -> None:
+    """In its own process (so the senders do not share the timing client's interpreter):
+    ``senders`` threads re-sending ``payload`` until ``halt`` is set; ``answered`` counts."""
     key = robot_key("xarm6", "cmd/move_cartesian")
     session = open_session(connect=[ep])
+    answers: dict[str, int] = {}
 
     def run() -> None:
         while not halt.is_set():
-            for _ in session.get(key, payload=payload, timeout=10.0):
-                pass
+            for r in session.get(key, payload=payload, timeout=10.0):
+                msg = "no reply"
+                if r.ok is not None:
+                    h = codec.unpack(r.ok.payload.to_bytes())[0]
+                    msg = str(h.get("message", "ok"))[:40]
+                answers[msg] = answers.get(msg, 0) + 1
+                with answered.get_lock():
+                    answered.value += 1
     threads = [threading.Thread(target=run, daemon=True) for _ in range(senders)]
     for t in threads:
         t.start()
-    threads.append(threading.Thread(target=lambda: (halt.wait(), time.sleep(2),
-                                                    session.close()), daemon=True))
-    threads[-1].start()
-    return threads
+    halt.wait()
+    for t in threads:
+        t.join(15)
+    session.close()
+    top = sorted(answers.items(), key=lambda kv: -kv[1])[:2]
+    print(f"    ({sum(answers.values())} {kind} requests answered: {top})", flush=True)
 
 
 def stats(xs: list[float]) -> str:
@@ -107,20 +120,28 @@ def main(cfg: BenchConfig) -> None:
         limit = LANES["motion"].max_bytes
         big, bomb = largest_move(limit), zlib_bomb(1 << 30)
         print(f"bench_stop ({cfg.size}): Stop round trip to a twin robot server process; "
-              f"motion-lane limit {limit / 2**20:.0f} MiB")
+              f"motion-lane limit {limit / 2**20:.0f} MiB; senders in a third process")
         base = stop_rtts(arm, n)
         print(f"  idle:                                   {stats(base)}")
-        for name, payload in ((f"decoding {len(big) / 2**20:.1f} MiB requests", big),
-                              (f"zlib bombs ({len(bomb) / 1e6:.1f} MB -> 1 GiB)", bomb)):
-            halt = threading.Event()
-            threads = flood(ep, payload, halt, 4)
-            time.sleep(1.0)
+        ctx = multiprocessing.get_context("spawn")
+        for name, kind, payload in (
+                (f"decoding {len(big) / 2**20:.1f} MiB requests", "largest", big),
+                (f"zlib bombs ({len(bomb) / 1e6:.1f} MB -> 1 GiB)", "bomb", bomb)):
+            halt, answered = ctx.Event(), ctx.Value("i", 0)
+            proc = ctx.Process(target=_flood_process,
+                               args=(ep, kind, payload, halt, answered, 4))
+            proc.start()
+            t_end = time.monotonic() + 60.0
+            while answered.value < 8 and time.monotonic() < t_end:  # the lane is busy now
+                time.sleep(0.05)
             under = stop_rtts(arm, n)
             halt.set()
-            for t in threads:
-                t.join(15)
+            proc.join(30)
+            if proc.is_alive():
+                proc.kill()
             print(f"  {name:<40s}{stats(under)}   x{np.median(under) / np.median(base):.2f} "
                   f"of idle")
+        print(f"  machine load average: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
         arm.disconnect()
     finally:
         procs.cleanup()

@@ -48,9 +48,9 @@ log = logging.getLogger(__name__)
 LANES: dict[str, Lane] = {
     "control": Lane(max_bytes=64 << 10, max_pending=64),
     "camera": Lane(max_bytes=64 << 10, max_pending=8),
-    "motion": Lane(max_bytes=8 << 20, max_pending=4, cancellable=True),
+    "motion": Lane(max_bytes=2 << 20, max_pending=4, cancellable=True),
 }
-"""The robot server's lanes; the motion lane accepts the largest requests (8 MiB: 65k
+"""The robot server's lanes; the motion lane accepts the largest requests (2 MiB: 16k
 waypoints) and Stop cancels its waiting commands."""
 MOTION_COMMANDS = ("move_to_joints", "move_cartesian", "set_gripper")
 
