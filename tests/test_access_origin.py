@@ -19,8 +19,8 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from websockets.exceptions import InvalidStatus  # noqa: E402
-from websockets.typing import Origin  # noqa: E402
 from websockets.sync.client import connect  # noqa: E402
+from websockets.typing import Origin  # noqa: E402
 
 from grasping.errors import InvalidInputError  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
