@@ -55,6 +55,9 @@ class WebteleopConfig:
             workspace takes its table plane. None = the twin's constants.
         user_camera: with ``--robot-server``: the server's camera shown as the scene cloud
             (``user``: the fixed camera, ``none``: the wrist camera only).
+        allow_origin: web origins (``scheme://host[:port]``) besides the app's own pages whose
+            websockets may connect (e.g. a reverse proxy's address); any other ``Origin`` is
+            refused.
     """
 
     host: str = "127.0.0.1"
@@ -74,6 +77,7 @@ class WebteleopConfig:
     grasp_service: str | None = None
     calibration: Path | None = None
     user_camera: str = "user"
+    allow_origin: tuple[str, ...] = ()
 
 
 XR_PORT = 8443
@@ -102,7 +106,6 @@ def banner(app_url: str, app_ports: tuple[int, int], xr_url: str | None = None,
 
 def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None:
     """Build the twin, serve until ``stop_event`` is set (or SIGINT/SIGTERM), shut down."""
-    from grasping.errors import TeleograspError
     from robots.cell_calibration import load_calibration
     from webteleop.app import AppConfig, TeleopApp
     from webteleop.state import SessionConfig
@@ -141,7 +144,7 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
         cloud_camera = SharedCamera(rig.user_camera, 0.25)
     app = TeleopApp(session, cloud_camera, rig.wrist_camera,
                     AppConfig(host=cfg.host, port=cfg.port, cloud_hz=cfg.cloud_hz,
-                              max_points=cfg.max_points))
+                              max_points=cfg.max_points, allow_origins=cfg.allow_origin))
     xr = None
     xr_port = XR_PORT if cfg.xr_port is None else cfg.xr_port
     if wants_xr(cfg):
@@ -150,7 +153,8 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
         try:
             xr = start_bridge(session, cfg.host, xr_port, cloud_camera=cloud_camera,
                               cert=cfg.xr_cert, key=cfg.xr_key, self_signed=cfg.xr_self_signed,
-                              max_points=min(cfg.max_points, 30_000))
+                              max_points=min(cfg.max_points, 30_000),
+                              allow_origins=cfg.allow_origin)
         except BaseException:
             app.stop()
             rig.close()
@@ -180,13 +184,14 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
 
 def main(argv: Sequence[str] | None = None) -> None:
     from grasping.display import use_egl_without_display
+    from grasping.text import printable
 
     use_egl_without_display()
     cfg = tyro.cli(WebteleopConfig, args=argv, prog="webteleop")
     try:
         run(cfg)
-    except TeleograspError as e:
-        print(f"webteleop: error: {e}", file=sys.stderr)
+    except TeleograspError as e:  # a bad library folder, a taken port, a bad --allow-origin
+        print(f"webteleop: error: {printable(e, 600)}", file=sys.stderr)
         raise SystemExit(2) from None
 
 

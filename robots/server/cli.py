@@ -5,6 +5,7 @@
     python -m robots.server --twin --frames rec/*.npz           # twin + recorded frames
     python -m robots.server --real --ip 192.168.1.222           # xArm6 + wrist RealSense
     python -m robots.server --real --calibration cell.json --user-camera-serial 123456789012
+    python -m robots.server --real --listen tcp/0.0.0.0:7447 --key-file ~/.teleograsp.key
 """
 
 from __future__ import annotations
@@ -65,6 +66,9 @@ class RobotServerCli:
     """--real: the wrist RealSense's serial (None = the first found; name it with two)."""
     gripper_model: str = "g1"
     """--real: g1 (the xArm Gripper) or g2 (the xArm Gripper G2, whose force the SDK sets)."""
+    key_file: str | None = None
+    """Shared-key file (one line, e.g. `openssl rand -hex 32`); required to listen beyond
+    loopback. Clients find it through $TELEOGRASP_ZENOH_KEY_FILE."""
 
 
 class TwinCamera:
@@ -154,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         cameras = {"wrist": ReplayCamera(list(cli.frames))}
     server = RobotServer(arm, cameras, RobotServerConfig(
         listen=cli.listen, name=cli.name, frame_hz=cli.frame_hz, state_hz=cli.state_hz,
-        depth_codec=cli.depth_codec, compress=cli.compress))
+        depth_codec=cli.depth_codec, compress=cli.compress, key_file=cli.key_file))
     try:
         server.start()
     except TeleograspError as e:

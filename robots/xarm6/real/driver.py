@@ -73,6 +73,7 @@ class XArm6Real(Arm):
         self._servo: ServoStreamer | None = None
         self._mode = -1
         self._ready = False
+        self._stop_epoch = 0  # counts stop() calls: a command that began before one never moves
         self._gripper_closed = False
         self._grip_force = self.config.gripper_max_force
         self._g1_force_warned = False
@@ -311,7 +312,14 @@ class XArm6Real(Arm):
             gripping = width > 0.003
         return self._grip_force if gripping else 0.0
     # --- motion ---------------------------------------------------------------------------
+    def _not_stopped_since(self, epoch: int, what: str) -> None:
+        """Refuse to start ``what`` if Stop was pressed after it began (it waited for the
+        command lock behind another motion, or was being checked)."""
+        if self._stop_epoch != epoch:
+            raise ArmError(f"{what} cancelled by Stop before it started")
+
     def move_to_joints(self, q: Sequence[float] | NDArray, speed: float | None = None) -> None:
+        epoch = self._stop_epoch
         q_to = self._validate_q(q, "joint target")
         self.config.workspace.check(self.T_world_tcp_of(q_to), "joint target")  # no SDK call yet
         v = self._joint_speed(speed)
@@ -321,11 +329,13 @@ class XArm6Real(Arm):
             q_from = np.asarray(self._call("get_servo_angle", api.get_servo_angle,
                                            is_radian=True), dtype=np.float64)[:6]
             self._check_joint_path(q_from, q_to)
+            self._not_stopped_since(epoch, "move_to_joints")
             self._ensure_mode(MODE_POSITION)
             self._moving("set_servo_angle", api.set_servo_angle, angle=q_to.tolist(), speed=v,
                          mvacc=acc, is_radian=True, wait=True, timeout=self.config.move_timeout)
 
     def move_cartesian(self, waypoints: Sequence[NDArray], speed: float | None = None) -> None:
+        epoch = self._stop_epoch
         if len(waypoints) == 0:
             raise InvalidInputError("move_cartesian needs at least one waypoint")
         Ts = [check_transform(T, f"waypoint {i}") for i, T in enumerate(waypoints)]
@@ -343,8 +353,10 @@ class XArm6Real(Arm):
                 if code != 0:
                     raise UnreachableError(f"waypoint {i} at {np.round(Ts[i][:3, 3], 3).tolist()} "
                                            f"m has no IK solution on the controller (code {code})")
+            self._not_stopped_since(epoch, "move_cartesian")
             self._ensure_mode(MODE_POSITION)
             for pose in poses:
+                self._not_stopped_since(epoch, "move_cartesian")
                 self._moving("set_position", api.set_position, x=pose[0], y=pose[1], z=pose[2],
                              roll=pose[3], pitch=pose[4], yaw=pose[5], speed=v_mm, mvacc=acc_mm,
                              is_radian=True, wait=True, timeout=self.config.move_timeout)
@@ -356,6 +368,7 @@ class XArm6Real(Arm):
         peak joint speed against the cap (servo mode applies no speed limit of its own), and the
         start against the arm's joints. A late tick never skips ahead by more than one sample's
         worth of motion, so a stalled controller cannot be sent a jump. Stop ends the stream."""
+        epoch = self._stop_epoch
         traj = trajectory
         if traj.dof != 6:
             raise InvalidInputError(f"the trajectory has {traj.dof} joints, the xArm6 has 6")
@@ -379,6 +392,7 @@ class XArm6Real(Arm):
                                         "joints (at most 0.03 rad): plan it from the current state")
             for a, b in zip(qs[:-1], qs[1:]):
                 self._check_joint_path(a, b)
+            self._not_stopped_since(epoch, "follow_trajectory")
             self._halt.clear()
             self._ensure_mode(MODE_SERVO)
             try:
@@ -411,6 +425,7 @@ class XArm6Real(Arm):
         gripper closes at its own fixed current), so there the force only scales the synthetic
         read-out (:meth:`_g1_force_estimate`), and a force below the rated one is logged once as
         not applied."""
+        epoch = self._stop_epoch
         if not np.isfinite(width):
             raise InvalidInputError(f"gripper width must be finite, got {width}")
         if force is not None and (not np.isfinite(force) or force < 0):
@@ -420,6 +435,7 @@ class XArm6Real(Arm):
         w = float(np.clip(width, 0.0, C.GRIPPER_STROKE))
         with self._lock:
             api = self._require()
+            self._not_stopped_since(epoch, "set_gripper")
             self._gripper_closed = w <= 0.001  # a close command (close_gripper)
             self._grip_force = f
             if self.config.gripper_model == "g2":
@@ -488,7 +504,9 @@ class XArm6Real(Arm):
     # --- stop -----------------------------------------------------------------------------
     def stop(self) -> None:
         """Halt at once (SDK ``emergency_stop``: state 4). Works from any thread, without the
-        command lock, so it can interrupt a blocking move."""
+        command lock, so it can interrupt a blocking move; a motion waiting for the lock (or
+        being checked) when Stop is pressed never starts."""
+        self._stop_epoch += 1
         self._halt.set()
         servo = self._servo
         if servo is not None:
