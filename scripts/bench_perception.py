@@ -193,29 +193,39 @@ def _config(args: BenchArgs) -> DetectionConfig:
 
 
 def segmentation_scores(args: BenchArgs) -> int:
-    """Mean IoU and recall of the default segmenter on tabletop scenes (1 to 8 objects)."""
+    """Object-level scores of the default segmenter on tabletop scenes (1 to 8 objects): recall,
+    mean IoU, the share of objects split into several masks and of masks covering two objects
+    (ground truth read here only, :mod:`grasping.perception.scoring`)."""
     from grasping.perception.scene_capture import capture_at_detection_pose
-    from grasping.perception.scoring import SegmentationScore, score_capture
+    from grasping.perception.scoring import InstanceScore, score_instances
 
     n_scenes = 8 if args.size == "smoke" else 40
     rng = np.random.default_rng(args.seed)
-    ious, names = [], []
+    scores: list[InstanceScore] = []
+    t_seg: list[float] = []
     for k in range(n_scenes):
         n = 1 + k % 8
         cap = capture_at_detection_pose(args.seed + 500 + k, n, graspable_only=n > 4)
         try:
             result = detect(cap.frame, config=_config(args))
-            sc, nm = score_capture(cap, [d.mask for d in result.detections], rng)
+            t_seg.append(result.timings["segmentation"])
+            scores.append(score_instances(cap, [d.mask for d in result.detections], rng))
         finally:
             cap.close()
-        ious.append(sc)
-        names += [x.split("_", 1)[1] for x in nm]
-    score = SegmentationScore(np.concatenate(ious))
-    print(f"\nsegmentation vs ground truth, {n_scenes} scenes, {score.ious.size} objects "
-          f">= 50% visible")
-    print(f"  recall (IoU > 0.5) {score.recall:.3f}   mean IoU of found {score.mean_iou:.3f}")
-    missed = sorted({nm for nm, v in zip(names, score.ious) if v <= 0.5})
-    print(f"  missed or split: {', '.join(missed) if missed else 'none'}")
+    sc = InstanceScore.concat(scores)
+    names = [x.split("_", 1)[1] for x in sc.names]
+    print(f"\nsegmentation vs ground truth, {n_scenes} scenes, {sc.ious.size} objects "
+          f">= 50% visible, {sc.merged.size} masks")
+    print(f"  recall (IoU > 0.5) {sc.recall:.3f}   mean IoU of found "
+          f"{float(sc.ious[sc.ious > 0.5].mean()) if (sc.ious > 0.5).any() else 0.0:.3f}")
+    print(f"  objects split into >= 2 masks {sc.split_fraction:.3f} "
+          f"({int((sc.parts >= 2).sum())}/{sc.parts.size})   masks covering two objects "
+          f"{sc.merged_fraction:.3f} ({int(sc.merged.sum())}/{sc.merged.size})")
+    print(f"  segmentation median {1000 * float(np.median(t_seg)):.1f} ms")
+    missed = sorted({nm for nm, v in zip(names, sc.ious) if v <= 0.5})
+    split = sorted({f"{nm}({p})" for nm, p in zip(names, sc.parts) if p >= 2})
+    print(f"  missed: {', '.join(missed) if missed else 'none'}")
+    print(f"  split: {', '.join(split) if split else 'none'}")
     return 0
 
 

@@ -94,3 +94,85 @@ def score_capture(capture: Any, masks: list[NDArray[np.bool_]] | NDArray[np.bool
         ious.append(max((mask_iou(g, m) for m in masks), default=0.0))
         names.append(name)
     return np.asarray(ious, np.float64), names
+
+
+@dataclass(frozen=True)
+class InstanceScore:
+    """Object-level scores of one or many captures (see :func:`score_instances`).
+
+    Attributes:
+        ious: (N,) best IoU per scored object (>= ``min_visible`` visible).
+        parts: (N,) how many predicted masks lie mostly on each scored object (0 = missed,
+            1 = one mask, >= 2 = split).
+        merged: (M,) per predicted mask, whether it covers two objects.
+        names: the scored objects' names, as ``ious``.
+    """
+
+    ious: NDArray[np.float64]
+    parts: NDArray[np.int64]
+    merged: NDArray[np.bool_]
+    names: tuple[str, ...] = ()
+
+    @staticmethod
+    def concat(scores: list[InstanceScore]) -> InstanceScore:
+        """One score over several captures."""
+        return InstanceScore(np.concatenate([s.ious for s in scores] or [np.zeros(0)]),
+                             np.concatenate([s.parts for s in scores]
+                                            or [np.zeros(0, np.int64)]),
+                             np.concatenate([s.merged for s in scores] or [np.zeros(0, bool)]),
+                             tuple(n for s in scores for n in s.names))
+
+    @property
+    def recall(self) -> float:
+        """Share of scored objects found (best IoU > 0.5)."""
+        return float((self.ious > 0.5).mean()) if self.ious.size else 0.0
+
+    @property
+    def split_fraction(self) -> float:
+        """Share of scored objects split into two or more masks."""
+        return float((self.parts >= 2).mean()) if self.parts.size else 0.0
+
+    @property
+    def merged_fraction(self) -> float:
+        """Share of predicted masks that cover two objects."""
+        return float(self.merged.mean()) if self.merged.size else 0.0
+
+
+def score_instances(capture: Any, masks: list[NDArray[np.bool_]] | NDArray[np.bool_],
+                    rng: np.random.Generator, min_visible: float = 0.5, min_pixels: int = 50,
+                    part_share: float = 0.5, part_cover: float = 0.05,
+                    merge_cover: float = 0.2) -> InstanceScore:
+    """Object-level scores of the masks of one capture against its ground truth.
+
+    A mask is a *part* of an object when at least ``part_share`` of the mask lies on the object
+    and it covers at least ``part_cover`` of the object's pixels (and 30 pixels): an object with
+    two or more parts is *split*. A mask *covers two objects* when it covers at least
+    ``merge_cover`` of the pixels (and ``min_pixels``) of each of two ground-truth objects.
+    Objects are scored (recall, split) when they are at least ``min_visible`` visible and
+    cover ``min_pixels`` pixels; every mask is scored for merging.
+    """
+    gt = capture.camera.segmentation()
+    names_all = list(capture.scene.object_names)
+    n_obj = len(names_all)
+    masks_l = [np.asarray(m, bool) for m in masks]
+    gt_sizes = np.array([np.count_nonzero(gt == i) for i in range(n_obj)], np.float64)
+    # inter[m, i] = pixels of mask m on object i.
+    inter = np.zeros((len(masks_l), n_obj))
+    for j, m in enumerate(masks_l):
+        lab = gt[m]
+        lab = lab[(lab >= 0) & (lab < n_obj)]
+        inter[j] = np.bincount(lab.astype(np.int64), minlength=n_obj)[:n_obj]
+    areas = np.array([max(1, np.count_nonzero(m)) for m in masks_l], np.float64)
+    cover = inter / np.maximum(gt_sizes, 1.0)[None, :]
+    merged = np.count_nonzero((cover >= merge_cover) & (inter >= min_pixels), axis=1) >= 2
+    is_part = ((inter / areas[:, None] >= part_share) & (cover >= part_cover) & (inter >= 30))
+    ious, parts, names = [], [], []
+    for i, name in enumerate(names_all):
+        if gt_sizes[i] < min_pixels or visible_fraction(capture, i, gt, rng) < min_visible:
+            continue
+        union = areas + gt_sizes[i] - inter[:, i]
+        ious.append(float((inter[:, i] / np.maximum(union, 1.0)).max(initial=0.0)))
+        parts.append(int(np.count_nonzero(is_part[:, i])))
+        names.append(name)
+    return InstanceScore(np.asarray(ious, np.float64), np.asarray(parts, np.int64),
+                         np.asarray(merged, bool), tuple(names))
