@@ -4,19 +4,28 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from grasping.errors import InvalidInputError
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
+from grasping.perception.candidates import (
+    CandidateConfig,
+    QualityConfig,
+    build_model,
+    search_grasps,
+    table_plane_world,
+)
 from grasping.perception.geometric import GeometricSegmenter, GeometricSegmenterConfig
 from grasping.perception.initial_grasp import (
     InitialGraspConfig,
     box_slices,
     initial_grasp,
     mask_points,
+    plane_to_world,
 )
 from grasping.perception.keypoints import compute_keypoints
 from grasping.perception.plane import Plane, fit_table_plane
@@ -31,11 +40,22 @@ class DetectionConfig:
         segmenter: the default (geometric) segmenter's settings, used when none is passed.
         grasp: the initial grasp's settings.
         min_score: detections whose mask score is below this are dropped.
+        candidates: "search" (default): the paper's initial grasp is one candidate among those
+            searched on the observed cloud (:mod:`grasping.perception.candidates`), every one
+            checked against the cloud and the table with the gripper's geometry and scored by
+            its quality in [0, 1]; ``Detection.initial_grasp`` is the best. "paper": the
+            paper's method as written: the key-point grasp alone, unchecked, scored by its key
+            points' confidence.
+        search: what the search tries.
+        quality: the candidate check's settings.
     """
 
     segmenter: GeometricSegmenterConfig = field(default_factory=GeometricSegmenterConfig)
     grasp: InitialGraspConfig = field(default_factory=InitialGraspConfig)
     min_score: float = 0.0
+    candidates: Literal["search", "paper"] = "search"
+    search: CandidateConfig = field(default_factory=CandidateConfig)
+    quality: QualityConfig = field(default_factory=QualityConfig)
 
 
 @dataclass(frozen=True)
@@ -50,9 +70,13 @@ class Detection:
         keypoints_uv: (5, 2) pixel key points (see :mod:`grasping.perception.keypoints`).
         keypoint_conf: (5,) their confidences (sum 1).
         points_camera: (N, 3) the mask's points with depth, camera frame.
-        initial_grasp: the 4-DoF grasp, or None.
+        initial_grasp: the best grasp (``candidates[0]``), or None. With the search a full
+            6-DoF pose (top-down, or tilted for an edge pinch), score = its quality in [0, 1];
+            with ``candidates="paper"`` the paper's 4-DoF grasp.
         rejection: why there is no initial grasp, when there is none.
         info: measurements (object height, extent, key points in the world), JSON-serialisable.
+        candidates: every grasp that passed the check, best first (the paper's grasp alone
+            with ``candidates="paper"``).
     """
 
     object_id: int
@@ -65,6 +89,7 @@ class Detection:
     initial_grasp: Grasp | None
     rejection: str | None
     info: dict[str, Any] = field(default_factory=dict)
+    candidates: tuple[Grasp, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no mask or points)."""
@@ -75,6 +100,7 @@ class Detection:
             "num_points": int(self.points_camera.shape[0]),
             "initial_grasp": None if self.initial_grasp is None else self.initial_grasp.to_dict(),
             "rejection": self.rejection, "info": self.info,
+            "num_candidates": len(self.candidates),
         }
 
 
@@ -114,6 +140,24 @@ def _plane_of(seg: Segmentation, frame: RGBDFrame, cfg: DetectionConfig) -> Plan
     return fit_table_plane(frame.depth, frame.intrinsics, cfg.segmenter.plane)
 
 
+def _frame_model(frame: RGBDFrame, seg: Segmentation, plane: Plane,
+                 cfg: DetectionConfig):
+    """The observed solid of the whole frame (every mask's points, world frame)."""
+    T = frame.T_world_camera
+    pts = []
+    for i in range(len(seg)):
+        p = mask_points(frame, seg.masks[i], seg.boxes[i])
+        if p.shape[0]:
+            pts.append(p[:: max(1, p.shape[0] // 2000)])
+    n_w, off_w = plane_to_world(plane, T)
+    try:
+        table = table_plane_world(n_w, off_w)
+    except InvalidInputError:
+        return None
+    p_cam = np.concatenate(pts) if pts else np.zeros((0, 3))
+    return build_model(p_cam @ T[:3, :3].T + T[:3, 3], table, None, cfg.quality)
+
+
 def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
            config: DetectionConfig | None = None) -> DetectionResult:
     """Segment ``frame`` and propose an initial grasp for every object.
@@ -141,6 +185,11 @@ def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
         return DetectionResult([], timings, "no table plane found in the depth image")
     detections: list[Detection] = []
     t_kp = t_pose = 0.0
+    model = None
+    if cfg.candidates == "search":
+        ta = time.perf_counter()
+        model = _frame_model(frame, seg, plane, cfg)
+        t_pose += time.perf_counter() - ta
     for i in range(len(seg)):
         score = float(seg.scores[i])
         mask, box = seg.masks[i], seg.boxes[i]
@@ -155,11 +204,30 @@ def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
         points = mask_points(frame, mask, box)
         grasp, rejection, info = initial_grasp(frame, mask, box, kp, plane, oid, score, cfg.grasp,
                                                points)
+        cands: tuple[Grasp, ...] = () if grasp is None else (grasp,)
+        if model is not None and points.shape[0] >= cfg.grasp.min_points and (
+                grasp is not None or "paper_depth" in info):
+            T = frame.T_world_camera
+            p_world = points[:: max(1, points.shape[0] // 1500)] @ T[:3, :3].T + T[:3, 3]
+            centre = np.r_[p_world[:, :2].mean(axis=0),
+                           float(info["table_z"]) + 0.5 * float(info["object_height"])]
+            found, why = search_grasps(model.with_centre(centre), info, grasp, oid, cfg.search,
+                                       cfg.quality, cfg.grasp.workspace,
+                                       cfg.grasp.pregrasp_distance)
+            if grasp is not None:
+                info["paper_grasp"] = {"score": grasp.score,
+                                       "position": grasp.position.tolist(),
+                                       "yaw": grasp.yaw, "width": grasp.width}
+            if rejection is not None:
+                info["paper_rejection"] = rejection
+            cands = tuple(found)
+            grasp = found[0] if found else None
+            rejection = None if found else why
         tc = time.perf_counter()
         t_kp += tb - ta
         t_pose += tc - tb
         detections.append(Detection(oid, mask, box, score, kp.uv, kp.conf, points, grasp,
-                                    rejection, info))
+                                    rejection, info, cands))
     timings.update(keypoints=t_kp, pose=t_pose, total=time.perf_counter() - t0)
     reason = None
     if not detections:

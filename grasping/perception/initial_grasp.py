@@ -193,7 +193,10 @@ def initial_grasp(frame: RGBDFrame, mask: NDArray[np.bool_], box: NDArray, kp: K
     centre = rect_c + ((com_top - rect_c) @ long_) * long_
     yaw = fold_yaw(float(np.arctan2(short[1], short[0])))
     width = float(rect_size[1]) + cfg.width_margin
-    info.update(yaw=yaw, extent=[float(rect_size[0]), float(rect_size[1])])
+    info.update(yaw=yaw, extent=[float(rect_size[0]), float(rect_size[1])],
+                rect_centre=[float(rect_c[0]), float(rect_c[1])],
+                short_axis=[float(short[0]), float(short[1])],
+                grasp_centre=[float(centre[0]), float(centre[1])])
     # Heights in the world: table plane under the grasp, and the object's top above it.
     n_w, off_w = plane_to_world(plane, T)
     if abs(n_w[2]) < 0.5:
@@ -203,7 +206,7 @@ def initial_grasp(frame: RGBDFrame, mask: NDArray[np.bool_], box: NDArray, kp: K
     # Pads' centre at mid-height (z + pad_centre = table + top / 2), at most grasp_depth deep.
     depth = min(cfg.grasp_depth, 0.5 * top + cfg.pad_centre_above_tcp)
     z = max(top_z - depth, table_z + cfg.min_tcp_height)
-    info.update(table_z=float(table_z), top_z=float(top_z))
+    info.update(table_z=float(table_z), top_z=float(top_z), paper_depth=float(top_z - z))
     if width - cfg.width_margin > cfg.max_width:
         return None, (f"object is {1000 * (width - cfg.width_margin):.0f} mm across its short "
                       f"side, wider than the {1000 * cfg.max_width:.0f} mm stroke"), info

@@ -1,0 +1,552 @@
+"""Label-free grasp candidates on the observed cloud, and the one grasp quality in [0, 1].
+
+The scene model (:class:`CloudModel`) is built from the observed points alone: a height field
+over the table (4 mm cells, world x/y, heights above the fitted table plane), each cell as high
+as the highest point seen in it, and the space under an observed surface taken as solid down to
+the table (the camera looks from above: what it cannot see under a top surface is the object).
+Normals come from the same height field (its gradient): an observed top surface has its own
+normal, a wall that the camera cannot see gets a horizontal one. ``normals`` given with the
+points (e.g. estimated on the depth image) replace the height-field normals of the cells they
+fall in where the field is not a wall.
+
+A grasp (``T_world_tcp``: z = approach, x = closing axis, width = opening) is checked with the
+gripper's real geometry (:mod:`grasping.perception.gripper_geometry`, from the MJCF):
+
+1. *collision*: no sample of the pads, fingers, knuckles, palm or camera housing, at the
+   opening and at the width the pads close to, lies inside the solid or within
+   ``table_clearance`` of the table plane (the pads also back along the approach by ``sweep``);
+2. *points between the pads*: rays across the closing axis through the pads' faces must meet
+   the solid (at least ``min_rays`` of them), and the solid between them must fit the opening;
+3. *quality* = antipodality x grip x balance, each in [0, 1]:
+
+   - antipodality: per ray, each end's contact normal against the closing axis, scored 0
+     outside the friction cone (``friction_deg``) and 0.5..1 inside (1 = the normal along the
+     axis); the rays' mean of the worse of the two ends;
+   - grip: 0.5 + 0.5 x the share of rays that meet the solid (how much of the pads' faces
+     presses on the object);
+   - balance: 0.5 + 0.5 x exp(-d^2 / 2 sigma^2), d = the lever of the object's centre about the
+     closing axis under gravity (a long tool held at one end turns out of the fingers).
+
+A colliding grasp, or one with nothing between its pads, has quality 0. The same function
+scores the paper's initial grasp, the searched candidates and the demonstration-derived grasps
+(:func:`grasp_quality`), so their scores mean the same thing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.errors import InvalidInputError, WorkspaceViolationError
+from grasping.grasp import Grasp
+from grasping.perception.gripper_geometry import GripperGeometry, gripper_geometry
+from grasping.transforms import rot_y, topdown_R
+from robots.safety import DEFAULT_WORKSPACE, Workspace
+from robots.xarm6 import constants as C
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class QualityConfig:
+    """Settings of the grasp check (metres, degrees).
+
+    Attributes:
+        cell: height-field cell size.
+        margin: how far around the points the height field reaches.
+        surface_tol: a gripper sample this far under an observed surface still counts as free
+            (depth noise).
+        table_clearance: gripper samples must stay this far above the table plane.
+        sweep: the pads and fingers are also checked this far back along the approach.
+        width_margin: opening beyond the solid between the pads (split on both sides).
+        max_width: the stroke.
+        min_rays: least number of rays between the pads that must meet the solid.
+        friction_deg: half-angle of the friction cone (pads' mu = 1.2 is 50 deg; 45 leaves a
+            margin).
+        balance_sigma: the lever (m) at which the balance term has fallen to 0.5 + 0.5 e^-0.5.
+    """
+
+    cell: float = 0.004
+    margin: float = 0.12
+    surface_tol: float = 0.003
+    table_clearance: float = 0.002
+    sweep: float = 0.03
+    width_margin: float = 0.02
+    max_width: float = C.GRIPPER_STROKE
+    min_rays: int = 2
+    friction_deg: float = 45.0
+    balance_sigma: float = 0.05
+
+
+@dataclass(frozen=True)
+class CloudModel:
+    """The observed solid: a height field above the table plane, world x/y.
+
+    Attributes:
+        height: (NY, NX) float32 height above the table of the solid (0 = table).
+        normals: (NY, NX, 3) float32 unit surface normals (world).
+        origin: (2,) world x, y of cell (0, 0)'s corner.
+        cell: cell size (m).
+        plane: (4,) the table plane in the world: height(p) = plane[:3] . p + plane[3].
+        centre: (3,) the object's centre (world), for the balance term; NaN = unknown.
+    """
+
+    height: NDArray[np.float32]
+    normals: NDArray[np.float32]
+    origin: Array
+    cell: float
+    plane: Array
+    centre: Array
+
+    def lookup(self, p: Array) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
+        """Cells (iy, ix) of world points (..., 3) and whether they fall inside the field."""
+        fx = (p[..., 0] - self.origin[0]) / self.cell
+        fy = (p[..., 1] - self.origin[1]) / self.cell
+        ny, nx = self.height.shape
+        inside = (fx >= 0) & (fx < nx) & (fy >= 0) & (fy < ny)
+        ix = np.clip(fx.astype(np.intp), 0, nx - 1)
+        iy = np.clip(fy.astype(np.intp), 0, ny - 1)
+        return iy, ix, inside
+
+    def heights(self, p: Array) -> Array:
+        """Heights (...,) of world points above the table plane."""
+        return p @ self.plane[:3] + self.plane[3]
+
+    def with_centre(self, centre: Array) -> CloudModel:
+        return CloudModel(self.height, self.normals, self.origin, self.cell, self.plane,
+                          np.asarray(centre, np.float64))
+
+
+def table_plane_world(normal: Array, offset: float) -> Array:
+    """(4,) a world-frame plane (unit normal up, offset) as the models here take it."""
+    n = np.asarray(normal, np.float64).reshape(3)
+    nn = float(np.linalg.norm(n))
+    if nn < 1e-9 or n[2] / nn < 0.5:
+        raise InvalidInputError(f"table plane normal {n.tolist()} is not horizontal enough "
+                                f"(check T_world_camera)")
+    return np.r_[n / nn, offset / nn]
+
+
+def build_model(points_world: Array, table_plane: Array, normals: Array | None = None,
+                config: QualityConfig | None = None, centre: Array | None = None,
+                bounds: tuple[Array, Array] | None = None) -> CloudModel:
+    """The solid seen in ``points_world`` (N, 3) above ``table_plane`` (4,).
+
+    Args:
+        points_world: (N, 3) observed points (world); points on or under the table are ignored.
+        table_plane: (4,) ``n . p + d`` = height above the table (see :func:`table_plane_world`).
+        normals: (N, 3) optional unit normals of the points (world).
+        config: settings.
+        centre: (3,) the object's centre for the balance term (default: the points' mean).
+        bounds: optional (lo (2,), hi (2,)) world x/y the field must cover.
+    """
+    cfg = config or QualityConfig()
+    p = np.asarray(points_world, np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(p)):
+        raise InvalidInputError("points_world contains NaN or inf")
+    plane = np.asarray(table_plane, np.float64).reshape(4)
+    h = p @ plane[:3] + plane[3]
+    keep = h > 0.0
+    p, h = p[keep], h[keep]
+    if bounds is None:
+        lo = (p[:, :2].min(axis=0) if p.size else np.zeros(2)) - cfg.margin
+        hi = (p[:, :2].max(axis=0) if p.size else np.zeros(2)) + cfg.margin
+    else:
+        lo = np.asarray(bounds[0], float) - cfg.margin
+        hi = np.asarray(bounds[1], float) + cfg.margin
+    nx = max(2, int(np.ceil((hi[0] - lo[0]) / cfg.cell)))
+    ny = max(2, int(np.ceil((hi[1] - lo[1]) / cfg.cell)))
+    ix = np.clip(((p[:, 0] - lo[0]) / cfg.cell).astype(np.intp), 0, nx - 1)
+    iy = np.clip(((p[:, 1] - lo[1]) / cfg.cell).astype(np.intp), 0, ny - 1)
+    flat = iy * nx + ix
+    grid = np.zeros(ny * nx, np.float32)
+    # Highest point per cell: sort by height, later (higher) writes win in a fancy assignment
+    # of unique indices taken from the sorted order's last occurrence.
+    order = np.argsort(h, kind="stable")
+    f_sorted = flat[order]
+    rev_unique, rev_idx = np.unique(f_sorted[::-1], return_index=True)
+    grid[rev_unique] = h[order][::-1][rev_idx]
+    height = grid.reshape(ny, nx)
+    # Close one-cell gaps between the samples of one surface (no growth outward).
+    height = cv2.morphologyEx(height, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    gy, gx = np.gradient(height, cfg.cell)
+    nrm = np.stack([-gx, -gy, np.ones_like(height)], axis=-1)
+    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    if normals is not None:
+        nv = np.asarray(normals, np.float64).reshape(-1, 3)[keep]
+        if nv.shape[0] == flat.shape[0]:
+            acc = np.zeros((ny * nx, 3))
+            np.add.at(acc, flat, nv)
+            norm = np.linalg.norm(acc, axis=1)
+            wall = nrm.reshape(-1, 3)[:, 2] < 0.5
+            use = (norm > 1e-9) & ~wall
+            flat_n = nrm.reshape(-1, 3)
+            flat_n[use] = (acc[use] / norm[use, None]).astype(np.float32)
+    c = (np.r_[p.mean(axis=0)] if p.size else np.full(3, np.nan)) if centre is None else centre
+    return CloudModel(height.astype(np.float32), nrm.astype(np.float32), lo, cfg.cell, plane,
+                      np.asarray(c, np.float64))
+
+
+@lru_cache(maxsize=4)
+def _part_samples(spacing_small: float = 0.007,
+                  spacing_large: float = 0.014) -> tuple[tuple[NDArray[np.float64], ...],
+                                                          NDArray[np.bool_]]:
+    """Unit-cube sample points per gripper part (finer for pads and fingers), and which parts
+    move with the opening."""
+    geo = gripper_geometry()
+    size = geo.boxes[0, :, 1] - geo.boxes[0, :, 0]
+    out = []
+    moving = np.zeros(len(geo.names), bool)
+    for b, name in enumerate(geo.names):
+        big = "base" in name or "camera" in name
+        sp = spacing_large if big else spacing_small
+        moving[b] = not big
+        axes = [np.linspace(0.0, 1.0, max(2, int(np.ceil(s / sp)) + 1)) for s in size[b]]
+        g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        out.append(g)
+    return tuple(out), moving
+
+
+def _ray_grid(geo: GripperGeometry, cfg: QualityConfig) -> tuple[Array, Array]:
+    """Ray origins (y, z) in the TCP frame through the pads' faces, and x samples across."""
+    half_y = 0.5 * geo.pad_size[1]
+    ys = np.array([-0.6 * half_y, 0.0, 0.6 * half_y])
+    zs = np.array([-0.036, -0.024, -0.012])
+    yz = np.stack(np.meshgrid(ys, zs, indexing="ij"), axis=-1).reshape(-1, 2)
+    half = 0.5 * min(cfg.max_width, geo.max_width)
+    xs = np.arange(-half, half + 1e-9, 0.003)
+    return yz, xs
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Checked grasps (C candidates).
+
+    Attributes:
+        quality: (C,) in [0, 1] (0 = rejected).
+        T_world_tcp: (C, 4, 4) the poses, centred between the solid's ends along the closing
+            axis when ``recentre`` was asked.
+        width: (C,) the openings.
+        reason: (C,) why a candidate was rejected ("" when it was not).
+        antipodal, grip, balance: (C,) the terms of the quality.
+    """
+
+    quality: Array
+    T_world_tcp: Array
+    width: Array
+    reason: tuple[str, ...]
+    antipodal: Array
+    grip: Array
+    balance: Array
+
+
+def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
+             config: QualityConfig | None = None, recentre: bool = False) -> Evaluation:
+    """Check a batch of grasps against the observed solid (see the module docstring).
+
+    Args:
+        model: the observed solid.
+        T_world_tcp: (C, 4, 4) TCP poses (z = approach, x = closing axis).
+        width: (C,) openings; None = decided here from the solid between the pads (with
+            ``recentre``).
+        config: settings.
+        recentre: move each pose along its closing axis to the middle of the solid between
+            the pads and set its width to that solid's extent + ``width_margin``.
+    """
+    cfg = config or QualityConfig()
+    T = np.asarray(T_world_tcp, np.float64).reshape(-1, 4, 4).copy()
+    n = T.shape[0]
+    geo = gripper_geometry()
+    R, t = T[:, :3, :3], T[:, :3, 3]
+    reason = np.full(n, "", dtype=object)
+    # Rays across the closing axis through the pads' faces.
+    yz, xs = _ray_grid(geo, cfg)
+    loc = np.zeros((yz.shape[0], xs.size, 3))
+    loc[..., 0] = xs[None, :]
+    loc[..., 1] = yz[:, 0, None]
+    loc[..., 2] = yz[:, 1, None]
+    pw = np.einsum("cij,rkj->crki", R, loc) + t[:, None, None, :]  # (C, Ry, X, 3)
+    iy, ix, inside = model.lookup(pw)
+    hq = model.heights(pw)
+    occ = inside & (hq < model.height[iy, ix] - cfg.surface_tol) & (hq > 0.0)
+    occ |= hq <= 0.0  # under the table: the pads would meet the table (rejected below)
+    any_occ = occ.any(axis=2)  # (C, Ry)
+    first = np.where(any_occ, occ.argmax(axis=2), -1)
+    last = np.where(any_occ, xs.size - 1 - occ[:, :, ::-1].argmax(axis=2), -1)
+    x_lo = np.where(any_occ, xs[np.maximum(first, 0)], np.inf).min(axis=1)
+    x_hi = np.where(any_occ, xs[np.maximum(last, 0)], -np.inf).max(axis=1)
+    n_rays = any_occ.sum(axis=1)
+    few = n_rays < cfg.min_rays
+    reason[few] = "nothing between the pads"
+    at_edge = any_occ & ((first == 0) | (last == xs.size - 1))
+    wide = ~few & at_edge.any(axis=1)
+    reason[wide & (reason == "")] = "solid between the pads wider than the stroke"
+    contact = np.where(few | ~np.isfinite(x_hi - x_lo), 0.0, x_hi - x_lo)
+    if width is None or recentre:
+        w = np.minimum(contact + 0.003 + cfg.width_margin, cfg.max_width)
+        too = contact + 0.003 + 0.5 * cfg.width_margin > cfg.max_width
+        reason[too & (reason == "")] = "solid between the pads wider than the stroke"
+        if recentre:
+            shift = np.where(few | ~np.isfinite(x_lo + x_hi), 0.0, 0.5 * (x_lo + x_hi))
+            t = t + R[:, :, 0] * shift[:, None]
+            T[:, :3, 3] = t
+    else:
+        w = np.asarray(width, np.float64).reshape(n)
+    # Antipodality from the contact normals at both ends of every ray.
+    cidx = np.arange(n)[:, None]
+    ridx = np.arange(yz.shape[0])[None, :]
+    fi, la = np.maximum(first, 0), np.maximum(last, 0)
+    n_lo = model.normals[iy[cidx, ridx, fi], ix[cidx, ridx, fi]]  # (C, Ry, 3)
+    n_hi = model.normals[iy[cidx, ridx, la], ix[cidx, ridx, la]]
+    xa = R[:, :, 0][:, None, :]
+    c_hi = np.sum(n_hi * xa, axis=-1)   # the +x end's normal should point along +x
+    c_lo = -np.sum(n_lo * xa, axis=-1)  # the -x end's along -x
+    cone = np.cos(np.deg2rad(cfg.friction_deg))
+
+    def cone_score(c: Array) -> Array:
+        return np.where(c >= cone, 0.5 + 0.5 * (c - cone) / (1.0 - cone), 0.0)
+
+    per_ray = np.minimum(cone_score(c_hi), cone_score(c_lo)) * any_occ
+    antipodal = per_ray.sum(axis=1) / np.maximum(n_rays, 1)
+    grip = 0.5 + 0.5 * n_rays / yz.shape[0]
+    # Balance: lever of the object's centre about the closing axis under gravity.
+    if np.all(np.isfinite(model.centre)):
+        r = model.centre[None, :] - t
+        up = model.plane[:3]
+        lever = np.abs(np.einsum("ci,ci->c", r, np.cross(up[None, :], R[:, :, 0])))
+        balance = 0.5 + 0.5 * np.exp(-0.5 * (lever / cfg.balance_sigma) ** 2)
+    else:
+        balance = np.ones(n)
+    # Collision of the gripper's parts at the opening and at the contact width.
+    w_contact = np.clip(contact + 0.5 * cfg.width_margin, geo.widths[-1], w)
+    hit = _collides(model, R, t, w, w_contact, geo, cfg)
+    reason[hit & (reason == "")] = "the gripper would pass through the observed points or " \
+                                   "the table"
+    q = antipodal * grip * balance
+    q = np.where(reason == "", np.clip(q, 0.0, 1.0), 0.0)
+    return Evaluation(q, T, w, tuple(str(x) for x in reason), antipodal, grip, balance)
+
+
+def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: Array,
+              geo: GripperGeometry, cfg: QualityConfig) -> NDArray[np.bool_]:
+    """(C,) whether any gripper part at the opening (or, for the moving parts, at the contact
+    width) lies inside the solid or too near the table."""
+    n = R.shape[0]
+    samples, moving = _part_samples()
+    hit = np.zeros(n, bool)
+    top = float(model.height.max())
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    # At the opening every part; closed onto the object the fingers and knuckles (the pads
+    # then touch the object: that is the grasp).
+    for widths, only_moving in ((w_open, False), (w_contact, True)):
+        boxes = np.stack([geo.boxes_at(float(wi)) for wi in widths])  # (C, B, 2, 3)
+        lo, size = boxes[:, :, 0], boxes[:, :, 1] - boxes[:, :, 0]
+        for b, u in enumerate(samples):
+            if only_moving and (not moving[b] or b < 2):
+                continue
+            lo_b, size_b = lo[:, b].copy(), size[:, b].copy()
+            if b < 2 and not only_moving:  # the pads' approach: back along -z
+                lo_b[:, 2] -= cfg.sweep
+                size_b[:, 2] += cfg.sweep
+            # Cheap test first: the part's lowest corner above the highest solid: free.
+            cw = np.einsum("cij,ckj->cki", R, lo_b[:, None, :] + corners[None] * size_b[:, None])
+            hc = (cw + t[:, None, :]) @ model.plane[:3] + model.plane[3]
+            todo = np.flatnonzero(~hit & (hc.min(axis=1) < top + cfg.table_clearance))
+            if todo.size == 0:
+                continue
+            loc = lo_b[todo, None, :] + u[None] * size_b[todo, None, :]  # (c, P, 3)
+            pw = np.einsum("cij,cpj->cpi", R[todo], loc) + t[todo, None, :]
+            hq = model.heights(pw)
+            iy, ix, inside = model.lookup(pw)
+            bad = (hq < cfg.table_clearance) | (
+                inside & (hq < model.height[iy, ix] - cfg.surface_tol))
+            hit[todo] |= bad.any(axis=1)
+    return hit
+
+
+def grasp_quality(points_world: Array, normals: Array | None, T_world_tcp: Array,
+                  width: float, table_plane: Array,
+                  config: QualityConfig | None = None) -> float:
+    """The quality in [0, 1] of one grasp on an observed cloud (see the module docstring).
+
+    Args:
+        points_world: (N, 3) the observed points around the grasp (the object's, and its
+            neighbours' where they matter), world frame.
+        normals: (N, 3) their unit normals (world), or None (from the height field).
+        T_world_tcp: (4, 4) the grasp pose (z = approach, x = closing axis).
+        width: the opening (m).
+        table_plane: (4,) the table plane in the world (``n . p + d`` = height above it).
+        config: settings.
+
+    Returns:
+        0 when the gripper would collide or nothing lies between the pads, else the product of
+        antipodality, grip and balance.
+    """
+    model = build_model(points_world, table_plane, normals, config)
+    ev = evaluate(model, np.asarray(T_world_tcp, np.float64)[None], np.array([width]), config)
+    return float(ev.quality[0])
+
+
+# --- candidate generation ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CandidateConfig:
+    """What the search tries around the paper's initial grasp.
+
+    Attributes:
+        yaw_offsets_deg: top-down yaws relative to the rectangle's short side (90 = across the
+            long side).
+        along_fractions: positions along the object (fractions of its half-length, across
+            the closing axis).
+        depth_offsets: TCP depths relative to the paper's depth (m; negative = shallower).
+        pinch_tilts_deg: tilts of the edge pinch (closing axis tilted from horizontal, the
+            pads on the top face and the side face of an edge); empty = none.
+        pinch_depth: how far the TCP goes past the edge along the approach (m).
+        pinch_along: positions along each edge (fractions of its half-length).
+        keep: at most this many candidates are returned, best first.
+    """
+
+    yaw_offsets_deg: tuple[float, ...] = (0.0, -20.0, 20.0, 90.0)
+    along_fractions: tuple[float, ...] = (0.0, -0.4, 0.4)
+    depth_offsets: tuple[float, ...] = (0.0, -0.012)
+    pinch_tilts_deg: tuple[float, ...] = (45.0, 60.0)
+    pinch_depth: float = 0.024
+    pinch_along: tuple[float, ...] = (0.0, -0.4, 0.4)
+    keep: int = 8
+
+
+def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: float,
+                    table_z: float, paper_depth: float,
+                    cfg: CandidateConfig) -> tuple[Array, list[str]]:
+    """Candidate TCP poses (K, 4, 4) around an object and their kinds ("topdown", "pinch").
+
+    Args:
+        centre: (2,) the rectangle's centre (world x, y).
+        short_axis: (2,) unit vector of the rectangle's short side.
+        size: (2,) the rectangle's long and short extents (m).
+        top_height: the object's top above the table (m).
+        table_z: the table's world z under the centre.
+        paper_depth: the paper's TCP depth below the top (m).
+        cfg: what to try.
+    """
+    s = np.asarray(short_axis, float) / max(1e-12, float(np.linalg.norm(short_axis)))
+    long_ = np.array([-s[1], s[0]])
+    yaw0 = float(np.arctan2(s[1], s[0]))
+    poses, kinds = [], []
+    top_z = table_z + top_height
+    for dyaw in cfg.yaw_offsets_deg:
+        yaw = yaw0 + np.deg2rad(dyaw)
+        x = np.array([np.cos(yaw), np.sin(yaw)])
+        along = np.array([-x[1], x[0]])
+        # The object's half-extent along ``along`` (the rectangle's support in that direction).
+        half_along = 0.5 * (abs(along @ long_) * size[0] + abs(along @ s) * size[1])
+        R = topdown_R(yaw)
+        for f in cfg.along_fractions:
+            if f != 0.0 and half_along < 0.025:
+                continue
+            xy = np.asarray(centre, float) + f * max(0.0, half_along - 0.012) * along
+            for dd in cfg.depth_offsets:
+                d = max(0.008, paper_depth + dd)
+                z = max(top_z - d, table_z + 0.004)
+                T = np.eye(4)
+                T[:3, :3] = R
+                T[:3, 3] = [xy[0], xy[1], z]
+                poses.append(T)
+                kinds.append("topdown")
+    for tilt in cfg.pinch_tilts_deg:
+        b = np.deg2rad(tilt)
+        for e, half_e, half_edge in ((s, 0.5 * size[1], 0.5 * size[0]),
+                                     (-s, 0.5 * size[1], 0.5 * size[0]),
+                                     (long_, 0.5 * size[0], 0.5 * size[1]),
+                                     (-long_, 0.5 * size[0], 0.5 * size[1])):
+            if top_height < 0.02:
+                continue
+            yaw = float(np.arctan2(e[1], e[0]))
+            # Top-down with x = e (outward), turned about the TCP y: approach toward -e and
+            # down, closing axis from the top face to the side face.
+            R = topdown_R(yaw) @ rot_y(-b)
+            edge_dir = np.array([-e[1], e[0]])
+            for f in cfg.pinch_along:
+                if f != 0.0 and half_edge < 0.03:
+                    continue
+                corner = np.r_[np.asarray(centre, float) + half_e * e + f * (half_edge - 0.015)
+                               * edge_dir, top_z]
+                T = np.eye(4)
+                T[:3, :3] = R
+                T[:3, 3] = corner + cfg.pinch_depth * R[:, 2]
+                poses.append(T)
+                kinds.append("pinch")
+    return (np.asarray(poses) if poses else np.zeros((0, 4, 4))), kinds
+
+
+def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id: int,
+                  cfg: CandidateConfig | None = None, quality: QualityConfig | None = None,
+                  workspace: Workspace = DEFAULT_WORKSPACE,
+                  pregrasp_distance: float = C.PREGRASP_DISTANCE,
+                  ) -> tuple[list[Grasp], str | None]:
+    """Ranked grasp candidates of one object, best first (quality > 0 only).
+
+    Args:
+        model: the observed solid of the frame, centred on this object
+            (:meth:`CloudModel.with_centre`).
+        info: the initial grasp's measurements (``rect_centre``, ``short_axis``, ``extent``,
+            ``object_height``, ``table_z``, ``paper_depth``), see
+            :func:`grasping.perception.initial_grasp.initial_grasp`.
+        paper: the paper's initial grasp, or None; checked as it is (its pose and width).
+        object_id: the detection's index.
+        cfg: what to try.
+        quality: the check's settings.
+        workspace: grasps and pre-grasps must lie in it.
+        pregrasp_distance: pre-grasp offset.
+
+    Returns:
+        ``(grasps, None)`` or ``([], reason)``.
+    """
+    cfg = cfg or CandidateConfig()
+    need = ("rect_centre", "short_axis", "extent", "object_height", "table_z", "paper_depth")
+    if not all(k in info for k in need):
+        return [], "no measurements to search candidates around"
+    poses, kinds = candidate_poses(np.asarray(info["rect_centre"]), np.asarray(info["short_axis"]),
+                                   np.asarray(info["extent"]), float(info["object_height"]),
+                                   float(info["table_z"]), float(info["paper_depth"]), cfg)
+    ev = evaluate(model, poses, None, quality, recentre=True)
+    Ts, ws, qs = list(ev.T_world_tcp), list(ev.width), list(ev.quality)
+    terms = [(float(a), float(g), float(b)) for a, g, b in zip(ev.antipodal, ev.grip,
+                                                                ev.balance)]
+    reasons = list(ev.reason)
+    if paper is not None:
+        evp = evaluate(model, paper.T_world_tcp[None], np.array([paper.width]), quality)
+        Ts.append(paper.T_world_tcp)
+        ws.append(paper.width)
+        qs.append(float(evp.quality[0]))
+        terms.append((float(evp.antipodal[0]), float(evp.grip[0]), float(evp.balance[0])))
+        reasons.append(evp.reason[0])
+        kinds = [*kinds, "paper"]
+    order = np.argsort(-np.asarray(qs), kind="stable")
+    out: list[Grasp] = []
+    for i in order:
+        if qs[i] <= 0.0 or len(out) >= cfg.keep:
+            continue
+        g = Grasp(Ts[i], float(ws[i]), float(qs[i]), object_id, "initial",
+                  {"candidate": kinds[i], "antipodal": round(terms[i][0], 4),
+                   "grip": round(terms[i][1], 4), "balance": round(terms[i][2], 4),
+                   "object_height": info.get("object_height"), "extent": info.get("extent")})
+        try:
+            workspace.check(g.T_world_tcp, "grasp")
+            workspace.check(g.pregrasp(pregrasp_distance), "pre-grasp")
+        except WorkspaceViolationError:
+            continue
+        out.append(g)
+    if out:
+        return out, None
+    counts: dict[str, int] = {}
+    for r in reasons:
+        if r:
+            counts[r] = counts.get(r, 0) + 1
+    why = ", ".join(f"{k} ({v})" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
+    return [], f"no candidate passed the check of {len(reasons)}: {why or 'outside the workspace'}"
