@@ -65,8 +65,8 @@ class QualityConfig:
         width_margin: opening beyond the solid between the pads (split on both sides).
         max_width: the stroke.
         min_rays: least number of rays between the pads that must meet the solid.
-        friction_deg: half-angle of the friction cone (pads' mu = 1.2 is 50 deg; 45 leaves a
-            margin).
+        friction_deg: half-angle of the friction cone; None = the pads' friction from the MJCF
+            (mu = 1.2: 50 deg).
         balance_sigma: the lever (m) at which the balance term has fallen to 0.5 + 0.5 e^-0.5.
     """
 
@@ -78,7 +78,7 @@ class QualityConfig:
     width_margin: float = 0.02
     max_width: float = C.GRIPPER_STROKE
     min_rays: int = 2
-    friction_deg: float = 45.0
+    friction_deg: float | None = None
     balance_sigma: float = 0.05
 
 
@@ -88,7 +88,8 @@ class CloudModel:
 
     Attributes:
         height: (NY, NX) float32 height above the table of the solid (0 = table).
-        normals: (NY, NX, 3) float32 unit surface normals (world).
+        normals: (NY, NX, 3) float32 unit normals of the top surfaces (world).
+        wall_normals: (NY, NX, 3) float32 unit horizontal normals of the walls under them.
         origin: (2,) world x, y of cell (0, 0)'s corner.
         cell: cell size (m).
         plane: (4,) the table plane in the world: height(p) = plane[:3] . p + plane[3].
@@ -97,6 +98,7 @@ class CloudModel:
 
     height: NDArray[np.float32]
     normals: NDArray[np.float32]
+    wall_normals: NDArray[np.float32]
     origin: Array
     cell: float
     plane: Array
@@ -117,8 +119,8 @@ class CloudModel:
         return p @ self.plane[:3] + self.plane[3]
 
     def with_centre(self, centre: Array) -> CloudModel:
-        return CloudModel(self.height, self.normals, self.origin, self.cell, self.plane,
-                          np.asarray(centre, np.float64))
+        return CloudModel(self.height, self.normals, self.wall_normals, self.origin, self.cell,
+                          self.plane, np.asarray(centre, np.float64))
 
 
 def table_plane_world(normal: Array, offset: float) -> Array:
@@ -173,49 +175,74 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
     height = grid.reshape(ny, nx)
     # Close one-cell gaps between the samples of one surface (no growth outward).
     height = cv2.morphologyEx(height, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    gy, gx = np.gradient(height, cfg.cell)
+    # Top surfaces: normals from the minmod of the one-sided slopes (an edge does not tilt the
+    # top next to it). Walls: the horizontal direction of the smoothed field's slope (it then
+    # follows the object's outline rather than the grid's staircase).
+    def minmod(a: NDArray, b: NDArray) -> NDArray:
+        return np.where(a * b > 0, np.where(np.abs(a) < np.abs(b), a, b), 0.0)
+
+    hp = np.pad(height, 1, mode="edge")
+    gx = minmod(hp[1:-1, 2:] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[1:-1, :-2]) / cfg.cell
+    gy = minmod(hp[2:, 1:-1] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[:-2, 1:-1]) / cfg.cell
     nrm = np.stack([-gx, -gy, np.ones_like(height)], axis=-1)
     nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    sy, sx = np.gradient(cv2.GaussianBlur(height, (7, 7), 1.5), cfg.cell)
+    wall = np.stack([-sx, -sy, np.zeros_like(height)], axis=-1)
+    wall /= np.maximum(np.linalg.norm(wall, axis=-1, keepdims=True), 1e-9)
     if normals is not None:
         nv = np.asarray(normals, np.float64).reshape(-1, 3)[keep]
         if nv.shape[0] == flat.shape[0]:
             acc = np.zeros((ny * nx, 3))
             np.add.at(acc, flat, nv)
             norm = np.linalg.norm(acc, axis=1)
-            wall = nrm.reshape(-1, 3)[:, 2] < 0.5
-            use = (norm > 1e-9) & ~wall
+            use = norm > 1e-9
             flat_n = nrm.reshape(-1, 3)
             flat_n[use] = (acc[use] / norm[use, None]).astype(np.float32)
     c = (np.r_[p.mean(axis=0)] if p.size else np.full(3, np.nan)) if centre is None else centre
-    return CloudModel(height.astype(np.float32), nrm.astype(np.float32), lo, cfg.cell, plane,
-                      np.asarray(c, np.float64))
+    return CloudModel(height.astype(np.float32), nrm.astype(np.float32),
+                      wall.astype(np.float32), lo, cfg.cell, plane, np.asarray(c, np.float64))
 
 
 @lru_cache(maxsize=4)
-def _part_samples(spacing_small: float = 0.007,
-                  spacing_large: float = 0.014) -> tuple[tuple[NDArray[np.float64], ...],
-                                                          NDArray[np.bool_]]:
-    """Unit-cube sample points per gripper part (finer for pads and fingers), and which parts
-    move with the opening."""
+def _part_samples(spacing_pad: float = 0.01, spacing_small: float = 0.014,
+                  spacing_large: float = 0.025,
+                  ) -> tuple[Array, NDArray[np.intp], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Sample points of the gripper's parts: unit-cube coordinates (P, 3) in their part's box,
+    the part of each (P,), whether it is a pad (P,) and whether it moves with the opening (P,)
+    (finer samples for the pads, fingers and knuckles than for the palm and camera)."""
     geo = gripper_geometry()
     size = geo.boxes[0, :, 1] - geo.boxes[0, :, 0]
-    out = []
-    moving = np.zeros(len(geo.names), bool)
+    us, parts, pads, moving = [], [], [], []
     for b, name in enumerate(geo.names):
         big = "base" in name or "camera" in name
-        sp = spacing_large if big else spacing_small
-        moving[b] = not big
+        sp = spacing_large if big else (spacing_pad if b < 2 else spacing_small)
         axes = [np.linspace(0.0, 1.0, max(2, int(np.ceil(s / sp)) + 1)) for s in size[b]]
         g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        out.append(g)
-    return tuple(out), moving
+        us.append(g)
+        parts.append(np.full(g.shape[0], b, np.intp))
+        pads.append(np.full(g.shape[0], b < 2))
+        moving.append(np.full(g.shape[0], not big))
+    return (np.concatenate(us), np.concatenate(parts), np.concatenate(pads),
+            np.concatenate(moving))
+
+
+def _boxes_at(geo: GripperGeometry, widths: Array) -> Array:
+    """(C, B, 2, 3) the parts' boxes at each of the openings (C,) (linear in the opening)."""
+    w = np.clip(np.asarray(widths, np.float64), geo.widths[-1], geo.widths[0])
+    rev = geo.widths[::-1]
+    i = np.clip(np.searchsorted(rev, w), 1, rev.size - 1)
+    w0, w1 = rev[i - 1], rev[i]
+    f = np.where(w1 > w0, (w - w0) / np.maximum(w1 - w0, 1e-12), 0.0)
+    boxes = geo.boxes[::-1]
+    return ((1.0 - f)[:, None, None, None] * boxes[i - 1]
+            + f[:, None, None, None] * boxes[i])
 
 
 def _ray_grid(geo: GripperGeometry, cfg: QualityConfig) -> tuple[Array, Array]:
     """Ray origins (y, z) in the TCP frame through the pads' faces, and x samples across."""
     half_y = 0.5 * geo.pad_size[1]
     ys = np.array([-0.6 * half_y, 0.0, 0.6 * half_y])
-    zs = np.array([-0.036, -0.024, -0.012])
+    zs = np.array([-0.030, -0.018, -0.006])
     yz = np.stack(np.meshgrid(ys, zs, indexing="ij"), axis=-1).reshape(-1, 2)
     half = 0.5 * min(cfg.max_width, geo.max_width)
     xs = np.arange(-half, half + 1e-9, 0.003)
@@ -245,17 +272,20 @@ class Evaluation:
 
 
 def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
-             config: QualityConfig | None = None, recentre: bool = False) -> Evaluation:
+             config: QualityConfig | None = None, recentre: bool = False,
+             max_checks: int | None = None) -> Evaluation:
     """Check a batch of grasps against the observed solid (see the module docstring).
 
     Args:
         model: the observed solid.
         T_world_tcp: (C, 4, 4) TCP poses (z = approach, x = closing axis).
-        width: (C,) openings; None = decided here from the solid between the pads (with
-            ``recentre``).
+        width: (C,) openings; None or NaN entries = decided here: the solid's extent between
+            the pads + ``width_margin``.
         config: settings.
-        recentre: move each pose along its closing axis to the middle of the solid between
-            the pads and set its width to that solid's extent + ``width_margin``.
+        recentre: move each pose whose width is decided here along its closing axis to the
+            middle of the solid between the pads.
+        max_checks: check collisions only for this many candidates, those of highest quality
+            before the check (the rest get quality 0, "not checked"); None = all.
     """
     cfg = config or QualityConfig()
     T = np.asarray(T_world_tcp, np.float64).reshape(-1, 4, 4).copy()
@@ -269,7 +299,8 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     loc[..., 0] = xs[None, :]
     loc[..., 1] = yz[:, 0, None]
     loc[..., 2] = yz[:, 1, None]
-    pw = np.einsum("cij,rkj->crki", R, loc) + t[:, None, None, :]  # (C, Ry, X, 3)
+    pw = (np.matmul(loc.reshape(1, -1, 3), np.transpose(R, (0, 2, 1))).reshape(
+        n, *loc.shape) + t[:, None, None, :])  # (C, Ry, X, 3)
     iy, ix, inside = model.lookup(pw)
     hq = model.heights(pw)
     occ = inside & (hq < model.height[iy, ix] - cfg.surface_tol) & (hq > 0.0)
@@ -281,31 +312,32 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     x_hi = np.where(any_occ, xs[np.maximum(last, 0)], -np.inf).max(axis=1)
     n_rays = any_occ.sum(axis=1)
     few = n_rays < cfg.min_rays
+    x_lo, x_hi = np.where(few, 0.0, x_lo), np.where(few, 0.0, x_hi)
     reason[few] = "nothing between the pads"
     at_edge = any_occ & ((first == 0) | (last == xs.size - 1))
     wide = ~few & at_edge.any(axis=1)
     reason[wide & (reason == "")] = "solid between the pads wider than the stroke"
-    contact = np.where(few | ~np.isfinite(x_hi - x_lo), 0.0, x_hi - x_lo)
-    if width is None or recentre:
-        w = np.minimum(contact + 0.003 + cfg.width_margin, cfg.max_width)
-        too = contact + 0.003 + 0.5 * cfg.width_margin > cfg.max_width
-        reason[too & (reason == "")] = "solid between the pads wider than the stroke"
-        if recentre:
-            shift = np.where(few | ~np.isfinite(x_lo + x_hi), 0.0, 0.5 * (x_lo + x_hi))
-            t = t + R[:, :, 0] * shift[:, None]
-            T[:, :3, 3] = t
-    else:
-        w = np.asarray(width, np.float64).reshape(n)
+    contact = x_hi - x_lo
+    w_in = np.full(n, np.nan) if width is None else np.asarray(width, np.float64).reshape(n)
+    auto = ~np.isfinite(w_in)
+    too = auto & (contact + 0.003 + 0.5 * cfg.width_margin > cfg.max_width)
+    reason[too & (reason == "")] = "solid between the pads wider than the stroke"
+    w = np.where(auto, np.minimum(contact + 0.003 + cfg.width_margin, cfg.max_width), w_in)
+    if recentre:
+        shift = np.where(auto, 0.5 * (x_lo + x_hi), 0.0)
+        t = t + R[:, :, 0] * shift[:, None]
+        T[:, :3, 3] = t
     # Antipodality from the contact normals at both ends of every ray.
     cidx = np.arange(n)[:, None]
     ridx = np.arange(yz.shape[0])[None, :]
     fi, la = np.maximum(first, 0), np.maximum(last, 0)
-    n_lo = model.normals[iy[cidx, ridx, fi], ix[cidx, ridx, fi]]  # (C, Ry, 3)
-    n_hi = model.normals[iy[cidx, ridx, la], ix[cidx, ridx, la]]
+    n_lo = _contact_normals(model, iy, ix, hq, cidx, ridx, fi, np.maximum(fi - 1, 0))
+    n_hi = _contact_normals(model, iy, ix, hq, cidx, ridx, la, np.minimum(la + 1, xs.size - 1))
     xa = R[:, :, 0][:, None, :]
     c_hi = np.sum(n_hi * xa, axis=-1)   # the +x end's normal should point along +x
     c_lo = -np.sum(n_lo * xa, axis=-1)  # the -x end's along -x
-    cone = np.cos(np.deg2rad(cfg.friction_deg))
+    cone = (np.cos(np.arctan(geo.pad_friction)) if cfg.friction_deg is None
+            else np.cos(np.deg2rad(cfg.friction_deg)))
 
     def cone_score(c: Array) -> Array:
         return np.where(c >= cone, 0.5 + 0.5 * (c - cone) / (1.0 - cone), 0.0)
@@ -323,48 +355,58 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
         balance = np.ones(n)
     # Collision of the gripper's parts at the opening and at the contact width.
     w_contact = np.clip(contact + 0.5 * cfg.width_margin, geo.widths[-1], w)
-    hit = _collides(model, R, t, w, w_contact, geo, cfg)
-    reason[hit & (reason == "")] = "the gripper would pass through the observed points or " \
-                                   "the table"
-    q = antipodal * grip * balance
-    q = np.where(reason == "", np.clip(q, 0.0, 1.0), 0.0)
+    q = np.where(reason == "", np.clip(antipodal * grip * balance, 0.0, 1.0), 0.0)
+    todo = np.flatnonzero(q > 0.0)
+    if max_checks is not None and todo.size > max_checks:
+        todo = todo[np.argsort(-q[todo], kind="stable")]
+        reason[todo[max_checks:]] = "not checked (ranked below the checked candidates)"
+        q[todo[max_checks:]] = 0.0
+        todo = todo[:max_checks]
+    hit = np.zeros(n, bool)
+    hit[todo] = _collides(model, R[todo], t[todo], w[todo], w_contact[todo], geo, cfg)
+    reason[hit] = "the gripper would pass through the observed points or the table"
+    q[hit] = 0.0
     return Evaluation(q, T, w, tuple(str(x) for x in reason), antipodal, grip, balance)
+
+
+def _contact_normals(model: CloudModel, iy: NDArray, ix: NDArray, hq: Array, ci: NDArray,
+                     ri: NDArray, k: NDArray, k_out: NDArray) -> NDArray:
+    """(C, Ry, 3) the normal where each ray meets the solid (sample ``k``), from the sample
+    just outside (``k_out``): entered through a wall (the column outside is lower than the
+    contact) the wall's horizontal normal, else the top surface's."""
+    cy, cx = iy[ci, ri, k], ix[ci, ri, k]
+    h_out = model.height[iy[ci, ri, k_out], ix[ci, ri, k_out]]
+    through_wall = (h_out < hq[ci, ri, k] - 0.003)[..., None]
+    return np.where(through_wall, model.wall_normals[cy, cx], model.normals[cy, cx])
 
 
 def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: Array,
               geo: GripperGeometry, cfg: QualityConfig) -> NDArray[np.bool_]:
-    """(C,) whether any gripper part at the opening (or, for the moving parts, at the contact
-    width) lies inside the solid or too near the table."""
-    n = R.shape[0]
-    samples, moving = _part_samples()
-    hit = np.zeros(n, bool)
-    top = float(model.height.max())
-    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
-    # At the opening every part; closed onto the object the fingers and knuckles (the pads
-    # then touch the object: that is the grasp).
-    for widths, only_moving in ((w_open, False), (w_contact, True)):
-        boxes = np.stack([geo.boxes_at(float(wi)) for wi in widths])  # (C, B, 2, 3)
-        lo, size = boxes[:, :, 0], boxes[:, :, 1] - boxes[:, :, 0]
-        for b, u in enumerate(samples):
-            if only_moving and (not moving[b] or b < 2):
-                continue
-            lo_b, size_b = lo[:, b].copy(), size[:, b].copy()
-            if b < 2 and not only_moving:  # the pads' approach: back along -z
-                lo_b[:, 2] -= cfg.sweep
-                size_b[:, 2] += cfg.sweep
-            # Cheap test first: the part's lowest corner above the highest solid: free.
-            cw = np.einsum("cij,ckj->cki", R, lo_b[:, None, :] + corners[None] * size_b[:, None])
-            hc = (cw + t[:, None, :]) @ model.plane[:3] + model.plane[3]
-            todo = np.flatnonzero(~hit & (hc.min(axis=1) < top + cfg.table_clearance))
-            if todo.size == 0:
-                continue
-            loc = lo_b[todo, None, :] + u[None] * size_b[todo, None, :]  # (c, P, 3)
-            pw = np.einsum("cij,cpj->cpi", R[todo], loc) + t[todo, None, :]
-            hq = model.heights(pw)
-            iy, ix, inside = model.lookup(pw)
-            bad = (hq < cfg.table_clearance) | (
-                inside & (hq < model.height[iy, ix] - cfg.surface_tol))
-            hit[todo] |= bad.any(axis=1)
+    """(C,) whether any gripper part at the opening (or, for the fingers and knuckles, at the
+    contact width) lies inside the solid or too near the table."""
+    u, part, pad, moving = _part_samples()
+    hit = np.zeros(R.shape[0], bool)
+    if R.shape[0] == 0:
+        return hit
+    Rt = np.transpose(R, (0, 2, 1))
+    for widths, sel in ((w_open, None), (w_contact, moving & ~pad)):
+        boxes = _boxes_at(geo, widths)
+        lo, size = boxes[:, :, 0].copy(), boxes[:, :, 1] - boxes[:, :, 0]
+        if sel is None:  # every part; the pads also back along the approach
+            lo[:, :2, 2] -= cfg.sweep
+            size[:, :2, 2] += cfg.sweep
+            pi, us = part, u
+        else:
+            pi, us = part[sel], u[sel]
+        loc = lo[:, pi] + us[None] * size[:, pi]  # (C, P, 3)
+        pw = np.matmul(loc, Rt)
+        pw += t[:, None, :]
+        hq = pw @ model.plane[:3]
+        hq += model.plane[3]
+        iy, ix, inside = model.lookup(pw)
+        bad = (hq < cfg.table_clearance) | (
+            inside & (hq < model.height[iy, ix] - cfg.surface_tol))
+        hit |= bad.any(axis=1)
     return hit
 
 
@@ -409,15 +451,18 @@ class CandidateConfig:
         pinch_depth: how far the TCP goes past the edge along the approach (m).
         pinch_along: positions along each edge (fractions of its half-length).
         keep: at most this many candidates are returned, best first.
+        max_checks: collisions are checked for this many searched candidates, those of
+            highest quality before the check.
     """
 
     yaw_offsets_deg: tuple[float, ...] = (0.0, -20.0, 20.0, 90.0)
     along_fractions: tuple[float, ...] = (0.0, -0.4, 0.4)
     depth_offsets: tuple[float, ...] = (0.0, -0.012)
     pinch_tilts_deg: tuple[float, ...] = (45.0, 60.0)
-    pinch_depth: float = 0.024
+    pinch_depth: float = 0.018
     pinch_along: tuple[float, ...] = (0.0, -0.4, 0.4)
     keep: int = 8
+    max_checks: int = 12
 
 
 def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: float,
@@ -437,51 +482,52 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
     s = np.asarray(short_axis, float) / max(1e-12, float(np.linalg.norm(short_axis)))
     long_ = np.array([-s[1], s[0]])
     yaw0 = float(np.arctan2(s[1], s[0]))
-    poses, kinds = [], []
+    c = np.asarray(centre, float)
     top_z = table_z + top_height
-    for dyaw in cfg.yaw_offsets_deg:
-        yaw = yaw0 + np.deg2rad(dyaw)
-        x = np.array([np.cos(yaw), np.sin(yaw)])
-        along = np.array([-x[1], x[0]])
-        # The object's half-extent along ``along`` (the rectangle's support in that direction).
-        half_along = 0.5 * (abs(along @ long_) * size[0] + abs(along @ s) * size[1])
-        R = topdown_R(yaw)
-        for f in cfg.along_fractions:
-            if f != 0.0 and half_along < 0.025:
-                continue
-            xy = np.asarray(centre, float) + f * max(0.0, half_along - 0.012) * along
-            for dd in cfg.depth_offsets:
-                d = max(0.008, paper_depth + dd)
-                z = max(top_z - d, table_z + 0.004)
-                T = np.eye(4)
-                T[:3, :3] = R
-                T[:3, 3] = [xy[0], xy[1], z]
-                poses.append(T)
-                kinds.append("topdown")
-    for tilt in cfg.pinch_tilts_deg:
-        b = np.deg2rad(tilt)
-        for e, half_e, half_edge in ((s, 0.5 * size[1], 0.5 * size[0]),
-                                     (-s, 0.5 * size[1], 0.5 * size[0]),
-                                     (long_, 0.5 * size[0], 0.5 * size[1]),
-                                     (-long_, 0.5 * size[0], 0.5 * size[1])):
-            if top_height < 0.02:
-                continue
-            yaw = float(np.arctan2(e[1], e[0]))
-            # Top-down with x = e (outward), turned about the TCP y: approach toward -e and
-            # down, closing axis from the top face to the side face.
-            R = topdown_R(yaw) @ rot_y(-b)
-            edge_dir = np.array([-e[1], e[0]])
-            for f in cfg.pinch_along:
-                if f != 0.0 and half_edge < 0.03:
-                    continue
-                corner = np.r_[np.asarray(centre, float) + half_e * e + f * (half_edge - 0.015)
-                               * edge_dir, top_z]
-                T = np.eye(4)
-                T[:3, :3] = R
-                T[:3, 3] = corner + cfg.pinch_depth * R[:, 2]
-                poses.append(T)
-                kinds.append("pinch")
-    return (np.asarray(poses) if poses else np.zeros((0, 4, 4))), kinds
+    # Top-down: yaw x position along the object x depth (all combinations, vectorised).
+    yaws = yaw0 + np.deg2rad(np.asarray(cfg.yaw_offsets_deg, float))
+    x = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # closing axes (Y, 2)
+    along = np.stack([-x[:, 1], x[:, 0]], axis=1)
+    half_along = 0.5 * (np.abs(along @ long_) * size[0] + np.abs(along @ s) * size[1])
+    fr = np.asarray(cfg.along_fractions, float)
+    keep_f = (fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)  # (Y, F)
+    depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
+    z = np.maximum(top_z - depth, table_z + 0.004)  # (D,)
+    yi, fi, di = np.nonzero(np.broadcast_to(keep_f[:, :, None],
+                                            (yaws.size, fr.size, depth.size)))
+    xy = c + (fr[fi] * np.maximum(0.0, half_along[yi] - 0.012))[:, None] * along[yi]
+    n_td = yi.size
+    T_td = np.zeros((n_td, 4, 4))
+    T_td[:, 3, 3] = 1.0
+    T_td[:, 0, 0], T_td[:, 1, 0] = x[yi, 0], x[yi, 1]  # x = closing axis
+    T_td[:, 0, 1], T_td[:, 1, 1] = x[yi, 1], -x[yi, 0]  # y = z cross x, z = down
+    T_td[:, 2, 2] = -1.0
+    T_td[:, :2, 3] = xy
+    T_td[:, 2, 3] = z[di]
+    poses, kinds = [T_td], ["topdown"] * n_td
+    if top_height >= 0.02 and cfg.pinch_tilts_deg:
+        sides = ((s, 0.5 * size[1], 0.5 * size[0]), (-s, 0.5 * size[1], 0.5 * size[0]),
+                 (long_, 0.5 * size[0], 0.5 * size[1]), (-long_, 0.5 * size[0], 0.5 * size[1]))
+        out = []
+        for tilt in cfg.pinch_tilts_deg:
+            Ry = rot_y(-np.deg2rad(tilt))
+            for e, half_e, half_edge in sides:
+                # Top-down with x = e (outward), turned about the TCP y: approach toward -e
+                # and down, closing axis from the top face to the side face.
+                R = topdown_R(float(np.arctan2(e[1], e[0]))) @ Ry
+                edge_dir = np.array([-e[1], e[0]])
+                for f in cfg.pinch_along:
+                    if f != 0.0 and half_edge < 0.03:
+                        continue
+                    corner = np.r_[c + half_e * e + f * (half_edge - 0.015) * edge_dir, top_z]
+                    T = np.eye(4)
+                    T[:3, :3] = R
+                    T[:3, 3] = corner + cfg.pinch_depth * R[:, 2]
+                    out.append(T)
+        if out:
+            poses.append(np.asarray(out))
+            kinds += ["pinch"] * len(out)
+    return np.concatenate(poses), kinds
 
 
 def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id: int,
@@ -514,27 +560,23 @@ def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id:
     poses, kinds = candidate_poses(np.asarray(info["rect_centre"]), np.asarray(info["short_axis"]),
                                    np.asarray(info["extent"]), float(info["object_height"]),
                                    float(info["table_z"]), float(info["paper_depth"]), cfg)
-    ev = evaluate(model, poses, None, quality, recentre=True)
-    Ts, ws, qs = list(ev.T_world_tcp), list(ev.width), list(ev.quality)
-    terms = [(float(a), float(g), float(b)) for a, g, b in zip(ev.antipodal, ev.grip,
-                                                                ev.balance)]
-    reasons = list(ev.reason)
+    widths = np.full(len(kinds), np.nan)
     if paper is not None:
-        evp = evaluate(model, paper.T_world_tcp[None], np.array([paper.width]), quality)
-        Ts.append(paper.T_world_tcp)
-        ws.append(paper.width)
-        qs.append(float(evp.quality[0]))
-        terms.append((float(evp.antipodal[0]), float(evp.grip[0]), float(evp.balance[0])))
-        reasons.append(evp.reason[0])
+        poses = np.concatenate([poses, paper.T_world_tcp[None]])
+        widths = np.r_[widths, paper.width]
         kinds = [*kinds, "paper"]
+    ev = evaluate(model, poses, widths, quality, recentre=True, max_checks=cfg.max_checks)
+    Ts, ws, qs = ev.T_world_tcp, ev.width, ev.quality
+    reasons = ev.reason
     order = np.argsort(-np.asarray(qs), kind="stable")
     out: list[Grasp] = []
     for i in order:
         if qs[i] <= 0.0 or len(out) >= cfg.keep:
             continue
         g = Grasp(Ts[i], float(ws[i]), float(qs[i]), object_id, "initial",
-                  {"candidate": kinds[i], "antipodal": round(terms[i][0], 4),
-                   "grip": round(terms[i][1], 4), "balance": round(terms[i][2], 4),
+                  {"candidate": kinds[i], "antipodal": round(float(ev.antipodal[i]), 4),
+                   "grip": round(float(ev.grip[i]), 4),
+                   "balance": round(float(ev.balance[i]), 4),
                    "object_height": info.get("object_height"), "extent": info.get("extent")})
         try:
             workspace.check(g.T_world_tcp, "grasp")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -140,22 +140,41 @@ def _plane_of(seg: Segmentation, frame: RGBDFrame, cfg: DetectionConfig) -> Plan
     return fit_table_plane(frame.depth, frame.intrinsics, cfg.segmenter.plane)
 
 
-def _frame_model(frame: RGBDFrame, seg: Segmentation, plane: Plane,
-                 cfg: DetectionConfig):
-    """The observed solid of the whole frame (every mask's points, world frame)."""
+def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
+            cfg: DetectionConfig) -> list[Detection]:
+    """The candidate search for every detection, on one model of the frame's observed solid
+    (every detection's points, so a neighbour blocks the fingers as the object itself does)."""
     T = frame.T_world_camera
-    pts = []
-    for i in range(len(seg)):
-        p = mask_points(frame, seg.masks[i], seg.boxes[i])
-        if p.shape[0]:
-            pts.append(p[:: max(1, p.shape[0] // 2000)])
     n_w, off_w = plane_to_world(plane, T)
     try:
         table = table_plane_world(n_w, off_w)
-    except InvalidInputError:
-        return None
-    p_cam = np.concatenate(pts) if pts else np.zeros((0, 3))
-    return build_model(p_cam @ T[:3, :3].T + T[:3, 3], table, None, cfg.quality)
+    except InvalidInputError as e:
+        return [replace(d, initial_grasp=None, candidates=(), rejection=str(e))
+                for d in detections]
+    p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 1500)] @ T[:3, :3].T
+               + T[:3, 3] for d in detections]
+    model = build_model(np.concatenate(p_world), table, None, cfg.quality)
+    out = []
+    for d, pw in zip(detections, p_world):
+        info = dict(d.info)
+        if pw.shape[0] < cfg.grasp.min_points or "paper_depth" not in info:
+            out.append(d)  # rejected before any measurement: the paper's reason stands
+            continue
+        centre = np.r_[pw[:, :2].mean(axis=0),
+                       float(info["table_z"]) + 0.5 * float(info["object_height"])]
+        paper = d.initial_grasp
+        found, why = search_grasps(model.with_centre(centre), info, paper, d.object_id,
+                                   cfg.search, cfg.quality, cfg.grasp.workspace,
+                                   cfg.grasp.pregrasp_distance)
+        if paper is not None:
+            info["paper_grasp"] = {"score": paper.score, "position": paper.position.tolist(),
+                                   "yaw": paper.yaw, "width": paper.width}
+        if d.rejection is not None:
+            info["paper_rejection"] = d.rejection
+        out.append(replace(d, initial_grasp=found[0] if found else None,
+                           rejection=None if found else why, info=info,
+                           candidates=tuple(found)))
+    return out
 
 
 def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
@@ -185,11 +204,6 @@ def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
         return DetectionResult([], timings, "no table plane found in the depth image")
     detections: list[Detection] = []
     t_kp = t_pose = 0.0
-    model = None
-    if cfg.candidates == "search":
-        ta = time.perf_counter()
-        model = _frame_model(frame, seg, plane, cfg)
-        t_pose += time.perf_counter() - ta
     for i in range(len(seg)):
         score = float(seg.scores[i])
         mask, box = seg.masks[i], seg.boxes[i]
@@ -204,30 +218,14 @@ def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
         points = mask_points(frame, mask, box)
         grasp, rejection, info = initial_grasp(frame, mask, box, kp, plane, oid, score, cfg.grasp,
                                                points)
-        cands: tuple[Grasp, ...] = () if grasp is None else (grasp,)
-        if model is not None and points.shape[0] >= cfg.grasp.min_points and (
-                grasp is not None or "paper_depth" in info):
-            T = frame.T_world_camera
-            p_world = points[:: max(1, points.shape[0] // 1500)] @ T[:3, :3].T + T[:3, 3]
-            centre = np.r_[p_world[:, :2].mean(axis=0),
-                           float(info["table_z"]) + 0.5 * float(info["object_height"])]
-            found, why = search_grasps(model.with_centre(centre), info, grasp, oid, cfg.search,
-                                       cfg.quality, cfg.grasp.workspace,
-                                       cfg.grasp.pregrasp_distance)
-            if grasp is not None:
-                info["paper_grasp"] = {"score": grasp.score,
-                                       "position": grasp.position.tolist(),
-                                       "yaw": grasp.yaw, "width": grasp.width}
-            if rejection is not None:
-                info["paper_rejection"] = rejection
-            cands = tuple(found)
-            grasp = found[0] if found else None
-            rejection = None if found else why
-        tc = time.perf_counter()
         t_kp += tb - ta
-        t_pose += tc - tb
+        t_pose += time.perf_counter() - tb
         detections.append(Detection(oid, mask, box, score, kp.uv, kp.conf, points, grasp,
-                                    rejection, info, cands))
+                                    rejection, info, () if grasp is None else (grasp,)))
+    if cfg.candidates == "search" and detections:
+        ta = time.perf_counter()
+        detections = _search(frame, detections, plane, cfg)
+        t_pose += time.perf_counter() - ta
     timings.update(keypoints=t_kp, pose=t_pose, total=time.perf_counter() - t0)
     reason = None
     if not detections:

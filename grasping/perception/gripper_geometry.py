@@ -43,12 +43,15 @@ class GripperGeometry:
         names: (B,) the parts (``left_pad``, ``right_pad``, then the others).
         pad_size: (3,) the full size of one pad in the TCP frame (x = thickness along the
             closing axis, y = width across it, z = length along the approach).
+        pad_friction: the pads' sliding friction coefficient (their geoms have the highest
+            priority, so theirs is the contact's).
     """
 
     widths: NDArray[np.float64]
     boxes: NDArray[np.float64]
     names: tuple[str, ...]
     pad_size: NDArray[np.float64]
+    pad_friction: float
 
     @property
     def max_width(self) -> float:
@@ -179,4 +182,6 @@ def gripper_geometry(num_angles: int = 24) -> GripperGeometry:
         widths.append(float(hi_pad[0, 0] - lo_pad[1, 0]))
     boxes = np.asarray(all_boxes)
     pad = boxes[0, 0]
-    return GripperGeometry(np.asarray(widths), boxes, tuple(names), pad[1] - pad[0])
+    friction = defaults.get("pad", {}).get("friction", "1.0").split()[0]
+    return GripperGeometry(np.asarray(widths), boxes, tuple(names), pad[1] - pad[0],
+                           float(friction))
