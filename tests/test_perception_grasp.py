@@ -108,13 +108,20 @@ def test_object_at_the_image_border() -> None:
 
 
 def test_camera_pose_moves_the_grasps_with_it() -> None:
-    # The same frame with T_world_camera turned 90 deg about z and shifted: grasps follow.
+    # The same frame with T_world_camera turned 90 deg about z and shifted: the paper's grasps
+    # follow exactly; the searched ones (on a world-aligned 4 mm height field) keep their
+    # qualities to within the field's resolution.
     sc = make_scene(3, 4, noise_std=0.002)
     T_shift = make_T(rot_z(np.pi / 2), [0.4, 0.05, 0.0])
     f2 = RGBDFrame(sc.frame.rgb, sc.frame.depth, sc.frame.intrinsics,
                    T_shift @ sc.frame.T_world_camera)
-    g1 = sorted(detect(sc.frame).grasps, key=lambda g: g.object_id)
-    g2 = sorted(detect(f2).grasps, key=lambda g: g.object_id)
+    q1 = sorted((g.object_id, g.score) for g in detect(sc.frame).grasps)
+    q2 = sorted((g.object_id, g.score) for g in detect(f2).grasps)
+    assert [i for i, _ in q1] == [i for i, _ in q2] and q1
+    np.testing.assert_allclose([q for _, q in q1], [q for _, q in q2], atol=0.08)
+    paper = DetectionConfig(candidates="paper")
+    g1 = sorted(detect(sc.frame, config=paper).grasps, key=lambda g: g.object_id)
+    g2 = sorted(detect(f2, config=paper).grasps, key=lambda g: g.object_id)
     assert len(g1) == len(g2) > 0
     for a, b in zip(g1, g2):
         np.testing.assert_allclose(T_shift[:3, :3] @ a.position + T_shift[:3, 3], b.position,

@@ -5,6 +5,7 @@ The default :class:`GeometricSegmenter` needs no weights; :class:`FastSAMSegment
 choice) runs when pointed at FastSAM weights on disk.
 """
 
+from grasping.perception.candidates import CandidateConfig as CandidateConfig
 from grasping.perception.detect import Detection as Detection
 from grasping.perception.detect import DetectionConfig as DetectionConfig
 from grasping.perception.detect import DetectionResult as DetectionResult
@@ -19,12 +20,14 @@ from grasping.perception.keypoints import compute_keypoints as compute_keypoints
 from grasping.perception.keypoints import keypoint_confidences as keypoint_confidences
 from grasping.perception.plane import Plane as Plane
 from grasping.perception.plane import fit_table_plane as fit_table_plane
+from grasping.perception.quality import QualityConfig as QualityConfig
+from grasping.perception.quality import grasp_quality as grasp_quality
 from grasping.perception.segmentation import Segmentation as Segmentation
 from grasping.perception.segmentation import Segmenter as Segmenter
 
 __all__ = [
-    "Detection", "DetectionConfig", "DetectionResult", "FastSAMConfig", "FastSAMSegmenter",
+    "CandidateConfig", "Detection", "DetectionConfig", "DetectionResult", "FastSAMConfig", "FastSAMSegmenter",
     "GeometricSegmenter", "GeometricSegmenterConfig", "InitialGraspConfig", "KeyPoints", "Plane",
-    "Segmentation", "Segmenter", "compute_keypoints", "detect", "fit_table_plane",
-    "keypoint_confidences",
+    "QualityConfig", "Segmentation", "Segmenter", "compute_keypoints", "detect",
+    "fit_table_plane", "grasp_quality", "keypoint_confidences",
 ]

@@ -12,13 +12,7 @@ from numpy.typing import NDArray
 from grasping.errors import InvalidInputError
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
-from grasping.perception.candidates import (
-    CandidateConfig,
-    QualityConfig,
-    build_model,
-    search_grasps,
-    table_plane_world,
-)
+from grasping.perception.candidates import CandidateConfig, search_grasps
 from grasping.perception.geometric import GeometricSegmenter, GeometricSegmenterConfig
 from grasping.perception.initial_grasp import (
     InitialGraspConfig,
@@ -29,6 +23,7 @@ from grasping.perception.initial_grasp import (
 )
 from grasping.perception.keypoints import compute_keypoints
 from grasping.perception.plane import Plane, fit_table_plane
+from grasping.perception.quality import QualityConfig, build_model, table_plane_world
 from grasping.perception.segmentation import Segmentation, Segmenter
 
 
@@ -171,6 +166,8 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
                                    "yaw": paper.yaw, "width": paper.width}
         if d.rejection is not None:
             info["paper_rejection"] = d.rejection
+        if not found and d.rejection is not None:
+            why = f"{d.rejection}; searched: {why}"
         out.append(replace(d, initial_grasp=found[0] if found else None,
                            rejection=None if found else why, info=info,
                            candidates=tuple(found)))

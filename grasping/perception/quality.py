@@ -1,0 +1,430 @@
+"""The one grasp quality in [0, 1], from the observed cloud alone (no labels, no learning).
+
+The scene model (:class:`CloudModel`) is built from the observed points alone: a height field
+over the table (4 mm cells, world x/y, heights above the fitted table plane), each cell as high
+as the highest point seen in it, and the space under an observed surface taken as solid down to
+the table (the camera looks from above: what it cannot see under a top surface is the object).
+Normals come from the same height field (its gradient): an observed top surface has its own
+normal, a wall that the camera cannot see gets a horizontal one. ``normals`` given with the
+points (e.g. estimated on the depth image) replace the height-field normals of the cells they
+fall in where the field is not a wall.
+
+A grasp (``T_world_tcp``: z = approach, x = closing axis, width = opening) is checked with the
+gripper's real geometry (:mod:`grasping.perception.gripper_geometry`, from the MJCF):
+
+1. *collision*: no sample of the pads, fingers, knuckles, palm or camera housing, at the
+   opening and at the width the pads close to, lies inside the solid or within
+   ``table_clearance`` of the table plane (the pads also back along the approach by ``sweep``);
+2. *points between the pads*: rays across the closing axis through the pads' faces must meet
+   the solid (at least ``min_rays`` of them), and the solid between them must fit the opening;
+3. *quality* = antipodality x grip x balance, each in [0, 1]:
+
+   - antipodality: per ray, each end's contact normal against the closing axis, scored 0
+     outside the friction cone (``friction_deg``) and 0.5..1 inside (1 = the normal along the
+     axis); the rays' mean of the worse of the two ends;
+   - grip: 0.5 + 0.5 x the share of rays that meet the solid (how much of the pads' faces
+     presses on the object);
+   - balance: 0.5 + 0.5 x exp(-d^2 / 2 sigma^2), d = the lever of the object's centre about the
+     closing axis under gravity (a long tool held at one end turns out of the fingers).
+
+A colliding grasp, or one with nothing between its pads, has quality 0. The same function
+scores the paper's initial grasp, the searched candidates and the demonstration-derived grasps
+(:func:`grasp_quality`), so their scores mean the same thing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.errors import InvalidInputError
+from grasping.perception.gripper_geometry import GripperGeometry, gripper_geometry
+from robots.xarm6 import constants as C
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class QualityConfig:
+    """Settings of the grasp check (metres, degrees).
+
+    Attributes:
+        cell: height-field cell size.
+        margin: how far around the points the height field reaches.
+        surface_tol: a gripper sample this far under an observed surface still counts as free
+            (depth noise).
+        table_clearance: gripper samples must stay this far above the table plane.
+        sweep: the pads and fingers are also checked this far back along the approach.
+        width_margin: opening beyond the solid between the pads (split on both sides).
+        max_width: the stroke.
+        min_rays: least number of rays between the pads that must meet the solid.
+        friction_deg: half-angle of the friction cone; None = the pads' friction from the MJCF
+            (mu = 1.2: 50 deg).
+        balance_sigma: the lever (m) at which the balance term has fallen to 0.5 + 0.5 e^-0.5.
+    """
+
+    cell: float = 0.004
+    margin: float = 0.12
+    surface_tol: float = 0.003
+    table_clearance: float = 0.002
+    sweep: float = 0.03
+    width_margin: float = 0.02
+    max_width: float = C.GRIPPER_STROKE
+    min_rays: int = 2
+    friction_deg: float | None = None
+    balance_sigma: float = 0.05
+
+
+@dataclass(frozen=True)
+class CloudModel:
+    """The observed solid: a height field above the table plane, world x/y.
+
+    Attributes:
+        height: (NY, NX) float32 height above the table of the solid (0 = table).
+        normals: (NY, NX, 3) float32 unit normals of the top surfaces (world).
+        wall_normals: (NY, NX, 3) float32 unit horizontal normals of the walls under them.
+        origin: (2,) world x, y of cell (0, 0)'s corner.
+        cell: cell size (m).
+        plane: (4,) the table plane in the world: height(p) = plane[:3] . p + plane[3].
+        centre: (3,) the object's centre (world), for the balance term; NaN = unknown.
+    """
+
+    height: NDArray[np.float32]
+    normals: NDArray[np.float32]
+    wall_normals: NDArray[np.float32]
+    origin: Array
+    cell: float
+    plane: Array
+    centre: Array
+
+    def lookup(self, p: Array) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
+        """Cells (iy, ix) of world points (..., 3) and whether they fall inside the field."""
+        fx = (p[..., 0] - self.origin[0]) / self.cell
+        fy = (p[..., 1] - self.origin[1]) / self.cell
+        ny, nx = self.height.shape
+        inside = (fx >= 0) & (fx < nx) & (fy >= 0) & (fy < ny)
+        ix = np.clip(fx.astype(np.intp), 0, nx - 1)
+        iy = np.clip(fy.astype(np.intp), 0, ny - 1)
+        return iy, ix, inside
+
+    def heights(self, p: Array) -> Array:
+        """Heights (...,) of world points above the table plane."""
+        return p @ self.plane[:3] + self.plane[3]
+
+    def with_centre(self, centre: Array) -> CloudModel:
+        return CloudModel(self.height, self.normals, self.wall_normals, self.origin, self.cell,
+                          self.plane, np.asarray(centre, np.float64))
+
+
+def table_plane_world(normal: Array, offset: float) -> Array:
+    """(4,) a world-frame plane (unit normal up, offset) as the models here take it."""
+    n = np.asarray(normal, np.float64).reshape(3)
+    nn = float(np.linalg.norm(n))
+    if nn < 1e-9 or n[2] / nn < 0.5:
+        raise InvalidInputError(f"table plane normal {n.tolist()} is not horizontal enough "
+                                f"(check T_world_camera)")
+    return np.r_[n / nn, offset / nn]
+
+
+def build_model(points_world: Array, table_plane: Array, normals: Array | None = None,
+                config: QualityConfig | None = None, centre: Array | None = None,
+                bounds: tuple[Array, Array] | None = None) -> CloudModel:
+    """The solid seen in ``points_world`` (N, 3) above ``table_plane`` (4,).
+
+    Args:
+        points_world: (N, 3) observed points (world); points on or under the table are ignored.
+        table_plane: (4,) ``n . p + d`` = height above the table (see :func:`table_plane_world`).
+        normals: (N, 3) optional unit normals of the points (world).
+        config: settings.
+        centre: (3,) the object's centre for the balance term (default: the points' mean).
+        bounds: optional (lo (2,), hi (2,)) world x/y the field must cover.
+    """
+    cfg = config or QualityConfig()
+    p = np.asarray(points_world, np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(p)):
+        raise InvalidInputError("points_world contains NaN or inf")
+    plane = np.asarray(table_plane, np.float64).reshape(4)
+    h = p @ plane[:3] + plane[3]
+    keep = h > 0.0
+    p, h = p[keep], h[keep]
+    if bounds is None:
+        lo = (p[:, :2].min(axis=0) if p.size else np.zeros(2)) - cfg.margin
+        hi = (p[:, :2].max(axis=0) if p.size else np.zeros(2)) + cfg.margin
+    else:
+        lo = np.asarray(bounds[0], float) - cfg.margin
+        hi = np.asarray(bounds[1], float) + cfg.margin
+    nx = max(2, int(np.ceil((hi[0] - lo[0]) / cfg.cell)))
+    ny = max(2, int(np.ceil((hi[1] - lo[1]) / cfg.cell)))
+    ix = np.clip(((p[:, 0] - lo[0]) / cfg.cell).astype(np.intp), 0, nx - 1)
+    iy = np.clip(((p[:, 1] - lo[1]) / cfg.cell).astype(np.intp), 0, ny - 1)
+    flat = iy * nx + ix
+    grid = np.zeros(ny * nx, np.float32)
+    # Highest point per cell: sort by height, later (higher) writes win in a fancy assignment
+    # of unique indices taken from the sorted order's last occurrence.
+    order = np.argsort(h, kind="stable")
+    f_sorted = flat[order]
+    rev_unique, rev_idx = np.unique(f_sorted[::-1], return_index=True)
+    grid[rev_unique] = h[order][::-1][rev_idx]
+    height = grid.reshape(ny, nx)
+    # Close one-cell gaps between the samples of one surface (no growth outward).
+    height = cv2.morphologyEx(height, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    # Top surfaces: normals from the minmod of the one-sided slopes (an edge does not tilt the
+    # top next to it). Walls: the horizontal direction of the smoothed field's slope (it then
+    # follows the object's outline rather than the grid's staircase).
+    def minmod(a: NDArray, b: NDArray) -> NDArray:
+        return np.where(a * b > 0, np.where(np.abs(a) < np.abs(b), a, b), 0.0)
+
+    hp = np.pad(height, 1, mode="edge")
+    gx = minmod(hp[1:-1, 2:] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[1:-1, :-2]) / cfg.cell
+    gy = minmod(hp[2:, 1:-1] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[:-2, 1:-1]) / cfg.cell
+    nrm = np.stack([-gx, -gy, np.ones_like(height)], axis=-1)
+    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    sy, sx = np.gradient(cv2.GaussianBlur(height, (7, 7), 1.5), cfg.cell)
+    wall = np.stack([-sx, -sy, np.zeros_like(height)], axis=-1)
+    wall /= np.maximum(np.linalg.norm(wall, axis=-1, keepdims=True), 1e-9)
+    if normals is not None:
+        nv = np.asarray(normals, np.float64).reshape(-1, 3)[keep]
+        if nv.shape[0] == flat.shape[0]:
+            acc = np.zeros((ny * nx, 3))
+            np.add.at(acc, flat, nv)
+            norm = np.linalg.norm(acc, axis=1)
+            use = norm > 1e-9
+            flat_n = nrm.reshape(-1, 3)
+            flat_n[use] = (acc[use] / norm[use, None]).astype(np.float32)
+    c = (np.r_[p.mean(axis=0)] if p.size else np.full(3, np.nan)) if centre is None else centre
+    return CloudModel(height.astype(np.float32), nrm.astype(np.float32),
+                      wall.astype(np.float32), lo, cfg.cell, plane, np.asarray(c, np.float64))
+
+
+@lru_cache(maxsize=4)
+def _part_samples(spacing_pad: float = 0.01, spacing_small: float = 0.014,
+                  spacing_large: float = 0.025,
+                  ) -> tuple[Array, NDArray[np.intp], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Sample points of the gripper's parts: unit-cube coordinates (P, 3) in their part's box,
+    the part of each (P,), whether it is a pad (P,) and whether it moves with the opening (P,)
+    (finer samples for the pads, fingers and knuckles than for the palm and camera)."""
+    geo = gripper_geometry()
+    size = geo.boxes[0, :, 1] - geo.boxes[0, :, 0]
+    us, parts, pads, moving = [], [], [], []
+    for b, name in enumerate(geo.names):
+        big = "base" in name or "camera" in name
+        sp = spacing_large if big else (spacing_pad if b < 2 else spacing_small)
+        axes = [np.linspace(0.0, 1.0, max(2, int(np.ceil(s / sp)) + 1)) for s in size[b]]
+        g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        us.append(g)
+        parts.append(np.full(g.shape[0], b, np.intp))
+        pads.append(np.full(g.shape[0], b < 2))
+        moving.append(np.full(g.shape[0], not big))
+    return (np.concatenate(us), np.concatenate(parts), np.concatenate(pads),
+            np.concatenate(moving))
+
+
+def _boxes_at(geo: GripperGeometry, widths: Array) -> Array:
+    """(C, B, 2, 3) the parts' boxes at each of the openings (C,) (linear in the opening)."""
+    w = np.clip(np.asarray(widths, np.float64), geo.widths[-1], geo.widths[0])
+    rev = geo.widths[::-1]
+    i = np.clip(np.searchsorted(rev, w), 1, rev.size - 1)
+    w0, w1 = rev[i - 1], rev[i]
+    f = np.where(w1 > w0, (w - w0) / np.maximum(w1 - w0, 1e-12), 0.0)
+    boxes = geo.boxes[::-1]
+    return ((1.0 - f)[:, None, None, None] * boxes[i - 1]
+            + f[:, None, None, None] * boxes[i])
+
+
+def _ray_grid(geo: GripperGeometry, cfg: QualityConfig) -> tuple[Array, Array]:
+    """Ray origins (y, z) in the TCP frame through the pads' faces, and x samples across."""
+    half_y = 0.5 * geo.pad_size[1]
+    ys = np.array([-0.6 * half_y, 0.0, 0.6 * half_y])
+    zs = np.array([-0.030, -0.018, -0.006])
+    yz = np.stack(np.meshgrid(ys, zs, indexing="ij"), axis=-1).reshape(-1, 2)
+    half = 0.5 * min(cfg.max_width, geo.max_width)
+    xs = np.arange(-half, half + 1e-9, 0.003)
+    return yz, xs
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Checked grasps (C candidates).
+
+    Attributes:
+        quality: (C,) in [0, 1] (0 = rejected).
+        T_world_tcp: (C, 4, 4) the poses, centred between the solid's ends along the closing
+            axis when ``recentre`` was asked.
+        width: (C,) the openings.
+        reason: (C,) why a candidate was rejected ("" when it was not).
+        antipodal, grip, balance: (C,) the terms of the quality.
+    """
+
+    quality: Array
+    T_world_tcp: Array
+    width: Array
+    reason: tuple[str, ...]
+    antipodal: Array
+    grip: Array
+    balance: Array
+
+
+def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
+             config: QualityConfig | None = None, recentre: bool = False,
+             max_checks: int | None = None) -> Evaluation:
+    """Check a batch of grasps against the observed solid (see the module docstring).
+
+    Args:
+        model: the observed solid.
+        T_world_tcp: (C, 4, 4) TCP poses (z = approach, x = closing axis).
+        width: (C,) openings; None or NaN entries = decided here: the solid's extent between
+            the pads + ``width_margin``.
+        config: settings.
+        recentre: move each pose whose width is decided here along its closing axis to the
+            middle of the solid between the pads.
+        max_checks: check collisions only for this many candidates, those of highest quality
+            before the check (the rest get quality 0, "not checked"); None = all.
+    """
+    cfg = config or QualityConfig()
+    T = np.asarray(T_world_tcp, np.float64).reshape(-1, 4, 4).copy()
+    n = T.shape[0]
+    geo = gripper_geometry()
+    R, t = T[:, :3, :3], T[:, :3, 3]
+    reason = np.full(n, "", dtype=object)
+    # Rays across the closing axis through the pads' faces.
+    yz, xs = _ray_grid(geo, cfg)
+    loc = np.zeros((yz.shape[0], xs.size, 3))
+    loc[..., 0] = xs[None, :]
+    loc[..., 1] = yz[:, 0, None]
+    loc[..., 2] = yz[:, 1, None]
+    pw = (np.matmul(loc.reshape(1, -1, 3), np.transpose(R, (0, 2, 1))).reshape(
+        n, *loc.shape) + t[:, None, None, :])  # (C, Ry, X, 3)
+    iy, ix, inside = model.lookup(pw)
+    hq = model.heights(pw)
+    occ = inside & (hq < model.height[iy, ix] - cfg.surface_tol) & (hq > 0.0)
+    occ |= hq <= 0.0  # under the table: the pads would meet the table (rejected below)
+    any_occ = occ.any(axis=2)  # (C, Ry)
+    first = np.where(any_occ, occ.argmax(axis=2), -1)
+    last = np.where(any_occ, xs.size - 1 - occ[:, :, ::-1].argmax(axis=2), -1)
+    x_lo = np.where(any_occ, xs[np.maximum(first, 0)], np.inf).min(axis=1)
+    x_hi = np.where(any_occ, xs[np.maximum(last, 0)], -np.inf).max(axis=1)
+    n_rays = any_occ.sum(axis=1)
+    few = n_rays < cfg.min_rays
+    x_lo, x_hi = np.where(few, 0.0, x_lo), np.where(few, 0.0, x_hi)
+    reason[few] = "nothing between the pads"
+    at_edge = any_occ & ((first == 0) | (last == xs.size - 1))
+    wide = ~few & at_edge.any(axis=1)
+    reason[wide & (reason == "")] = "solid between the pads wider than the stroke"
+    contact = x_hi - x_lo
+    w_in = np.full(n, np.nan) if width is None else np.asarray(width, np.float64).reshape(n)
+    auto = ~np.isfinite(w_in)
+    too = auto & (contact + 0.003 + 0.5 * cfg.width_margin > cfg.max_width)
+    reason[too & (reason == "")] = "solid between the pads wider than the stroke"
+    w = np.where(auto, np.minimum(contact + 0.003 + cfg.width_margin, cfg.max_width), w_in)
+    if recentre:
+        shift = np.where(auto, 0.5 * (x_lo + x_hi), 0.0)
+        t = t + R[:, :, 0] * shift[:, None]
+        T[:, :3, 3] = t
+    # Antipodality from the contact normals at both ends of every ray.
+    cidx = np.arange(n)[:, None]
+    ridx = np.arange(yz.shape[0])[None, :]
+    fi, la = np.maximum(first, 0), np.maximum(last, 0)
+    n_lo = _contact_normals(model, iy, ix, hq, cidx, ridx, fi, np.maximum(fi - 1, 0))
+    n_hi = _contact_normals(model, iy, ix, hq, cidx, ridx, la, np.minimum(la + 1, xs.size - 1))
+    xa = R[:, :, 0][:, None, :]
+    c_hi = np.sum(n_hi * xa, axis=-1)   # the +x end's normal should point along +x
+    c_lo = -np.sum(n_lo * xa, axis=-1)  # the -x end's along -x
+    cone = (np.cos(np.arctan(geo.pad_friction)) if cfg.friction_deg is None
+            else np.cos(np.deg2rad(cfg.friction_deg)))
+
+    def cone_score(c: Array) -> Array:
+        return np.where(c >= cone, 0.5 + 0.5 * (c - cone) / (1.0 - cone), 0.0)
+
+    per_ray = np.minimum(cone_score(c_hi), cone_score(c_lo)) * any_occ
+    antipodal = per_ray.sum(axis=1) / np.maximum(n_rays, 1)
+    grip = 0.5 + 0.5 * n_rays / yz.shape[0]
+    # Balance: lever of the object's centre about the closing axis under gravity.
+    if np.all(np.isfinite(model.centre)):
+        r = model.centre[None, :] - t
+        up = model.plane[:3]
+        lever = np.abs(np.einsum("ci,ci->c", r, np.cross(up[None, :], R[:, :, 0])))
+        balance = 0.5 + 0.5 * np.exp(-0.5 * (lever / cfg.balance_sigma) ** 2)
+    else:
+        balance = np.ones(n)
+    # Collision of the gripper's parts at the opening and at the contact width.
+    w_contact = np.clip(contact + 0.5 * cfg.width_margin, geo.widths[-1], w)
+    q = np.where(reason == "", np.clip(antipodal * grip * balance, 0.0, 1.0), 0.0)
+    todo = np.flatnonzero(q > 0.0)
+    if max_checks is not None and todo.size > max_checks:
+        todo = todo[np.argsort(-q[todo], kind="stable")]
+        reason[todo[max_checks:]] = "not checked (ranked below the checked candidates)"
+        q[todo[max_checks:]] = 0.0
+        todo = todo[:max_checks]
+    hit = np.zeros(n, bool)
+    hit[todo] = _collides(model, R[todo], t[todo], w[todo], w_contact[todo], geo, cfg)
+    reason[hit] = "the gripper would pass through the observed points or the table"
+    q[hit] = 0.0
+    return Evaluation(q, T, w, tuple(str(x) for x in reason), antipodal, grip, balance)
+
+
+def _contact_normals(model: CloudModel, iy: NDArray, ix: NDArray, hq: Array, ci: NDArray,
+                     ri: NDArray, k: NDArray, k_out: NDArray) -> NDArray:
+    """(C, Ry, 3) the normal where each ray meets the solid (sample ``k``), from the sample
+    just outside (``k_out``): entered through a wall (the column outside is lower than the
+    contact) the wall's horizontal normal, else the top surface's."""
+    cy, cx = iy[ci, ri, k], ix[ci, ri, k]
+    h_out = model.height[iy[ci, ri, k_out], ix[ci, ri, k_out]]
+    through_wall = (h_out < hq[ci, ri, k] - 0.003)[..., None]
+    return np.where(through_wall, model.wall_normals[cy, cx], model.normals[cy, cx])
+
+
+def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: Array,
+              geo: GripperGeometry, cfg: QualityConfig) -> NDArray[np.bool_]:
+    """(C,) whether any gripper part at the opening (or, for the fingers and knuckles, at the
+    contact width) lies inside the solid or too near the table."""
+    u, part, pad, moving = _part_samples()
+    hit = np.zeros(R.shape[0], bool)
+    if R.shape[0] == 0:
+        return hit
+    Rt = np.transpose(R, (0, 2, 1))
+    for widths, sel in ((w_open, None), (w_contact, moving & ~pad)):
+        boxes = _boxes_at(geo, widths)
+        lo, size = boxes[:, :, 0].copy(), boxes[:, :, 1] - boxes[:, :, 0]
+        if sel is None:  # every part; the pads also back along the approach
+            lo[:, :2, 2] -= cfg.sweep
+            size[:, :2, 2] += cfg.sweep
+            pi, us = part, u
+        else:
+            pi, us = part[sel], u[sel]
+        loc = lo[:, pi] + us[None] * size[:, pi]  # (C, P, 3)
+        pw = np.matmul(loc, Rt)
+        pw += t[:, None, :]
+        hq = pw @ model.plane[:3]
+        hq += model.plane[3]
+        iy, ix, inside = model.lookup(pw)
+        bad = (hq < cfg.table_clearance) | (
+            inside & (hq < model.height[iy, ix] - cfg.surface_tol))
+        hit |= bad.any(axis=1)
+    return hit
+
+
+def grasp_quality(points_world: Array, normals: Array | None, T_world_tcp: Array,
+                  width: float, table_plane: Array,
+                  config: QualityConfig | None = None) -> float:
+    """The quality in [0, 1] of one grasp on an observed cloud (see the module docstring).
+
+    Args:
+        points_world: (N, 3) the observed points around the grasp (the object's, and its
+            neighbours' where they matter), world frame.
+        normals: (N, 3) their unit normals (world), or None (from the height field).
+        T_world_tcp: (4, 4) the grasp pose (z = approach, x = closing axis).
+        width: the opening (m).
+        table_plane: (4,) the table plane in the world (``n . p + d`` = height above it).
+        config: settings.
+
+    Returns:
+        0 when the gripper would collide or nothing lies between the pads, else the product of
+        antipodality, grip and balance.
+    """
+    model = build_model(points_world, table_plane, normals, config)
+    ev = evaluate(model, np.asarray(T_world_tcp, np.float64)[None], np.array([width]), config)
+    return float(ev.quality[0])
