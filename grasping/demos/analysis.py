@@ -49,6 +49,7 @@ from grasping.demos.transfer import size_mismatch
 from grasping.errors import InvalidInputError
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
+from grasping.perception.quality import learned_grasp_score
 from grasping.planning.clearance import clears_table
 from grasping.transforms import inv_T
 from robots.xarm6 import constants as C
@@ -294,7 +295,11 @@ def adjust(view: ObjectView, matches: dict[str, LabelMatch], config: AnalysisCon
             return Adjustment(view.object_id, g, W, "initial", best.label, best.similarity, log)
     info["rule"] = rule
     info["size_ratio"] = shape.radius / demo.planar.shape.radius
-    g = Grasp(T_final, demo.grasp_width, float(np.clip(best.similarity, 0.0, 1.0)),
-              view.object_id, rule, info)
+    # One score scale (grasping.perception.quality): the grasp's geometric quality on this
+    # object's cloud plus a bonus for the similarity, so a learned grasp that applies ranks
+    # above initial grasps of the same quality.
+    score, info["geometric_quality"] = learned_grasp_score(
+        view.points_world, T_final, demo.grasp_width, best.similarity, cfg.t_r, cfg.table_z)
+    g = Grasp(T_final, demo.grasp_width, score, view.object_id, rule, info)
     W = shaped_waypoints(view.T_world_tcp_start, T_final, demo.waypoints)
     return Adjustment(view.object_id, g, W, rule, best.label, best.similarity, log)

@@ -341,6 +341,7 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
 
     per_ray = np.minimum(cone_score(c_hi), cone_score(c_lo)) * any_occ
     antipodal = per_ray.sum(axis=1) / np.maximum(n_rays, 1)
+    reason[(antipodal <= 0.0) & (reason == "")] = "contact normals outside the friction cone"
     grip = 0.5 + 0.5 * n_rays / yz.shape[0]
     # Balance: lever of the object's centre about the closing axis under gravity.
     if np.all(np.isfinite(model.centre)):
@@ -428,3 +429,38 @@ def grasp_quality(points_world: Array, normals: Array | None, T_world_tcp: Array
     model = build_model(points_world, table_plane, normals, config)
     ev = evaluate(model, np.asarray(T_world_tcp, np.float64)[None], np.array([width]), config)
     return float(ev.quality[0])
+
+
+def learned_grasp_score(points_world: Array, T_world_tcp: Array, width: float,
+                        similarity: float, t_r: float, table_z: float = C.TABLE_Z,
+                        normals: Array | None = None,
+                        config: QualityConfig | None = None) -> tuple[float, float]:
+    """The score of a demonstration-derived grasp (pseudo, demonstrated, orientation-only) on
+    the scale of the initial grasps: its geometric quality plus a bonus for the similarity.
+
+    ``bonus = 0.25 + 0.5 * (i_s - t_r) / (1 - t_r)`` (0.25 at the rotation threshold, 0.75 at
+    i_s = 1), ``score = min(1, quality + bonus)``, so a learned grasp that applies ranks above
+    an initial grasp of the same geometric quality. When the check rejects the learned grasp
+    (quality 0: the fingers would meet the observed points or the table) the score is
+    ``bonus / 2``: the demonstration's evidence keeps it in the list, below the checked grasps
+    of comparable objects.
+
+    Args:
+        points_world: (N, 3) the object's cloud (world).
+        T_world_tcp: (4, 4) the grasp.
+        width: its opening (m).
+        similarity: the similarity index i_s of the demonstration that produced it.
+        t_r: the rotation threshold (the least i_s that lets a demonstration apply).
+        table_z: the table's height in the world (a horizontal table).
+        normals: optional (N, 3) normals of the points.
+        config: the check's settings.
+
+    Returns:
+        ``(score, quality)``, both in [0, 1].
+    """
+    q = grasp_quality(points_world, normals, T_world_tcp, width,
+                      np.array([0.0, 0.0, 1.0, -table_z]), config)
+    span = max(1e-6, 1.0 - t_r)
+    bonus = 0.25 + 0.5 * float(np.clip((similarity - t_r) / span, 0.0, 1.0))
+    score = min(1.0, q + bonus) if q > 0.0 else 0.5 * bonus
+    return float(np.clip(score, 0.0, 1.0)), q

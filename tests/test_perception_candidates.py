@@ -1,0 +1,200 @@
+"""Label-free grasp candidates and the one grasp quality: the gripper's geometry from the MJCF,
+collision with the observed points and the table, points between the pads, antipodality, the
+paper flag, and the edge pinch of a box wider than the stroke (no ground truth but the scene's
+own boxes, used only to check)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grasping.perception import DetectionConfig, GeometricSegmenter, detect, grasp_quality
+from grasping.perception.gripper_geometry import gripper_geometry
+from grasping.perception.initial_grasp import initial_grasp, mask_points
+from grasping.perception.keypoints import compute_keypoints
+from grasping.perception.quality import build_model, evaluate, learned_grasp_score
+from grasping.perception.synthetic import make_scene
+from grasping.transforms import inv_T, make_T, rot_y, topdown_R
+from robots.xarm6 import constants as C
+
+TABLE = np.array([0.0, 0.0, 1.0, 0.0])
+
+
+def box_top_cloud(half_x: float, half_y: float, height: float, yaw: float = 0.0,
+                  centre: tuple[float, float] = (0.4, 0.0), spacing: float = 0.003,
+                  seed: int = 0) -> np.ndarray:
+    """The top face of a box as a camera above would see it, (N, 3) world."""
+    rng = np.random.default_rng(seed)
+    xs = np.arange(-half_x, half_x + 1e-9, spacing)
+    ys = np.arange(-half_y, half_y + 1e-9, spacing)
+    g = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    c, s = np.cos(yaw), np.sin(yaw)
+    xy = g @ np.array([[c, s], [-s, c]]) + np.asarray(centre)
+    z = height + rng.normal(0.0, 0.0005, len(xy))
+    return np.c_[xy, z]
+
+
+def topdown(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
+    return make_T(topdown_R(yaw), [x, y, z])
+
+
+def test_gripper_geometry_comes_from_the_model() -> None:
+    geo = gripper_geometry()
+    # Fully open the pads' inner faces are a little beyond the 85 mm stroke; closed, touching.
+    assert C.GRIPPER_STROKE < geo.max_width < C.GRIPPER_STROKE + 0.006
+    assert geo.widths[-1] < 0.003 and np.all(np.diff(geo.widths) < 0)
+    np.testing.assert_allclose(geo.pad_size, [0.014, 0.029, 0.040], atol=1e-4)
+    assert geo.pad_friction == pytest.approx(1.2)
+    # Closing, the linkage lowers the pads to just below the TCP (the fingertips).
+    assert geo.boxes_at(0.0)[0, 1, 2] == pytest.approx(0.0025, abs=0.001)
+    assert geo.boxes_at(geo.max_width)[0, 1, 2] < -0.005
+    # The palm stands well behind the pads.
+    palm = geo.boxes_at(0.05)[geo.names.index("xarm_gripper_base_link_1")]
+    assert palm[1, 2] < -0.06
+
+
+def test_a_good_topdown_grasp_scores_high_and_in_the_unit_interval() -> None:
+    cloud = box_top_cloud(0.05, 0.02, 0.06)
+    q = grasp_quality(cloud, None, topdown(0.4, 0.0, 0.03, yaw=np.pi / 2), 0.06, TABLE)
+    assert 0.8 < q <= 1.0
+
+
+def test_quality_is_always_in_the_unit_interval() -> None:
+    rng = np.random.default_rng(1)
+    cloud = np.concatenate([box_top_cloud(0.05, 0.02, 0.06),
+                            box_top_cloud(0.03, 0.03, 0.03, centre=(0.47, 0.05))])
+    model = build_model(cloud, TABLE)
+    Ts = []
+    for _ in range(300):
+        R = topdown_R(rng.uniform(-np.pi, np.pi)) @ rot_y(rng.uniform(-1.2, 1.2))
+        Ts.append(make_T(R, [0.4 + rng.normal(0, 0.04), rng.normal(0, 0.04),
+                             rng.uniform(-0.01, 0.08)]))
+    ev = evaluate(model, np.asarray(Ts), rng.uniform(0.0, 0.085, 300))
+    assert np.all((ev.quality >= 0.0) & (ev.quality <= 1.0))
+    assert np.all((ev.quality > 0) == (np.asarray(ev.reason) == ""))
+    assert (ev.quality > 0).any() and (ev.quality == 0).any()
+
+
+def test_a_grasp_through_the_table_is_rejected() -> None:
+    cloud = box_top_cloud(0.05, 0.02, 0.06)
+    model = build_model(cloud, TABLE)
+    ok = evaluate(model, topdown(0.4, 0.0, 0.03, np.pi / 2)[None], np.array([0.06]))
+    low = evaluate(model, topdown(0.4, 0.0, -0.005, np.pi / 2)[None], np.array([0.06]))
+    assert ok.quality[0] > 0.5
+    assert low.quality[0] == 0.0 and "table" in low.reason[0]
+
+
+def test_a_grasp_through_the_points_is_rejected() -> None:
+    cloud = box_top_cloud(0.05, 0.02, 0.06)
+    model = build_model(cloud, TABLE)
+    # Closing across the 40 mm side opened only 30 mm: the pads come down on the top.
+    narrow = evaluate(model, topdown(0.4, 0.0, 0.03, np.pi / 2)[None], np.array([0.03]))
+    assert narrow.quality[0] == 0.0 and "observed points" in narrow.reason[0]
+    # Closing across the 100 mm side: wider than the stroke.
+    across_long = evaluate(model, topdown(0.4, 0.0, 0.03, 0.0)[None], np.array([0.06]))
+    assert across_long.quality[0] == 0.0 and "stroke" in across_long.reason[0]
+    # Too deep for the fingers: past the 40 mm pads the fingers and knuckles meet the top.
+    ok = evaluate(model, topdown(0.4, 0.0, 0.025, np.pi / 2)[None], np.array([0.06]))
+    deep = evaluate(model, topdown(0.4, 0.0, 0.005, np.pi / 2)[None], np.array([0.06]))
+    assert ok.quality[0] > 0.5
+    assert deep.quality[0] == 0.0 and "observed points" in deep.reason[0]
+
+
+def test_points_between_the_pads_are_required() -> None:
+    model = build_model(box_top_cloud(0.05, 0.02, 0.06), TABLE)
+    beside = evaluate(model, topdown(0.4, 0.09, 0.03, np.pi / 2)[None], np.array([0.06]))
+    assert beside.quality[0] == 0.0 and "nothing between" in beside.reason[0]
+
+
+def test_antipodality_prefers_closing_across_parallel_walls() -> None:
+    # A 40 mm cube: closing along a face normal beats closing along its diagonal (the walls
+    # then meet the pads at 45 deg, inside the pads' 50 deg friction cone but worse).
+    model = build_model(box_top_cloud(0.02, 0.02, 0.04), TABLE)
+    Ts = np.stack([topdown(0.4, 0.0, 0.02, 0.0), topdown(0.4, 0.0, 0.02, np.pi / 4)])
+    ev = evaluate(model, Ts, None, recentre=True)
+    assert ev.antipodal[0] > 0.9 and 0.0 < ev.antipodal[1] < ev.antipodal[0] - 0.2
+
+
+def test_recentring_moves_the_tcp_to_the_middle_of_the_solid() -> None:
+    model = build_model(box_top_cloud(0.05, 0.02, 0.06), TABLE)
+    ev = evaluate(model, topdown(0.4, 0.012, 0.03, np.pi / 2)[None], None, recentre=True)
+    assert ev.quality[0] > 0.5
+    assert abs(ev.T_world_tcp[0, 1, 3]) < 0.004
+    assert ev.width[0] == pytest.approx(0.04 + 0.02, abs=0.008)
+
+
+@pytest.fixture(scope="module")
+def cracker_box():
+    # A cracker box lying flat: 213 x 164 x 72 mm, wider than the stroke every way but up.
+    return make_scene(0, 0, noise_std=0.002, extra_boxes=((0.0, 0.0, 0.3, 0.1065, 0.082, 0.036),))
+
+
+def test_a_wide_flat_box_gets_a_tilted_grasp_whose_fingers_miss_the_cloud(cracker_box) -> None:
+    sc = cracker_box
+    paper = detect(sc.frame, config=DetectionConfig(candidates="paper"))
+    assert len(paper.detections) == 1 and paper.grasps == []
+    assert "stroke" in (paper.detections[0].rejection or "")
+    r = detect(sc.frame)
+    (d,) = r.detections
+    assert d.candidates and d.initial_grasp is d.candidates[0]
+    g = d.initial_grasp
+    assert 0.0 < g.score <= 1.0 and g.width <= C.GRIPPER_STROKE
+    assert g.approach[2] > -0.95  # tilted: not straight down
+    assert g.info["candidate"] == "pinch"
+    # Independently of the check: no observed point deeper than the depth noise (2 mm) inside
+    # any part of the open gripper, every part above the table, and the box's top edge
+    # between the pads.
+    T = sc.frame.T_world_camera
+    p_world = d.points_camera @ T[:3, :3].T + T[:3, 3]
+    p_tcp = p_world @ inv_T(g.T_world_tcp)[:3, :3].T + inv_T(g.T_world_tcp)[:3, 3]
+    geo = gripper_geometry()
+    for name, (lo, hi) in zip(geo.names, geo.boxes_at(g.width)):
+        inside = np.all((p_tcp > lo + 0.002) & (p_tcp < hi - 0.002), axis=1)
+        assert not inside.any(), f"observed points inside the {name}"
+        corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
+                            for c in (lo[2], hi[2])])
+        assert (corners @ g.T_world_tcp[:3, :3].T + g.T_world_tcp[:3, 3])[:, 2].min() > 0.0
+    between = (np.abs(p_tcp[:, 0]) < g.width / 2) & (np.abs(p_tcp[:, 1]) < 0.0145) & (
+        p_tcp[:, 2] > -0.05) & (p_tcp[:, 2] < 0.003)
+    assert between.sum() >= 5
+
+
+def test_the_paper_flag_reproduces_the_papers_initial_grasp() -> None:
+    sc = make_scene(4, 5, noise_std=0.002)
+    cfg = DetectionConfig(candidates="paper")
+    r = detect(sc.frame, config=cfg)
+    searched = detect(sc.frame)
+    seg = GeometricSegmenter(cfg.segmenter).segment(sc.frame)
+    assert r.grasps and len(seg) == len(r.detections)
+    for i, (d, ds) in enumerate(zip(r.detections, searched.detections)):
+        # The paper's grasp computed by hand from the segmenter's mask: identical.
+        assert seg.box_scores is not None
+        kp = compute_keypoints(seg.masks[i], seg.boxes[i], float(seg.scores[i]),
+                               float(seg.box_scores[i]))
+        g, rej, _ = initial_grasp(sc.frame, seg.masks[i], seg.boxes[i], kp, r.plane,
+                                  d.object_id, float(seg.scores[i]), cfg.grasp,
+                                  mask_points(sc.frame, seg.masks[i], seg.boxes[i]))
+        assert (g is None) == (d.initial_grasp is None) and rej == d.rejection
+        assert d.candidates == (() if d.initial_grasp is None else (d.initial_grasp,))
+        if g is not None:
+            assert d.initial_grasp is not None
+            np.testing.assert_array_equal(g.T_world_tcp, d.initial_grasp.T_world_tcp)
+            assert g.width == d.initial_grasp.width and g.score == d.initial_grasp.score
+            # The search keeps it as one candidate (and records it).
+            assert ds.info["paper_grasp"]["width"] == g.width
+            assert ds.candidates and all(0.0 < c.score <= 1.0 for c in ds.candidates)
+            assert [c.score for c in ds.candidates] == sorted(
+                (c.score for c in ds.candidates), reverse=True)
+
+
+def test_learned_grasps_score_on_the_same_scale_with_a_bonus() -> None:
+    cloud = box_top_cloud(0.05, 0.02, 0.06)
+    T = topdown(0.4, 0.0, 0.03, np.pi / 2)
+    q = grasp_quality(cloud, None, T, 0.06, TABLE)
+    s_lo, q_lo = learned_grasp_score(cloud, T, 0.06, 0.71, 0.7)
+    s_hi, q_hi = learned_grasp_score(cloud, T, 0.06, 0.95, 0.7)
+    assert q_lo == q_hi == pytest.approx(q)
+    assert q < s_lo <= s_hi <= 1.0
+    bad = topdown(0.4, 0.0, -0.01, np.pi / 2)
+    s_bad, q_bad = learned_grasp_score(cloud, bad, 0.06, 0.95, 0.7)
+    assert q_bad == 0.0 and 0.0 < s_bad < q
