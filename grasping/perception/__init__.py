@@ -27,7 +27,7 @@ from grasping.perception.segmentation import Segmenter as Segmenter
 
 __all__ = [
     "CandidateConfig", "Detection", "DetectionConfig", "DetectionResult", "FastSAMConfig",
-    "FastSAMSegmenter", "GeometricSegmenter", "GeometricSegmenterConfig", "InitialGraspConfig", "KeyPoints", "Plane",
-    "QualityConfig", "Segmentation", "Segmenter", "compute_keypoints", "detect",
-    "fit_table_plane", "grasp_quality", "keypoint_confidences",
+    "FastSAMSegmenter", "GeometricSegmenter", "GeometricSegmenterConfig", "InitialGraspConfig",
+    "KeyPoints", "Plane", "QualityConfig", "Segmentation", "Segmenter", "compute_keypoints",
+    "detect", "fit_table_plane", "grasp_quality", "keypoint_confidences",
 ]
