@@ -27,7 +27,13 @@ from scipy import ndimage
 
 from grasping.frame import CameraIntrinsics, RGBDFrame
 from grasping.perception.plane import PlaneFitConfig, fit_table_plane, height_map
-from grasping.perception.regions import MergeParams, grow_labels, merge_regions
+from grasping.perception.regions import (
+    FragmentParams,
+    MergeParams,
+    grow_labels,
+    merge_fragments,
+    merge_regions,
+)
 from grasping.perception.segmentation import Segmentation, Segmenter
 
 
@@ -65,6 +71,10 @@ class GeometricSegmenterConfig:
         merge_min_contact: regions merge only if they touch along at least this many
             (full-resolution) pixels.
         stride: the instance split runs on every ``stride``-th pixel (2: 320x240 for 640x480).
+        fragments: when touching regions are fragments of one object, by geometry (depth and
+            normal continuity across their boundary, convexity of the union, a container's
+            inside): :func:`grasping.perception.regions.merge_fragments`; None = no such
+            merge (the segmenter before object-level merging).
     """
 
     plane: PlaneFitConfig = field(default_factory=PlaneFitConfig)
@@ -83,6 +93,7 @@ class GeometricSegmenterConfig:
     merge_hue_deg: float = 15.0
     merge_min_contact: int = 8
     stride: int = 2
+    fragments: FragmentParams | None = field(default_factory=FragmentParams)
 
 
 def _edge_maps(rgb: NDArray[np.uint8], height: NDArray[np.float32], depth: NDArray[np.float32],
@@ -138,6 +149,7 @@ class GeometricSegmenter(Segmenter):
 
     def __init__(self, config: GeometricSegmenterConfig | None = None) -> None:
         self.config = config or GeometricSegmenterConfig()
+        self.debug_log: list[dict] | None = None  # set to a list to record the merge features
 
     def segment(self, frame: RGBDFrame) -> Segmentation:
         cfg = self.config
@@ -183,6 +195,10 @@ class GeometricSegmenter(Segmenter):
         lab = grow_labels(lab, fg)
         lab = merge_regions(lab, rgb_s, _merge_params(cfg), max(2, cfg.merge_min_contact // s),
                             min_area_s)
+        if cfg.fragments is not None:
+            mpp = float(np.median(depth_s[valid_s])) / (0.5 * (k_s.fx + k_s.fy))
+            lab = merge_fragments(lab, height_s, valid_s, cfg.fragments,
+                                  max(2, cfg.merge_min_contact // s), mpp, self.debug_log)
         # Back to full resolution; where depth is known, the plane test decides the outline.
         lab_full = np.zeros(hw, np.uint16)
         up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)

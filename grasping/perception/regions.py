@@ -105,3 +105,172 @@ def grow_labels(lab: NDArray[np.int32], region: NDArray[np.bool_],
         out = np.where(todo, grown, out)
     out[reg == 0] = 0
     return out.astype(np.int32)
+
+
+@dataclass(frozen=True)
+class FragmentParams:
+    """When touching regions are fragments of one object (see :func:`merge_fragments`).
+
+    Attributes:
+        jump: a boundary pixel pair is continuous when its heights differ by less than this
+            (m), plus ``jump_rel`` times the larger height.
+        jump_rel: height-proportional part of ``jump``.
+        min_continuous: least share of continuous pairs along the shared boundary.
+        min_span: the shared boundary must be at least this times the square root of the
+            smaller region's area long (it spans a real part of the smaller's width: a limb's
+            joint, a handle's neck; two objects that merely touch share a short stretch).
+        min_solidity: least solidity (area / convex-hull area) of the union, relative to the
+            mean solidity of the two parts.
+        enclosed_share: a smaller region with at least this share of its outline on a larger
+            one, and no higher than it, is inside it (a bowl's base inside its rim); 0 = off.
+        surrounded_share: ... with at least this share, whatever its height (a cap on a
+            bottle, seen from above in the middle of it).
+        normal_cos: least cosine between the mean surface normals of the two sides of the
+            boundary (-1 = off).
+    """
+
+    jump: float = 0.006
+    jump_rel: float = 0.05
+    min_continuous: float = 0.6
+    min_span: float = 0.4
+    min_solidity: float = 0.75
+    enclosed_share: float = 0.55
+    surrounded_share: float = 0.9
+    normal_cos: float = -0.5
+
+
+def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
+                    valid: NDArray[np.bool_], cfg: FragmentParams, min_contact: int,
+                    metres_per_pixel: float, log: list[dict] | None = None,
+                    ) -> NDArray[np.int32]:
+    """Merge touching regions that are fragments of one object, by geometry alone.
+
+    Two touching regions are one object when
+
+    * the smaller is enclosed by the larger (``enclosed_share`` of its outline on it) and no
+      higher than it: the inside of a container (a bowl's base inside its rim); or
+    * the surface runs on across their shared boundary: most boundary pixel pairs
+      (``min_continuous``) have no height jump, the mean surface normals on the two sides do
+      not fold back (``normal_cos``), the boundary spans the smaller's width (``min_span``), and
+      their union is about as convex as its parts (``min_solidity``): colour cut one object
+      (a toy's parts, a can's lid and label).
+
+    Args:
+        lab: (H, W) int32 labels (0 = background).
+        height: (H, W) heights above the table (m).
+        valid: (H, W) where the height is measured.
+        cfg: thresholds.
+        min_contact: least shared-boundary length (pixels) of a merge.
+        metres_per_pixel: the pixels' size on the table (for the surface slopes).
+        log: when given, one dict of features per touching pair is appended (for tuning).
+    """
+    n = int(lab.max()) + 1
+    if n <= 2:
+        return lab
+    a = np.concatenate([lab[:, :-1].ravel(), lab[:-1, :].ravel()])
+    b = np.concatenate([lab[:, 1:].ravel(), lab[1:, :].ravel()])
+    ha = np.concatenate([height[:, :-1].ravel(), height[:-1, :].ravel()])
+    hb = np.concatenate([height[:, 1:].ravel(), height[1:, :].ravel()])
+    va = np.concatenate([valid[:, :-1].ravel(), valid[:-1, :].ravel()])
+    vb = np.concatenate([valid[:, 1:].ravel(), valid[1:, :].ravel()])
+    sel = (a > 0) & (b > 0) & (a != b)
+    if not sel.any():
+        return lab
+    lo = np.minimum(a[sel], b[sel]).astype(np.int64)
+    hi = np.maximum(a[sel], b[sel]).astype(np.int64)
+    key = lo * n + hi
+    both = va[sel] & vb[sel]
+    dh = np.abs(ha[sel] - hb[sel])
+    thr = cfg.jump + cfg.jump_rel * np.maximum(ha[sel], hb[sel])
+    cont = both & (dh < thr)
+    keys, inv, contact = np.unique(key, return_inverse=True, return_counts=True)
+    n_both = np.bincount(inv, both.astype(np.float64), keys.size)
+    n_cont = np.bincount(inv, cont.astype(np.float64), keys.size)
+    frac_cont = n_cont / np.maximum(n_both, 1.0)
+    # Outline length of every region: its pixels with a 4-neighbour outside it.
+    pad = np.pad(lab, 1)
+    core = pad[1:-1, 1:-1]
+    edge = ((core != pad[:-2, 1:-1]) | (core != pad[2:, 1:-1]) | (core != pad[1:-1, :-2])
+            | (core != pad[1:-1, 2:])) & (core > 0)
+    outline = np.bincount(lab[edge], minlength=n).astype(np.float64)
+    area = np.bincount(lab.ravel(), minlength=n).astype(np.float64)
+    flat = lab.ravel()
+    hv = np.where(valid, height, 0.0).ravel()
+    cnt_v = np.maximum(np.bincount(flat, valid.ravel().astype(np.float64), n), 1.0)
+    top = np.zeros(n)
+    np.maximum.at(top, flat[valid.ravel()], hv[valid.ravel()])
+    mean_h = np.bincount(flat, hv, n) / cnt_v
+    # Mean surface normal of each region near the boundary: from the height gradient.
+    gy, gx = np.gradient(np.where(valid, height, 0.0).astype(np.float32),
+                         np.float32(metres_per_pixel))
+    i_all, j_all = keys // n, keys % n
+    slices = ndimage_find(lab)
+    merge = np.zeros(keys.size, bool)
+    for k in range(keys.size):
+        i, j = int(i_all[k]), int(j_all[k])
+        if contact[k] < min_contact:
+            continue
+        small, big = (i, j) if area[i] <= area[j] else (j, i)
+        share = contact[k] / max(1.0, outline[small])
+        enclosed = cfg.enclosed_share > 0 and share >= cfg.enclosed_share and (
+            top[small] <= top[big] + 0.003 or share >= cfg.surrounded_share)
+        feats = {"i": i, "j": j, "contact": int(contact[k]), "share": float(share),
+                 "cont": float(frac_cont[k]), "area_small": float(area[small]),
+                 "area_big": float(area[big]), "top_small": float(top[small]),
+                 "top_big": float(top[big]), "mean_small": float(mean_h[small]),
+                 "mean_big": float(mean_h[big]), "enclosed": bool(enclosed)}
+        ok = enclosed
+        if not ok and frac_cont[k] >= cfg.min_continuous and (
+                contact[k] >= cfg.min_span * np.sqrt(area[small])):
+            sol_u, sol_i, sol_j, ncos = _pair_shape(lab, slices, i, j, gx, gy, valid)
+            feats.update(sol_union=sol_u, sol_i=sol_i, sol_j=sol_j, normal_cos=ncos)
+            ok = (sol_u >= cfg.min_solidity * 0.5 * (sol_i + sol_j)
+                  and ncos >= cfg.normal_cos)
+        feats["merge"] = bool(ok)
+        if log is not None:
+            log.append(feats)
+        merge[k] = ok
+    if not merge.any():
+        return lab
+    graph = coo_matrix((np.ones(int(merge.sum())), (i_all[merge], j_all[merge])), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    roots = comp.astype(np.int32) + 1
+    roots[0] = 0
+    return roots[lab]
+
+
+def ndimage_find(lab: NDArray[np.int32]) -> list:
+    """Bounding slices of every label (index = label - 1)."""
+    from scipy import ndimage
+
+    return ndimage.find_objects(lab)
+
+
+def _solidity(mask: NDArray[np.bool_]) -> float:
+    pts = cv2.findNonZero(mask.view(np.uint8))
+    if pts is None or len(pts) < 3:
+        return 1.0
+    hull = cv2.convexHull(pts)
+    return float(np.count_nonzero(mask) / max(1.0, cv2.contourArea(hull) + 0.5 * len(hull)))
+
+
+def _pair_shape(lab: NDArray[np.int32], slices: list, i: int, j: int, gx: NDArray,
+                gy: NDArray, valid: NDArray[np.bool_]) -> tuple[float, float, float, float]:
+    """Solidity of the union of regions i and j and of each, and the cosine between their
+    mean surface normals within 3 pixels of their shared boundary."""
+    si, sj = slices[i - 1], slices[j - 1]
+    rs = slice(min(si[0].start, sj[0].start), max(si[0].stop, sj[0].stop))
+    cs = slice(min(si[1].start, sj[1].start), max(si[1].stop, sj[1].stop))
+    sub = lab[rs, cs]
+    mi, mj = sub == i, sub == j
+    near_i = mi & cv2.dilate(mj.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
+    near_j = mj & cv2.dilate(mi.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
+    v = valid[rs, cs]
+    normals = []
+    for near in (near_i & v, near_j & v):
+        if not near.any():
+            return _solidity(mi | mj), _solidity(mi), _solidity(mj), 1.0
+        nv = np.array([-gx[rs, cs][near].mean(), -gy[rs, cs][near].mean(), 1.0])
+        normals.append(nv / np.linalg.norm(nv))
+    return (_solidity(mi | mj), _solidity(mi), _solidity(mj),
+            float(normals[0] @ normals[1]))

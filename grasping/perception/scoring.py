@@ -140,23 +140,40 @@ class InstanceScore:
 
 def score_instances(capture: Any, masks: list[NDArray[np.bool_]] | NDArray[np.bool_],
                     rng: np.random.Generator, min_visible: float = 0.5, min_pixels: int = 50,
-                    part_share: float = 0.5, part_cover: float = 0.05,
-                    merge_cover: float = 0.2) -> InstanceScore:
-    """Object-level scores of the masks of one capture against its ground truth.
+                    **kwargs: float) -> InstanceScore:
+    """Object-level scores of the masks of one capture against its ground truth (see
+    :func:`score_labels`); objects are scored when at least ``min_visible`` visible
+    (:func:`visible_fraction`) and ``min_pixels`` large."""
+    gt = capture.camera.segmentation()
+    names = list(capture.scene.object_names)
+    scored = np.array([np.count_nonzero(gt == i) >= min_pixels
+                       and visible_fraction(capture, i, gt, rng) >= min_visible
+                       for i in range(len(names))], bool)
+    return score_labels(gt, scored, names, masks, min_pixels=min_pixels, **kwargs)
+
+
+def score_labels(gt: NDArray[np.integer], scored: NDArray[np.bool_], names: list[str],
+                 masks: list[NDArray[np.bool_]] | NDArray[np.bool_], min_pixels: int = 50,
+                 part_share: float = 0.5, part_cover: float = 0.05,
+                 merge_cover: float = 0.2) -> InstanceScore:
+    """Object-level scores of predicted masks against a ground-truth label image.
 
     A mask is a *part* of an object when at least ``part_share`` of the mask lies on the object
     and it covers at least ``part_cover`` of the object's pixels (and 30 pixels): an object with
     two or more parts is *split*. A mask *covers two objects* when it covers at least
     ``merge_cover`` of the pixels (and ``min_pixels``) of each of two ground-truth objects.
-    Objects are scored (recall, split) when they are at least ``min_visible`` visible and
-    cover ``min_pixels`` pixels; every mask is scored for merging.
+    Objects with ``scored`` set are scored (recall, split); every mask is scored for merging.
+
+    Args:
+        gt: (H, W) object index per pixel (-1 = none).
+        scored: (G,) which objects to score.
+        names: (G,) their names.
+        masks: (K, H, W) predicted masks.
     """
-    gt = capture.camera.segmentation()
-    names_all = list(capture.scene.object_names)
-    n_obj = len(names_all)
+    n_obj = len(names)
     masks_l = [np.asarray(m, bool) for m in masks]
-    gt_sizes = np.array([np.count_nonzero(gt == i) for i in range(n_obj)], np.float64)
-    # inter[m, i] = pixels of mask m on object i.
+    gt_sizes = np.bincount(gt[(gt >= 0) & (gt < n_obj)].ravel(), minlength=n_obj)[:n_obj]
+    gt_sizes = gt_sizes.astype(np.float64)
     inter = np.zeros((len(masks_l), n_obj))
     for j, m in enumerate(masks_l):
         lab = gt[m]
@@ -166,13 +183,13 @@ def score_instances(capture: Any, masks: list[NDArray[np.bool_]] | NDArray[np.bo
     cover = inter / np.maximum(gt_sizes, 1.0)[None, :]
     merged = np.count_nonzero((cover >= merge_cover) & (inter >= min_pixels), axis=1) >= 2
     is_part = ((inter / areas[:, None] >= part_share) & (cover >= part_cover) & (inter >= 30))
-    ious, parts, names = [], [], []
-    for i, name in enumerate(names_all):
-        if gt_sizes[i] < min_pixels or visible_fraction(capture, i, gt, rng) < min_visible:
+    ious, parts, out_names = [], [], []
+    for i, name in enumerate(names):
+        if not scored[i]:
             continue
         union = areas + gt_sizes[i] - inter[:, i]
         ious.append(float((inter[:, i] / np.maximum(union, 1.0)).max(initial=0.0)))
         parts.append(int(np.count_nonzero(is_part[:, i])))
-        names.append(name)
+        out_names.append(name)
     return InstanceScore(np.asarray(ious, np.float64), np.asarray(parts, np.int64),
-                         np.asarray(merged, bool), tuple(names))
+                         np.asarray(merged, bool), tuple(out_names))
