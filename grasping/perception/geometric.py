@@ -198,7 +198,8 @@ class GeometricSegmenter(Segmenter):
         if cfg.fragments is not None:
             mpp = float(np.median(depth_s[valid_s])) / (0.5 * (k_s.fx + k_s.fy))
             lab = merge_fragments(lab, height_s, valid_s, cfg.fragments,
-                                  max(2, cfg.merge_min_contact // s), mpp, self.debug_log)
+                                  max(2, cfg.merge_min_contact // s), mpp, rgb_s,
+                                  self.debug_log)
         # Back to full resolution; where depth is known, the plane test decides the outline.
         lab_full = np.zeros(hw, np.uint16)
         up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)

@@ -127,22 +127,28 @@ class FragmentParams:
             bottle, seen from above in the middle of it).
         normal_cos: least cosine between the mean surface normals of the two sides of the
             boundary (-1 = off).
+        block_solidity: two parts at least this convex, with no valley between them (normals'
+            cosine above ``block_normal_cos``) and a union less convex than they are (below
+            0.97 of their mean solidity), are two blocks side by side, never merged.
+        block_normal_cos: see ``block_solidity``.
     """
 
-    jump: float = 0.006
-    jump_rel: float = 0.05
+    jump: float = 0.004
+    jump_rel: float = 0.02
     min_continuous: float = 0.6
     min_span: float = 0.4
     min_solidity: float = 0.75
     enclosed_share: float = 0.55
     surrounded_share: float = 0.9
     normal_cos: float = -0.5
+    block_solidity: float = 0.96
+    block_normal_cos: float = 0.8
 
 
 def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
                     valid: NDArray[np.bool_], cfg: FragmentParams, min_contact: int,
-                    metres_per_pixel: float, log: list[dict] | None = None,
-                    ) -> NDArray[np.int32]:
+                    metres_per_pixel: float, rgb: NDArray[np.uint8] | None = None,
+                    log: list[dict] | None = None) -> NDArray[np.int32]:
     """Merge touching regions that are fragments of one object, by geometry alone.
 
     Two touching regions are one object when
@@ -162,6 +168,7 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
         cfg: thresholds.
         min_contact: least shared-boundary length (pixels) of a merge.
         metres_per_pixel: the pixels' size on the table (for the surface slopes).
+        rgb: (H, W, 3) the colours (for ``max_colour``), or None.
         log: when given, one dict of features per touching pair is appended (for tuning).
     """
     n = int(lab.max()) + 1
@@ -187,6 +194,10 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
     n_both = np.bincount(inv, both.astype(np.float64), keys.size)
     n_cont = np.bincount(inv, cont.astype(np.float64), keys.size)
     frac_cont = n_cont / np.maximum(n_both, 1.0)
+    # Median height step across each boundary (pairs with both heights).
+    order = np.lexsort((np.where(both, dh, np.inf), inv))
+    starts = np.searchsorted(inv[order], np.arange(keys.size))
+    med_dh = dh[order][np.minimum(starts + (n_both // 2).astype(np.intp), dh.size - 1)]
     # Outline length of every region: its pixels with a 4-neighbour outside it.
     pad = np.pad(lab, 1)
     core = pad[1:-1, 1:-1]
@@ -204,6 +215,12 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
     gy, gx = np.gradient(np.where(valid, height, 0.0).astype(np.float32),
                          np.float32(metres_per_pixel))
     i_all, j_all = keys // n, keys % n
+    chroma = np.zeros((n, 2))
+    if rgb is not None:
+        cols = rgb.reshape(-1, 3).astype(np.float64)
+        cnt = np.maximum(np.bincount(flat, minlength=n), 1)
+        mean_c = np.stack([np.bincount(flat, cols[:, c], n) / cnt for c in range(3)], 1) + 1.0
+        chroma = mean_c[:, :2] / mean_c.sum(axis=1, keepdims=True)
     slices = ndimage_find(lab)
     merge = np.zeros(keys.size, bool)
     for k in range(keys.size):
@@ -218,14 +235,21 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
                  "cont": float(frac_cont[k]), "area_small": float(area[small]),
                  "area_big": float(area[big]), "top_small": float(top[small]),
                  "top_big": float(top[big]), "mean_small": float(mean_h[small]),
-                 "mean_big": float(mean_h[big]), "enclosed": bool(enclosed)}
+                 "mean_big": float(mean_h[big]), "enclosed": bool(enclosed),
+                 "dchroma": float(np.hypot(*(chroma[i] - chroma[j]))),
+                 "med_dh": float(med_dh[k])}
         ok = enclosed
         if not ok and frac_cont[k] >= cfg.min_continuous and (
                 contact[k] >= cfg.min_span * np.sqrt(area[small])):
-            sol_u, sol_i, sol_j, ncos = _pair_shape(lab, slices, i, j, gx, gy, valid)
-            feats.update(sol_union=sol_u, sol_i=sol_i, sol_j=sol_j, normal_cos=ncos)
-            ok = (sol_u >= cfg.min_solidity * 0.5 * (sol_i + sol_j)
-                  and ncos >= cfg.normal_cos)
+            sol_u, sol_i, sol_j, ncos, nz = _pair_shape(lab, slices, i, j, gx, gy, valid)
+            feats.update(sol_union=sol_u, sol_i=sol_i, sol_j=sol_j, normal_cos=ncos, nz=nz)
+            mean_sol = 0.5 * (sol_i + sol_j)
+            # Two convex flat-topped blocks side by side (no valley between them) whose union
+            # is less convex than they are: two objects, not one cut by colour.
+            blocks = (min(sol_i, sol_j) >= cfg.block_solidity and sol_u < 0.97 * mean_sol
+                      and ncos >= cfg.block_normal_cos)
+            ok = (sol_u >= cfg.min_solidity * mean_sol and ncos >= cfg.normal_cos
+                  and not blocks)
         feats["merge"] = bool(ok)
         if log is not None:
             log.append(feats)
@@ -255,9 +279,11 @@ def _solidity(mask: NDArray[np.bool_]) -> float:
 
 
 def _pair_shape(lab: NDArray[np.int32], slices: list, i: int, j: int, gx: NDArray,
-                gy: NDArray, valid: NDArray[np.bool_]) -> tuple[float, float, float, float]:
-    """Solidity of the union of regions i and j and of each, and the cosine between their
-    mean surface normals within 3 pixels of their shared boundary."""
+                gy: NDArray, valid: NDArray[np.bool_],
+                ) -> tuple[float, float, float, float, float]:
+    """Solidity of the union of regions i and j and of each, the cosine between their mean
+    surface normals within 3 pixels of their shared boundary, and the smaller of the two
+    normals' vertical components."""
     si, sj = slices[i - 1], slices[j - 1]
     rs = slice(min(si[0].start, sj[0].start), max(si[0].stop, sj[0].stop))
     cs = slice(min(si[1].start, sj[1].start), max(si[1].stop, sj[1].stop))
@@ -269,8 +295,8 @@ def _pair_shape(lab: NDArray[np.int32], slices: list, i: int, j: int, gx: NDArra
     normals = []
     for near in (near_i & v, near_j & v):
         if not near.any():
-            return _solidity(mi | mj), _solidity(mi), _solidity(mj), 1.0
+            return _solidity(mi | mj), _solidity(mi), _solidity(mj), 1.0, 0.0
         nv = np.array([-gx[rs, cs][near].mean(), -gy[rs, cs][near].mean(), 1.0])
         normals.append(nv / np.linalg.norm(nv))
     return (_solidity(mi | mj), _solidity(mi), _solidity(mj),
-            float(normals[0] @ normals[1]))
+            float(normals[0] @ normals[1]), float(min(normals[0][2], normals[1][2])))
