@@ -21,7 +21,7 @@ import numpy as np
 
 from grasping.errors import WorkspaceViolationError
 from grasping.grasp import Grasp
-from grasping.perception.quality import Array, CloudModel, QualityConfig, evaluate
+from grasping.perception.quality import Array, CloudModel, Evaluation, QualityConfig, evaluate
 from grasping.transforms import rot_y, topdown_R
 from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.xarm6 import constants as C
@@ -41,6 +41,8 @@ class CandidateConfig:
             pads on the top face and the side face of an edge); empty = none.
         pinch_depth: how far the TCP goes past the edge along the approach (m).
         pinch_along: positions along each edge (fractions of its half-length).
+        pinch_below: the edge pinches are tried only when no top-down candidate reaches this
+            quality (they hold by friction at 45-60 deg: a last resort).
         keep: at most this many candidates are returned, best first.
         max_checks: collisions are checked for this many searched candidates, those of
             highest quality before the check.
@@ -52,13 +54,14 @@ class CandidateConfig:
     pinch_tilts_deg: tuple[float, ...] = (45.0, 60.0)
     pinch_depth: float = 0.018
     pinch_along: tuple[float, ...] = (0.0, -0.4, 0.4)
-    keep: int = 8
-    max_checks: int = 12
+    pinch_below: float = 0.3
+    keep: int = 5
+    max_checks: int = 8
 
 
 def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: float,
-                    table_z: float, paper_depth: float,
-                    cfg: CandidateConfig) -> tuple[Array, list[str]]:
+                    table_z: float, paper_depth: float, cfg: CandidateConfig,
+                    topdown: bool = True, pinch: bool = True) -> tuple[Array, list[str]]:
     """Candidate TCP poses (K, 4, 4) around an object and their kinds ("topdown", "pinch").
 
     Args:
@@ -69,6 +72,8 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
         table_z: the table's world z under the centre.
         paper_depth: the paper's TCP depth below the top (m).
         cfg: what to try.
+        topdown: include the top-down candidates.
+        pinch: include the edge pinches.
     """
     s = np.asarray(short_axis, float) / max(1e-12, float(np.linalg.norm(short_axis)))
     long_ = np.array([-s[1], s[0]])
@@ -95,8 +100,8 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
     T_td[:, 2, 2] = -1.0
     T_td[:, :2, 3] = xy
     T_td[:, 2, 3] = z[di]
-    poses, kinds = [T_td], ["topdown"] * n_td
-    if top_height >= 0.02 and cfg.pinch_tilts_deg:
+    poses, kinds = ([T_td], ["topdown"] * n_td) if topdown else ([np.zeros((0, 4, 4))], [])
+    if pinch and top_height >= 0.02 and cfg.pinch_tilts_deg:
         sides = ((s, 0.5 * size[1], 0.5 * size[0]), (-s, 0.5 * size[1], 0.5 * size[0]),
                  (long_, 0.5 * size[0], 0.5 * size[1]), (-long_, 0.5 * size[0], 0.5 * size[1]))
         out = []
@@ -121,7 +126,29 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
     return np.concatenate(poses), kinds
 
 
+def _refine(points_world: Array, T: Array, width: float,
+            cfg: QualityConfig) -> tuple[Array, float]:
+    """Centre a checked candidate between the object's own points in its pads' band and
+    narrow its opening to their extent + ``width_margin`` (never wider than checked)."""
+    R, t = T[:3, :3], T[:3, 3]
+    p = (points_world - t) @ R
+    sel = (np.abs(p[:, 1]) <= 0.0145) & (p[:, 2] > -0.05) & (p[:, 2] < 0.003) & (
+        np.abs(p[:, 0]) < 0.5 * width)
+    if np.count_nonzero(sel) < 5:
+        return T, width
+    lo, hi = np.percentile(p[sel, 0], [1.0, 99.0])
+    w = float(min(width, hi - lo + cfg.width_margin))
+    shift = 0.5 * (lo + hi)
+    # Keep the pads where they were checked: the narrower opening must lie inside it.
+    if abs(shift) + 0.5 * w > 0.5 * width:
+        return T, width
+    T2 = T.copy()
+    T2[:3, 3] = t + shift * R[:, 0]
+    return T2, w
+
+
 def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id: int,
+                  points_world: Array | None = None,
                   cfg: CandidateConfig | None = None, quality: QualityConfig | None = None,
                   workspace: Workspace = DEFAULT_WORKSPACE,
                   pregrasp_distance: float = C.PREGRASP_DISTANCE,
@@ -136,6 +163,9 @@ def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id:
             :func:`grasping.perception.initial_grasp.initial_grasp`.
         paper: the paper's initial grasp, or None; checked as it is (its pose and width).
         object_id: the detection's index.
+        points_world: (N, 3) the object's points: a searched candidate's opening and centre
+            are refined on them (the height field's 4 mm cells only bound them), never wider
+            than what was checked.
         cfg: what to try.
         quality: the check's settings.
         workspace: grasps and pre-grasps must lie in it.
@@ -148,15 +178,24 @@ def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id:
     need = ("rect_centre", "short_axis", "extent", "object_height", "table_z", "paper_depth")
     if not all(k in info for k in need):
         return [], "no measurements to search candidates around"
-    poses, kinds = candidate_poses(np.asarray(info["rect_centre"]), np.asarray(info["short_axis"]),
-                                   np.asarray(info["extent"]), float(info["object_height"]),
-                                   float(info["table_z"]), float(info["paper_depth"]), cfg)
+    args = (np.asarray(info["rect_centre"]), np.asarray(info["short_axis"]),
+            np.asarray(info["extent"]), float(info["object_height"]), float(info["table_z"]),
+            float(info["paper_depth"]), cfg)
+    poses, kinds = candidate_poses(*args, pinch=False)
     widths = np.full(len(kinds), np.nan)
     if paper is not None:
         poses = np.concatenate([poses, paper.T_world_tcp[None]])
         widths = np.r_[widths, paper.width]
         kinds = [*kinds, "paper"]
     ev = evaluate(model, poses, widths, quality, recentre=True, max_checks=cfg.max_checks)
+    if cfg.pinch_tilts_deg and float(ev.quality.max(initial=0.0)) < cfg.pinch_below:
+        # No good top-down grasp: try the edge pinches too.
+        p2, k2 = candidate_poses(*args, topdown=False)
+        if k2:
+            ev2 = evaluate(model, p2, None, quality, recentre=True, max_checks=cfg.max_checks)
+            ev = Evaluation(*(np.concatenate([x, y]) if isinstance(x, np.ndarray) else x + y
+                              for x, y in zip(ev.__dict__.values(), ev2.__dict__.values())))
+            kinds = [*kinds, *k2]
     Ts, ws, qs = ev.T_world_tcp, ev.width, ev.quality
     reasons = ev.reason
     order = np.argsort(-np.asarray(qs), kind="stable")
@@ -165,7 +204,10 @@ def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id:
     for i in order:
         if qs[i] <= 0.0 or len(out) >= cfg.keep:
             continue
-        g = Grasp(Ts[i], float(ws[i]), float(qs[i]), object_id, "initial",
+        T_i, w_i = Ts[i], float(ws[i])
+        if kinds[i] != "paper" and points_world is not None:
+            T_i, w_i = _refine(points_world, T_i, w_i, quality or QualityConfig())
+        g = Grasp(T_i, w_i, float(qs[i]), object_id, "initial",
                   {"candidate": kinds[i], "antipodal": round(float(ev.antipodal[i]), 4),
                    "grip": round(float(ev.grip[i]), 4),
                    "balance": round(float(ev.balance[i]), 4),

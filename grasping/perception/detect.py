@@ -158,7 +158,7 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
         centre = np.r_[pw[:, :2].mean(axis=0),
                        float(info["table_z"]) + 0.5 * float(info["object_height"])]
         paper = d.initial_grasp
-        found, why = search_grasps(model.with_centre(centre), info, paper, d.object_id,
+        found, why = search_grasps(model.with_centre(centre), info, paper, d.object_id, pw,
                                    cfg.search, cfg.quality, cfg.grasp.workspace,
                                    cfg.grasp.pregrasp_distance)
         if paper is not None:

@@ -238,7 +238,7 @@ def _boxes_at(geo: GripperGeometry, widths: Array) -> Array:
 def _ray_grid(geo: GripperGeometry, cfg: QualityConfig) -> tuple[Array, Array]:
     """Ray origins (y, z) in the TCP frame through the pads' faces, and x samples across."""
     half_y = 0.5 * geo.pad_size[1]
-    ys = np.array([-0.6 * half_y, 0.0, 0.6 * half_y])
+    ys = np.array([-0.6 * half_y, 0.6 * half_y])
     zs = np.array([-0.030, -0.018, -0.006])
     yz = np.stack(np.meshgrid(ys, zs, indexing="ij"), axis=-1).reshape(-1, 2)
     half = 0.5 * min(cfg.max_width, geo.max_width)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -174,23 +175,27 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
     n = int(lab.max()) + 1
     if n <= 2:
         return lab
-    a = np.concatenate([lab[:, :-1].ravel(), lab[:-1, :].ravel()])
-    b = np.concatenate([lab[:, 1:].ravel(), lab[1:, :].ravel()])
-    ha = np.concatenate([height[:, :-1].ravel(), height[:-1, :].ravel()])
-    hb = np.concatenate([height[:, 1:].ravel(), height[1:, :].ravel()])
-    va = np.concatenate([valid[:, :-1].ravel(), valid[:-1, :].ravel()])
-    vb = np.concatenate([valid[:, 1:].ravel(), valid[1:, :].ravel()])
-    sel = (a > 0) & (b > 0) & (a != b)
-    if not sel.any():
+    # Boundary pixel pairs only (right and down neighbours with two different labels).
+    pairs = []
+    for dr, dc in ((0, 1), (1, 0)):
+        la, lb = lab[: lab.shape[0] - dr, : lab.shape[1] - dc], lab[dr:, dc:]
+        r, c = np.nonzero((la != lb) & (la > 0) & (lb > 0))
+        pairs.append((r, c, r + dr, c + dc))
+    r0 = np.concatenate([p[0] for p in pairs])
+    c0 = np.concatenate([p[1] for p in pairs])
+    r1 = np.concatenate([p[2] for p in pairs])
+    c1 = np.concatenate([p[3] for p in pairs])
+    if r0.size == 0:
         return lab
-    lo = np.minimum(a[sel], b[sel]).astype(np.int64)
-    hi = np.maximum(a[sel], b[sel]).astype(np.int64)
-    key = lo * n + hi
-    both = va[sel] & vb[sel]
-    dh = np.abs(ha[sel] - hb[sel])
-    thr = cfg.jump + cfg.jump_rel * np.maximum(ha[sel], hb[sel])
-    cont = both & (dh < thr)
+    a, b = lab[r0, c0].astype(np.int64), lab[r1, c1].astype(np.int64)
+    ha, hb = height[r0, c0], height[r1, c1]
+    key = np.minimum(a, b) * n + np.maximum(a, b)
     keys, inv, contact = np.unique(key, return_inverse=True, return_counts=True)
+    if not (contact >= min_contact).any():
+        return lab
+    both = valid[r0, c0] & valid[r1, c1]
+    dh = np.abs(ha - hb)
+    cont = both & (dh < cfg.jump + cfg.jump_rel * np.maximum(ha, hb))
     n_both = np.bincount(inv, both.astype(np.float64), keys.size)
     n_cont = np.bincount(inv, cont.astype(np.float64), keys.size)
     frac_cont = n_cont / np.maximum(n_both, 1.0)
@@ -198,30 +203,32 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
     order = np.lexsort((np.where(both, dh, np.inf), inv))
     starts = np.searchsorted(inv[order], np.arange(keys.size))
     med_dh = dh[order][np.minimum(starts + (n_both // 2).astype(np.intp), dh.size - 1)]
-    # Outline length of every region: its pixels with a 4-neighbour outside it.
+    # Per region: area, outline length (pixels with a 4-neighbour outside it), top, mean
+    # height and colour, over the labelled pixels only.
+    slices = ndimage_find(lab)
+    idx = np.flatnonzero(lab)
+    flat = lab.ravel()[idx]
+    area = np.bincount(flat, minlength=n).astype(np.float64)
+    hv = np.where(valid, height, 0.0).ravel()[idx]
+    vv = valid.ravel()[idx]
+    mean_h = np.bincount(flat, hv, n) / np.maximum(np.bincount(flat, vv.astype(float), n), 1.0)
+    top = np.zeros(n)
+    o = np.lexsort((hv, flat))
+    last = np.r_[flat[o][1:] != flat[o][:-1], True]
+    top[flat[o][last]] = hv[o][last]
     pad = np.pad(lab, 1)
     core = pad[1:-1, 1:-1]
     edge = ((core != pad[:-2, 1:-1]) | (core != pad[2:, 1:-1]) | (core != pad[1:-1, :-2])
             | (core != pad[1:-1, 2:])) & (core > 0)
     outline = np.bincount(lab[edge], minlength=n).astype(np.float64)
-    area = np.bincount(lab.ravel(), minlength=n).astype(np.float64)
-    flat = lab.ravel()
-    hv = np.where(valid, height, 0.0).ravel()
-    cnt_v = np.maximum(np.bincount(flat, valid.ravel().astype(np.float64), n), 1.0)
-    top = np.zeros(n)
-    np.maximum.at(top, flat[valid.ravel()], hv[valid.ravel()])
-    mean_h = np.bincount(flat, hv, n) / cnt_v
-    # Mean surface normal of each region near the boundary: from the height gradient.
-    gy, gx = np.gradient(np.where(valid, height, 0.0).astype(np.float32),
-                         np.float32(metres_per_pixel))
     i_all, j_all = keys // n, keys % n
     chroma = np.zeros((n, 2))
     if rgb is not None:
-        cols = rgb.reshape(-1, 3).astype(np.float64)
-        cnt = np.maximum(np.bincount(flat, minlength=n), 1)
+        cols = rgb.reshape(-1, 3)[idx].astype(np.float64)
+        cnt = np.maximum(area, 1.0)
         mean_c = np.stack([np.bincount(flat, cols[:, c], n) / cnt for c in range(3)], 1) + 1.0
         chroma = mean_c[:, :2] / mean_c.sum(axis=1, keepdims=True)
-    slices = ndimage_find(lab)
+    hgt = np.where(valid, height, 0.0).astype(np.float32)
     merge = np.zeros(keys.size, bool)
     for k in range(keys.size):
         i, j = int(i_all[k]), int(j_all[k])
@@ -241,7 +248,8 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
         ok = enclosed
         if not ok and frac_cont[k] >= cfg.min_continuous and (
                 contact[k] >= cfg.min_span * np.sqrt(area[small])):
-            sol_u, sol_i, sol_j, ncos, nz = _pair_shape(lab, slices, i, j, gx, gy, valid)
+            sol_u, sol_i, sol_j, ncos, nz = _pair_shape(lab, slices, i, j, hgt, valid,
+                                                        metres_per_pixel)
             feats.update(sol_union=sol_u, sol_i=sol_i, sol_j=sol_j, normal_cos=ncos, nz=nz)
             mean_sol = 0.5 * (sol_i + sol_j)
             # Two convex flat-topped blocks side by side (no valley between them) whose union
@@ -265,8 +273,6 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
 
 def ndimage_find(lab: NDArray[np.int32]) -> list:
     """Bounding slices of every label (index = label - 1)."""
-    from scipy import ndimage
-
     return ndimage.find_objects(lab)
 
 
@@ -278,8 +284,8 @@ def _solidity(mask: NDArray[np.bool_]) -> float:
     return float(np.count_nonzero(mask) / max(1.0, cv2.contourArea(hull) + 0.5 * len(hull)))
 
 
-def _pair_shape(lab: NDArray[np.int32], slices: list, i: int, j: int, gx: NDArray,
-                gy: NDArray, valid: NDArray[np.bool_],
+def _pair_shape(lab: NDArray[np.int32], slices: list, i: int, j: int, height: NDArray,
+                valid: NDArray[np.bool_], metres_per_pixel: float,
                 ) -> tuple[float, float, float, float, float]:
     """Solidity of the union of regions i and j and of each, the cosine between their mean
     surface normals within 3 pixels of their shared boundary, and the smaller of the two
@@ -292,11 +298,12 @@ def _pair_shape(lab: NDArray[np.int32], slices: list, i: int, j: int, gx: NDArra
     near_i = mi & cv2.dilate(mj.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
     near_j = mj & cv2.dilate(mi.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
     v = valid[rs, cs]
+    gy, gx = np.gradient(height[rs, cs], np.float32(metres_per_pixel))
     normals = []
     for near in (near_i & v, near_j & v):
         if not near.any():
             return _solidity(mi | mj), _solidity(mi), _solidity(mj), 1.0, 0.0
-        nv = np.array([-gx[rs, cs][near].mean(), -gy[rs, cs][near].mean(), 1.0])
+        nv = np.array([-gx[near].mean(), -gy[near].mean(), 1.0])
         normals.append(nv / np.linalg.norm(nv))
     return (_solidity(mi | mj), _solidity(mi), _solidity(mj),
             float(normals[0] @ normals[1]), float(min(normals[0][2], normals[1][2])))
