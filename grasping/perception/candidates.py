@@ -136,7 +136,8 @@ def _refine(points_world: Array, T: Array, width: float,
         np.abs(p[:, 0]) < 0.5 * width)
     if np.count_nonzero(sel) < 5:
         return T, width
-    lo, hi = np.percentile(p[sel, 0], [1.0, 99.0])
+    x = p[sel, 0]
+    lo, hi = float(x.min()), float(x.max())
     w = float(min(width, hi - lo + cfg.width_margin))
     shift = 0.5 * (lo + hi)
     # Keep the pads where they were checked: the narrower opening must lie inside it.
@@ -147,85 +148,146 @@ def _refine(points_world: Array, T: Array, width: float,
     return T2, w
 
 
-def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id: int,
-                  points_world: Array | None = None,
-                  cfg: CandidateConfig | None = None, quality: QualityConfig | None = None,
-                  workspace: Workspace = DEFAULT_WORKSPACE,
-                  pregrasp_distance: float = C.PREGRASP_DISTANCE,
-                  ) -> tuple[list[Grasp], str | None]:
-    """Ranked grasp candidates of one object, best first (quality > 0 only).
+NEEDED = ("rect_centre", "short_axis", "extent", "object_height", "table_z", "paper_depth")
 
-    Args:
-        model: the observed solid of the frame, centred on this object
-            (:meth:`CloudModel.with_centre`).
+
+@dataclass(frozen=True)
+class SearchItem:
+    """One object to search grasps for.
+
+    Attributes:
         info: the initial grasp's measurements (``rect_centre``, ``short_axis``, ``extent``,
             ``object_height``, ``table_z``, ``paper_depth``), see
             :func:`grasping.perception.initial_grasp.initial_grasp`.
         paper: the paper's initial grasp, or None; checked as it is (its pose and width).
         object_id: the detection's index.
         points_world: (N, 3) the object's points: a searched candidate's opening and centre
-            are refined on them (the height field's 4 mm cells only bound them), never wider
-            than what was checked.
+            are refined on them (the height field's cells only bound them), never wider than
+            what was checked.
+        centre: (3,) the object's centre (world) for the balance term.
+    """
+
+    info: dict
+    paper: Grasp | None
+    object_id: int
+    points_world: Array
+    centre: Array
+
+
+def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfig | None = None,
+                 quality: QualityConfig | None = None, workspace: Workspace = DEFAULT_WORKSPACE,
+                 pregrasp_distance: float = C.PREGRASP_DISTANCE,
+                 ) -> list[tuple[list[Grasp], str | None]]:
+    """Ranked grasp candidates of every object of a frame, best first (quality > 0 only),
+    checked in one batch on the frame's observed solid.
+
+    Args:
+        model: the observed solid of the frame (every object's points).
+        items: the objects.
         cfg: what to try.
         quality: the check's settings.
         workspace: grasps and pre-grasps must lie in it.
         pregrasp_distance: pre-grasp offset.
 
     Returns:
-        ``(grasps, None)`` or ``([], reason)``.
+        Per item ``(grasps, None)`` or ``([], reason)``.
     """
     cfg = cfg or CandidateConfig()
-    need = ("rect_centre", "short_axis", "extent", "object_height", "table_z", "paper_depth")
-    if not all(k in info for k in need):
-        return [], "no measurements to search candidates around"
-    args = (np.asarray(info["rect_centre"]), np.asarray(info["short_axis"]),
-            np.asarray(info["extent"]), float(info["object_height"]), float(info["table_z"]),
-            float(info["paper_depth"]), cfg)
-    poses, kinds = candidate_poses(*args, pinch=False)
-    widths = np.full(len(kinds), np.nan)
-    if paper is not None:
-        poses = np.concatenate([poses, paper.T_world_tcp[None]])
-        widths = np.r_[widths, paper.width]
-        kinds = [*kinds, "paper"]
-    ev = evaluate(model, poses, widths, quality, recentre=True, max_checks=cfg.max_checks)
-    if cfg.pinch_tilts_deg and float(ev.quality.max(initial=0.0)) < cfg.pinch_below:
-        # No good top-down grasp: try the edge pinches too.
-        p2, k2 = candidate_poses(*args, topdown=False)
-        if k2:
-            ev2 = evaluate(model, p2, None, quality, recentre=True, max_checks=cfg.max_checks)
-            ev = Evaluation(*(np.concatenate([x, y]) if isinstance(x, np.ndarray) else x + y
-                              for x, y in zip(ev.__dict__.values(), ev2.__dict__.values())))
-            kinds = [*kinds, *k2]
-    Ts, ws, qs = ev.T_world_tcp, ev.width, ev.quality
-    reasons = ev.reason
-    order = np.argsort(-np.asarray(qs), kind="stable")
-    out: list[Grasp] = []
-    outside: list[str] = []
-    for i in order:
-        if qs[i] <= 0.0 or len(out) >= cfg.keep:
+    qcfg = quality or QualityConfig()
+    ok = [all(k in it.info for k in NEEDED) for it in items]
+
+    def args(it: SearchItem) -> tuple:
+        i = it.info
+        return (np.asarray(i["rect_centre"]), np.asarray(i["short_axis"]),
+                np.asarray(i["extent"]), float(i["object_height"]), float(i["table_z"]),
+                float(i["paper_depth"]), cfg)
+
+    def batch(which: list[int], topdown: bool) -> tuple[Evaluation, list[str], Array] | None:
+        Ts, ws, kinds, grp = [], [], [], []
+        for g in which:
+            it = items[g]
+            P, K = candidate_poses(*args(it), topdown=topdown, pinch=not topdown)
+            w = np.full(len(K), np.nan)
+            if topdown and it.paper is not None:
+                P = np.concatenate([P, it.paper.T_world_tcp[None]])
+                w = np.r_[w, it.paper.width]
+                K = [*K, "paper"]
+            Ts.append(P)
+            ws.append(w)
+            kinds += K
+            grp.append(np.full(len(K), g, np.intp))
+        if not kinds:
+            return None
+        gr = np.concatenate(grp)
+        cen = np.stack([items[g].centre for g in gr])
+        ev = evaluate(model, np.concatenate(Ts), np.concatenate(ws), qcfg, recentre=True,
+                      max_checks=cfg.max_checks, centres=cen, groups=gr)
+        return ev, kinds, gr
+
+    first = batch([g for g in range(len(items)) if ok[g]], True)
+    evs = [] if first is None else [first]
+    if cfg.pinch_tilts_deg and first is not None:
+        best = np.zeros(len(items))
+        np.maximum.at(best, first[2], first[0].quality)
+        low = [g for g in range(len(items)) if ok[g] and best[g] < cfg.pinch_below]
+        second = batch(low, False) if low else None
+        if second is not None:
+            evs.append(second)
+    out: list[tuple[list[Grasp], str | None]] = []
+    for g, it in enumerate(items):
+        if not ok[g]:
+            out.append(([], "no measurements to search candidates around"))
             continue
-        T_i, w_i = Ts[i], float(ws[i])
-        if kinds[i] != "paper" and points_world is not None:
-            T_i, w_i = _refine(points_world, T_i, w_i, quality or QualityConfig())
-        g = Grasp(T_i, w_i, float(qs[i]), object_id, "initial",
-                  {"candidate": kinds[i], "antipodal": round(float(ev.antipodal[i]), 4),
-                   "grip": round(float(ev.grip[i]), 4),
-                   "balance": round(float(ev.balance[i]), 4),
-                   "object_height": info.get("object_height"), "extent": info.get("extent")})
-        try:
-            workspace.check(g.T_world_tcp, "grasp")
-            workspace.check(g.pregrasp(pregrasp_distance), "pre-grasp")
-        except WorkspaceViolationError as e:
-            outside.append(str(e))
+        cands: list[tuple[float, Array, float, str, tuple[float, float, float]]] = []
+        reasons: list[str] = []
+        for ev, kinds, gr in evs:
+            for i in np.flatnonzero(gr == g):
+                reasons.append(ev.reason[i])
+                if ev.quality[i] > 0.0:
+                    cands.append((float(ev.quality[i]), ev.T_world_tcp[i], float(ev.width[i]),
+                                  kinds[i], (float(ev.antipodal[i]), float(ev.grip[i]),
+                                             float(ev.balance[i]))))
+        cands.sort(key=lambda c: -c[0])
+        grasps: list[Grasp] = []
+        outside: list[str] = []
+        for q, T_i, w_i, kind, (a_, g_, b_) in cands:
+            if len(grasps) >= cfg.keep:
+                break
+            if kind != "paper":
+                T_i, w_i = _refine(it.points_world, T_i, w_i, qcfg)
+            grasp = Grasp(T_i, w_i, q, it.object_id, "initial",
+                          {"candidate": kind, "antipodal": round(a_, 4), "grip": round(g_, 4),
+                           "balance": round(b_, 4), "object_height": it.info.get("object_height"),
+                           "extent": it.info.get("extent")})
+            try:
+                workspace.check(grasp.T_world_tcp, "grasp")
+                workspace.check(grasp.pregrasp(pregrasp_distance), "pre-grasp")
+            except WorkspaceViolationError as e:
+                outside.append(str(e))
+                continue
+            grasps.append(grasp)
+        if grasps:
+            out.append((grasps, None))
             continue
-        out.append(g)
-    if out:
-        return out, None
-    counts: dict[str, int] = {}
-    for r in reasons:
-        if r:
-            counts[r] = counts.get(r, 0) + 1
-    if outside:
-        counts[f"outside the workspace: {outside[0]}"] = len(outside)
-    why = ", ".join(f"{k} ({v})" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
-    return [], f"no candidate passed the check of {len(reasons)}: {why}"
+        counts: dict[str, int] = {}
+        for r in reasons:
+            if r:
+                counts[r] = counts.get(r, 0) + 1
+        if outside:
+            counts[f"outside the workspace: {outside[0]}"] = len(outside)
+        why = ", ".join(f"{k} ({v})" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
+        out.append(([], f"no candidate passed the check of {len(reasons)}: {why}"))
+    return out
+
+
+def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id: int,
+                  points_world: Array, cfg: CandidateConfig | None = None,
+                  quality: QualityConfig | None = None,
+                  workspace: Workspace = DEFAULT_WORKSPACE,
+                  pregrasp_distance: float = C.PREGRASP_DISTANCE,
+                  ) -> tuple[list[Grasp], str | None]:
+    """Ranked grasp candidates of one object (:func:`search_frame` for one
+    :class:`SearchItem`, its centre the model's)."""
+    item = SearchItem(info, paper, object_id, np.asarray(points_world, np.float64),
+                      np.asarray(model.centre, np.float64))
+    return search_frame(model, [item], cfg, quality, workspace, pregrasp_distance)[0]

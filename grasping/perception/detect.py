@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from grasping.errors import InvalidInputError
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
-from grasping.perception.candidates import CandidateConfig, search_grasps
+from grasping.perception.candidates import CandidateConfig, SearchItem, search_frame
 from grasping.perception.geometric import GeometricSegmenter, GeometricSegmenterConfig
 from grasping.perception.initial_grasp import (
     InitialGraspConfig,
@@ -146,21 +146,27 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
     except InvalidInputError as e:
         return [replace(d, initial_grasp=None, candidates=(), rejection=str(e))
                 for d in detections]
-    p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 1500)] @ T[:3, :3].T
+    p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 800)] @ T[:3, :3].T
                + T[:3, 3] for d in detections]
     model = build_model(np.concatenate(p_world), table, None, cfg.quality)
+    todo = [k for k, (d, pw) in enumerate(zip(detections, p_world))
+            if pw.shape[0] >= cfg.grasp.min_points and "paper_depth" in d.info]
+    items = [SearchItem(detections[k].info, detections[k].initial_grasp,
+                        detections[k].object_id, p_world[k],
+                        np.r_[p_world[k][:, :2].mean(axis=0),
+                              float(detections[k].info["table_z"])
+                              + 0.5 * float(detections[k].info["object_height"])])
+             for k in todo]
+    found_all = dict(zip(todo, search_frame(model, items, cfg.search, cfg.quality,
+                                            cfg.grasp.workspace, cfg.grasp.pregrasp_distance)))
     out = []
-    for d, pw in zip(detections, p_world):
-        info = dict(d.info)
-        if pw.shape[0] < cfg.grasp.min_points or "paper_depth" not in info:
+    for k, d in enumerate(detections):
+        if k not in found_all:
             out.append(d)  # rejected before any measurement: the paper's reason stands
             continue
-        centre = np.r_[pw[:, :2].mean(axis=0),
-                       float(info["table_z"]) + 0.5 * float(info["object_height"])]
+        found, why = found_all[k]
+        info = dict(d.info)
         paper = d.initial_grasp
-        found, why = search_grasps(model.with_centre(centre), info, paper, d.object_id, pw,
-                                   cfg.search, cfg.quality, cfg.grasp.workspace,
-                                   cfg.grasp.pregrasp_distance)
         if paper is not None:
             info["paper_grasp"] = {"score": paper.score, "position": paper.position.tolist(),
                                    "yaw": paper.yaw, "width": paper.width}

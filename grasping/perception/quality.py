@@ -162,14 +162,9 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
     ix = np.clip(((p[:, 0] - lo[0]) / cfg.cell).astype(np.intp), 0, nx - 1)
     iy = np.clip(((p[:, 1] - lo[1]) / cfg.cell).astype(np.intp), 0, ny - 1)
     flat = iy * nx + ix
-    grid = np.zeros(ny * nx, np.float32)
-    # Highest point per cell: sort by height, later (higher) writes win in a fancy assignment
-    # of unique indices taken from the sorted order's last occurrence.
-    order = np.argsort(h, kind="stable")
-    f_sorted = flat[order]
-    rev_unique, rev_idx = np.unique(f_sorted[::-1], return_index=True)
-    grid[rev_unique] = h[order][::-1][rev_idx]
-    height = grid.reshape(ny, nx)
+    grid = np.zeros(ny * nx, np.float64)
+    np.maximum.at(grid, flat, h)  # the highest point per cell
+    height = grid.reshape(ny, nx).astype(np.float32)
     # Close one-cell gaps between the samples of one surface (no growth outward).
     height = cv2.morphologyEx(height, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     # Top surfaces: normals from the minmod of the one-sided slopes (an edge does not tilt the
@@ -270,7 +265,8 @@ class Evaluation:
 
 def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
              config: QualityConfig | None = None, recentre: bool = False,
-             max_checks: int | None = None) -> Evaluation:
+             max_checks: int | None = None, centres: Array | None = None,
+             groups: NDArray[np.intp] | None = None) -> Evaluation:
     """Check a batch of grasps against the observed solid (see the module docstring).
 
     Args:
@@ -281,8 +277,12 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
         config: settings.
         recentre: move each pose whose width is decided here along its closing axis to the
             middle of the solid between the pads.
-        max_checks: check collisions only for this many candidates, those of highest quality
-            before the check (the rest get quality 0, "not checked"); None = all.
+        max_checks: check collisions only for this many candidates (per group), those of
+            highest quality before the check (the rest get quality 0, "not checked"); None =
+            all.
+        centres: (C, 3) each candidate's object centre for the balance term (default: the
+            model's).
+        groups: (C,) which object each candidate belongs to (for ``max_checks``).
     """
     cfg = config or QualityConfig()
     T = np.asarray(T_world_tcp, np.float64).reshape(-1, 4, 4).copy()
@@ -344,22 +344,27 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     reason[(antipodal <= 0.0) & (reason == "")] = "contact normals outside the friction cone"
     grip = 0.5 + 0.5 * n_rays / yz.shape[0]
     # Balance: lever of the object's centre about the closing axis under gravity.
-    if np.all(np.isfinite(model.centre)):
-        r = model.centre[None, :] - t
-        up = model.plane[:3]
-        lever = np.abs(np.einsum("ci,ci->c", r, np.cross(up[None, :], R[:, :, 0])))
-        balance = 0.5 + 0.5 * np.exp(-0.5 * (lever / cfg.balance_sigma) ** 2)
-    else:
-        balance = np.ones(n)
+    c = (np.broadcast_to(model.centre, (n, 3)) if centres is None
+         else np.asarray(centres, np.float64).reshape(n, 3))
+    up = model.plane[:3]
+    lever = np.abs(np.einsum("ci,ci->c", c - t, np.cross(up[None, :], R[:, :, 0])))
+    balance = np.where(np.isfinite(lever),
+                       0.5 + 0.5 * np.exp(-0.5 * (np.nan_to_num(lever) / cfg.balance_sigma) ** 2),
+                       1.0)
     # Collision of the gripper's parts at the opening and at the contact width.
     w_contact = np.clip(contact + 0.5 * cfg.width_margin, geo.widths[-1], w)
     q = np.where(reason == "", np.clip(antipodal * grip * balance, 0.0, 1.0), 0.0)
     todo = np.flatnonzero(q > 0.0)
     if max_checks is not None and todo.size > max_checks:
-        todo = todo[np.argsort(-q[todo], kind="stable")]
-        reason[todo[max_checks:]] = "not checked (ranked below the checked candidates)"
-        q[todo[max_checks:]] = 0.0
-        todo = todo[:max_checks]
+        grp = np.zeros(n, np.intp) if groups is None else np.asarray(groups, np.intp)
+        todo = todo[np.lexsort((-q[todo], grp[todo]))]
+        g_sorted = grp[todo]
+        first = np.searchsorted(g_sorted, g_sorted, side="left")
+        rank = np.arange(todo.size) - first
+        drop = todo[rank >= max_checks]
+        reason[drop] = "not checked (ranked below the checked candidates)"
+        q[drop] = 0.0
+        todo = todo[rank < max_checks]
     hit = np.zeros(n, bool)
     hit[todo] = _collides(model, R[todo], t[todo], w[todo], w_contact[todo], geo, cfg)
     reason[hit] = "the gripper would pass through the observed points or the table"
