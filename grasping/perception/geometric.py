@@ -196,7 +196,8 @@ class GeometricSegmenter(Segmenter):
         lab = merge_regions(lab, rgb_s, _merge_params(cfg), max(2, cfg.merge_min_contact // s),
                             min_area_s)
         if cfg.fragments is not None:
-            mpp = float(np.median(depth_s[valid_s])) / (0.5 * (k_s.fx + k_s.fy))
+            d_sub = depth_s[::8, ::8]
+            mpp = float(np.median(d_sub[d_sub > 0])) / (0.5 * (k_s.fx + k_s.fy))
             lab = merge_fragments(lab, height_s, valid_s, cfg.fragments,
                                   max(2, cfg.merge_min_contact // s), mpp, rgb_s,
                                   self.debug_log)

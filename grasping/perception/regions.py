@@ -175,6 +175,15 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
     n = int(lab.max()) + 1
     if n <= 2:
         return lab
+    # Work on the labelled pixels' bounding box only.
+    rows, cols = np.flatnonzero(lab.any(axis=1)), np.flatnonzero(lab.any(axis=0))
+    crop = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+    if lab[crop].size < lab.size:
+        out = lab.copy()
+        out[crop] = merge_fragments(np.ascontiguousarray(lab[crop]), height[crop], valid[crop],
+                                    cfg, min_contact, metres_per_pixel,
+                                    None if rgb is None else rgb[crop], log)
+        return out
     # Boundary pixel pairs only (right and down neighbours with two different labels).
     pairs = []
     for dr, dc in ((0, 1), (1, 0)):
