@@ -132,6 +132,9 @@ class FragmentParams:
             cosine above ``block_normal_cos``) and a union less convex than they are (below
             0.97 of their mean solidity), are two blocks side by side, never merged.
         block_normal_cos: see ``block_solidity``.
+        appendage_aspect: a region at least this elongated (and smaller than the other)
+            whose whole end meets the other is its appendage (a tool's shaft at its handle);
+            0 = off.
     """
 
     jump: float = 0.004
@@ -144,6 +147,7 @@ class FragmentParams:
     normal_cos: float = -0.5
     block_solidity: float = 0.96
     block_normal_cos: float = 0.8
+    appendage_aspect: float = 3.0
 
 
 def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
@@ -154,6 +158,8 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
 
     Two touching regions are one object when
 
+    * the smaller is a thin bar (``appendage_aspect``) whose whole end meets the larger: a
+      tool's shaft or blade at its handle; or
     * the smaller is enclosed by the larger (``enclosed_share`` of its outline on it) and no
       higher than it: the inside of a container (a bowl's base inside its rim); or
     * the surface runs on across their shared boundary: most boundary pixel pairs
@@ -255,6 +261,12 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
                  "dchroma": float(np.hypot(*(chroma[i] - chroma[j]))),
                  "med_dh": float(med_dh[k])}
         ok = enclosed
+        if not ok and cfg.appendage_aspect > 0 and area[small] < 0.6 * area[big]:
+            aspect, width = _elongation(lab, slices, small)
+            feats.update(aspect=aspect, width=width)
+            # A thin bar whose whole end meets the larger region: a tool's shaft or blade at
+            # its handle (a depth step between them, as between two objects, but end-on).
+            ok = aspect >= cfg.appendage_aspect and contact[k] >= 0.6 * width
         if not ok and frac_cont[k] >= cfg.min_continuous and (
                 contact[k] >= cfg.min_span * np.sqrt(area[small])):
             sol_u, sol_i, sol_j, ncos, nz = _pair_shape(lab, slices, i, j, hgt, valid,
@@ -283,6 +295,18 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
 def ndimage_find(lab: NDArray[np.int32]) -> list:
     """Bounding slices of every label (index = label - 1)."""
     return ndimage.find_objects(lab)
+
+
+def _elongation(lab: NDArray[np.int32], slices: list, i: int) -> tuple[float, float]:
+    """Aspect ratio (long / short side of the minimum-area rectangle) and short side (pixels)
+    of region ``i``."""
+    sl = slices[i - 1]
+    pts = cv2.findNonZero((lab[sl] == i).view(np.uint8))
+    if pts is None or len(pts) < 3:
+        return 1.0, 1.0
+    (_, _), (w, h), _ = cv2.minAreaRect(pts)
+    lo, hi = sorted((max(w, 1.0), max(h, 1.0)))
+    return float(hi / lo), float(lo)
 
 
 def _solidity(mask: NDArray[np.bool_]) -> float:
