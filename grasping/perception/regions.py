@@ -132,6 +132,10 @@ class FragmentParams:
             cosine above ``block_normal_cos``) and a union less convex than they are (below
             0.97 of their mean solidity), are two blocks side by side, never merged.
         block_normal_cos: see ``block_solidity``.
+        wrap_share: a smaller region with at least this share of its outline on the larger,
+            whose union with it is as convex as the two (``wrap_solidity``), is part of it
+            whatever the depth across the boundary; 0 = off.
+        wrap_solidity: see ``wrap_share``.
         appendage_aspect: a region at least this elongated (and smaller than the other)
             whose whole end meets the other is its appendage (a tool's shaft at its handle);
             0 = off.
@@ -148,6 +152,8 @@ class FragmentParams:
     block_solidity: float = 0.96
     block_normal_cos: float = 0.8
     appendage_aspect: float = 3.0
+    wrap_share: float = 0.4
+    wrap_solidity: float = 0.97
 
 
 def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
@@ -160,6 +166,8 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
 
     * the smaller is a thin bar (``appendage_aspect``) whose whole end meets the larger: a
       tool's shaft or blade at its handle; or
+    * much of the smaller's outline (``wrap_share``) lies on the larger and their union is as
+      convex as they are (``wrap_solidity``): one compact object seen in pieces; or
     * the smaller is enclosed by the larger (``enclosed_share`` of its outline on it) and no
       higher than it: the inside of a container (a bowl's base inside its rim); or
     * the surface runs on across their shared boundary: most boundary pixel pairs
@@ -267,6 +275,13 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
             # A thin bar whose whole end meets the larger region: a tool's shaft or blade at
             # its handle (a depth step between them, as between two objects, but end-on).
             ok = aspect >= cfg.appendage_aspect and contact[k] >= 0.6 * width
+        if not ok and cfg.wrap_share > 0 and share >= cfg.wrap_share:
+            sol_u, sol_i, sol_j, _, _ = _pair_shape(lab, slices, i, j, hgt, valid,
+                                                    metres_per_pixel)
+            feats.update(wrap_sol_union=sol_u)
+            # Much of the smaller's outline on the larger and a union as convex as its parts:
+            # one compact object seen in pieces (a toy car's body and cabin).
+            ok = sol_u >= cfg.wrap_solidity * 0.5 * (sol_i + sol_j)
         if not ok and frac_cont[k] >= cfg.min_continuous and (
                 contact[k] >= cfg.min_span * np.sqrt(area[small])):
             sol_u, sol_i, sol_j, ncos, nz = _pair_shape(lab, slices, i, j, hgt, valid,
