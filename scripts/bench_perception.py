@@ -13,10 +13,13 @@ synthetic tabletop. Frames are captured first; only ``detect`` is timed.
 
 ``--mode segmentation`` scores the default segmenter's masks against the rendered ground truth
 on tabletop scenes with 1 to 8 objects (objects at least 50% visible; 8 scenes with
-``--size smoke``, 40 in full). ``--mode grasp`` executes the best initial grasp on one object
-at a time (each category, real contact physics) and prints the attempt-centric success per
-category (lifted >= 10 cm and still held after 2 s; 2 trials per category with
-``--size smoke``, 10 in full).
+``--size smoke``, 40 in full): recall (best IoU > 0.5), the share of objects split into two or
+more masks and the share of masks covering two objects (``--no-fragments``: the segmenter
+without its object-level fragment merge, for the figures before it).
+
+``--mode grasp`` executes the best initial grasp on one object at a time (each category, real
+contact physics) and prints the attempt-centric success per category (lifted >= 10 cm and
+still held after 2 s; 2 trials per category with ``--size smoke``, 10 in full).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import sys  # noqa: E402
 import time  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
+from dataclasses import dataclass, replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Literal  # noqa: E402
 
@@ -71,6 +74,8 @@ class BenchArgs:
     the best object, drop it off the table's view, re-detect from the detection pose."""
     wall_slope: float = 0.0
     """GeometricSegmenterConfig.wall_slope (0 = the default: colour cuts everywhere)."""
+    no_fragments: bool = False
+    """With --mode segmentation: the segmenter without its object-level fragment merge."""
 
 
 def _frames(args: BenchArgs, n_objects: int, n_frames: int) -> list[RGBDFrame]:
@@ -207,7 +212,10 @@ def segmentation_scores(args: BenchArgs) -> int:
         n = 1 + k % 8
         cap = capture_at_detection_pose(args.seed + 500 + k, n, graspable_only=n > 4)
         try:
-            result = detect(cap.frame, config=_config(args))
+            cfg = _config(args)
+            if args.no_fragments:
+                cfg = replace(cfg, segmenter=replace(cfg.segmenter, fragments=None))
+            result = detect(cap.frame, config=cfg)
             t_seg.append(result.timings["segmentation"])
             scores.append(score_instances(cap, [d.mask for d in result.detections], rng))
         finally:

@@ -50,8 +50,12 @@ def test_grasps_are_above_the_table_and_in_the_stroke(captures) -> None:
         for g in result.grasps:
             assert g.position[2] >= 0.002
             assert 0 < g.width <= C.GRIPPER_STROKE + 1e-9
-            np.testing.assert_allclose(g.approach, [0, 0, -1], atol=1e-9)
-            assert g.pregrasp(0.15)[2, 3] == pytest.approx(g.position[2] + 0.15)
+            if g.info.get("candidate") == "pinch":  # an edge pinch: tilted, coming down
+                assert -0.95 < g.approach[2] < 0.0
+            else:  # 4-DoF: straight down
+                np.testing.assert_allclose(g.approach, [0, 0, -1], atol=1e-9)
+            np.testing.assert_allclose(g.pregrasp(0.15)[:3, 3], g.position - 0.15 * g.approach)
+            assert 0.0 < g.score <= 1.0
         for d in result.detections:
             assert (d.initial_grasp is None) != (d.rejection is None)
 

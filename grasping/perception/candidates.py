@@ -36,7 +36,8 @@ class CandidateConfig:
             long side).
         along_fractions: positions along the object (fractions of its half-length, across
             the closing axis).
-        depth_offsets: TCP depths relative to the paper's depth (m; negative = shallower).
+        depth_offsets: TCP depths relative to the paper's depth (m; negative = shallower), at
+            the object's centre (elsewhere along it, the first).
         pinch_tilts_deg: tilts of the edge pinch (closing axis tilted from horizontal, the
             pads on the top face and the side face of an edge); empty = none.
         pinch_depth: how far the TCP goes past the edge along the approach (m).
@@ -55,7 +56,7 @@ class CandidateConfig:
     pinch_depth: float = 0.018
     pinch_along: tuple[float, ...] = (0.0, -0.4, 0.4)
     pinch_below: float = 0.3
-    keep: int = 5
+    keep: int = 4
     max_checks: int = 8
 
 
@@ -89,8 +90,10 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
     keep_f = (fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)  # (Y, F)
     depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
     z = np.maximum(top_z - depth, table_z + 0.004)  # (D,)
-    yi, fi, di = np.nonzero(np.broadcast_to(keep_f[:, :, None],
-                                            (yaws.size, fr.size, depth.size)))
+    # Every depth at the centre, the paper's depth elsewhere along the object.
+    keep = np.broadcast_to(keep_f[:, :, None], (yaws.size, fr.size, depth.size)) & (
+        (fr[None, :, None] == 0.0) | (np.arange(depth.size)[None, None, :] == 0))
+    yi, fi, di = np.nonzero(keep)
     xy = c + (fr[fi] * np.maximum(0.0, half_along[yi] - 0.012))[:, None] * along[yi]
     n_td = yi.size
     T_td = np.zeros((n_td, 4, 4))
