@@ -45,8 +45,8 @@ class CandidateConfig:
         pinch_below: the edge pinches are tried only when no top-down candidate reaches this
             quality (they hold by friction at 45-60 deg: a last resort).
         keep: at most this many candidates are returned, best first.
-        max_checks: collisions are checked for this many searched candidates, those of
-            highest quality before the check.
+        max_checks: collisions are checked for this many searched candidates per object,
+            those of highest quality before the check (twice as many more when none passes).
     """
 
     yaw_offsets_deg: tuple[float, ...] = (0.0, -20.0, 20.0, 90.0)
@@ -57,7 +57,7 @@ class CandidateConfig:
     pinch_along: tuple[float, ...] = (0.0, -0.4, 0.4)
     pinch_below: float = 0.3
     keep: int = 4
-    max_checks: int = 8
+    max_checks: int = 4
 
 
 def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: float,

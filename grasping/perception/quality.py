@@ -278,8 +278,8 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
         recentre: move each pose whose width is decided here along its closing axis to the
             middle of the solid between the pads.
         max_checks: check collisions only for this many candidates (per group), those of
-            highest quality before the check (the rest get quality 0, "not checked"); None =
-            all.
+            highest quality before the check, and for a group none of which passes the next
+            ``2 * max_checks`` (the rest get quality 0, "not checked"); None = all.
         centres: (C, 3) each candidate's object centre for the balance term (default: the
             model's).
         groups: (C,) which object each candidate belongs to (for ``max_checks``).
@@ -355,20 +355,30 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     w_contact = np.clip(contact + 0.5 * cfg.width_margin, geo.widths[-1], w)
     q = np.where(reason == "", np.clip(antipodal * grip * balance, 0.0, 1.0), 0.0)
     todo = np.flatnonzero(q > 0.0)
-    if max_checks is not None and todo.size > max_checks:
+    if max_checks is None or todo.size <= max_checks:
+        hit = _collides(model, R[todo], t[todo], w[todo], w_contact[todo], geo, cfg)
+        reason[todo[hit]] = "the gripper would pass through the observed points or the table"
+        q[todo[hit]] = 0.0
+    else:
+        # Per group, best first: the first ``max_checks``; for a group none of which passes,
+        # the next ``2 * max_checks``; the rest are not checked.
         grp = np.zeros(n, np.intp) if groups is None else np.asarray(groups, np.intp)
         todo = todo[np.lexsort((-q[todo], grp[todo]))]
         g_sorted = grp[todo]
-        first = np.searchsorted(g_sorted, g_sorted, side="left")
-        rank = np.arange(todo.size) - first
-        drop = todo[rank >= max_checks]
-        reason[drop] = "not checked (ranked below the checked candidates)"
-        q[drop] = 0.0
-        todo = todo[rank < max_checks]
-    hit = np.zeros(n, bool)
-    hit[todo] = _collides(model, R[todo], t[todo], w[todo], w_contact[todo], geo, cfg)
-    reason[hit] = "the gripper would pass through the observed points or the table"
-    q[hit] = 0.0
+        rank = np.arange(todo.size) - np.searchsorted(g_sorted, g_sorted, side="left")
+        passed = np.zeros(int(grp.max(initial=0)) + 1, bool)
+        for lo, hi in ((0, max_checks), (max_checks, 3 * max_checks)):
+            sel = todo[(rank >= lo) & (rank < hi) & ~passed[g_sorted]]
+            if sel.size == 0:
+                continue
+            hit = _collides(model, R[sel], t[sel], w[sel], w_contact[sel], geo, cfg)
+            reason[sel[hit]] = "the gripper would pass through the observed points or the table"
+            q[sel[hit]] = 0.0
+            passed[grp[sel[~hit]]] = True
+        unchecked = todo[(rank >= 3 * max_checks) | ((rank >= max_checks) & passed[g_sorted])]
+        unchecked = unchecked[reason[unchecked] == ""]
+        reason[unchecked] = "not checked (ranked below the checked candidates)"
+        q[unchecked] = 0.0
     return Evaluation(q, T, w, tuple(str(x) for x in reason), antipodal, grip, balance)
 
 
