@@ -236,31 +236,33 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         second = batch(low, False) if low else None
         if second is not None:
             evs.append(second)
+    # Flatten the batches: quality, group, kind and where each candidate lies.
+    q_all = np.concatenate([ev.quality for ev, _, _ in evs]) if evs else np.zeros(0)
+    g_all = np.concatenate([gr for _, _, gr in evs]) if evs else np.zeros(0, np.intp)
+    src = [(b, i) for b, (_, kinds, _) in enumerate(evs) for i in range(len(kinds))]
+    order = np.lexsort((-q_all, g_all))
     out: list[tuple[list[Grasp], str | None]] = []
     for g, it in enumerate(items):
         if not ok[g]:
             out.append(([], "no measurements to search candidates around"))
             continue
-        cands: list[tuple[float, Array, float, str, tuple[float, float, float]]] = []
-        reasons: list[str] = []
-        for ev, kinds, gr in evs:
-            for i in np.flatnonzero(gr == g):
-                reasons.append(ev.reason[i])
-                if ev.quality[i] > 0.0:
-                    cands.append((float(ev.quality[i]), ev.T_world_tcp[i], float(ev.width[i]),
-                                  kinds[i], (float(ev.antipodal[i]), float(ev.grip[i]),
-                                             float(ev.balance[i]))))
-        cands.sort(key=lambda c: -c[0])
+        lo_i, hi_i = np.searchsorted(g_all[order], [g, g + 1])
+        mine = order[lo_i:hi_i]
         grasps: list[Grasp] = []
         outside: list[str] = []
-        for q, T_i, w_i, kind, (a_, g_, b_) in cands:
+        for c in mine[q_all[mine] > 0.0]:
             if len(grasps) >= cfg.keep:
                 break
+            b, i = src[int(c)]
+            ev, kinds, _ = evs[b]
+            T_i, w_i, kind = ev.T_world_tcp[i], float(ev.width[i]), kinds[i]
             if kind != "paper":
                 T_i, w_i = _refine(it.points_world, T_i, w_i, qcfg)
-            grasp = Grasp(T_i, w_i, q, it.object_id, "initial",
-                          {"candidate": kind, "antipodal": round(a_, 4), "grip": round(g_, 4),
-                           "balance": round(b_, 4), "object_height": it.info.get("object_height"),
+            grasp = Grasp(T_i, w_i, float(q_all[c]), it.object_id, "initial",
+                          {"candidate": kind, "antipodal": round(float(ev.antipodal[i]), 4),
+                           "grip": round(float(ev.grip[i]), 4),
+                           "balance": round(float(ev.balance[i]), 4),
+                           "object_height": it.info.get("object_height"),
                            "extent": it.info.get("extent")})
             try:
                 workspace.check(grasp.T_world_tcp, "grasp")
@@ -273,13 +275,15 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
             out.append((grasps, None))
             continue
         counts: dict[str, int] = {}
-        for r in reasons:
+        for c in mine:
+            b, i = src[int(c)]
+            r = evs[b][0].reason[i]
             if r:
                 counts[r] = counts.get(r, 0) + 1
         if outside:
             counts[f"outside the workspace: {outside[0]}"] = len(outside)
         why = ", ".join(f"{k} ({v})" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
-        out.append(([], f"no candidate passed the check of {len(reasons)}: {why}"))
+        out.append(([], f"no candidate passed the check of {mine.size}: {why}"))
     return out
 
 

@@ -176,11 +176,11 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
     hp = np.pad(height, 1, mode="edge")
     gx = minmod(hp[1:-1, 2:] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[1:-1, :-2]) / cfg.cell
     gy = minmod(hp[2:, 1:-1] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[:-2, 1:-1]) / cfg.cell
-    nrm = np.stack([-gx, -gy, np.ones_like(height)], axis=-1)
-    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    inv = 1.0 / np.sqrt(gx * gx + gy * gy + 1.0)
+    nrm = np.stack([-gx * inv, -gy * inv, inv], axis=-1)
     sy, sx = np.gradient(cv2.GaussianBlur(height, (7, 7), 1.5), cfg.cell)
-    wall = np.stack([-sx, -sy, np.zeros_like(height)], axis=-1)
-    wall /= np.maximum(np.linalg.norm(wall, axis=-1, keepdims=True), 1e-9)
+    inv = 1.0 / np.maximum(np.sqrt(sx * sx + sy * sy), 1e-9)
+    wall = np.stack([-sx * inv, -sy * inv, np.zeros_like(height)], axis=-1)
     if normals is not None:
         nv = np.asarray(normals, np.float64).reshape(-1, 3)[keep]
         if nv.shape[0] == flat.shape[0]:
