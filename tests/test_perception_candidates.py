@@ -165,7 +165,7 @@ def test_the_paper_flag_reproduces_the_papers_initial_grasp() -> None:
     r = detect(sc.frame, config=cfg)
     searched = detect(sc.frame)
     seg = GeometricSegmenter(cfg.segmenter).segment(sc.frame)
-    assert r.grasps and len(seg) == len(r.detections)
+    assert r.grasps and len(seg) == len(r.detections) and r.plane is not None
     for i, (d, ds) in enumerate(zip(r.detections, searched.detections)):
         # The paper's grasp computed by hand from the segmenter's mask: identical.
         assert seg.box_scores is not None

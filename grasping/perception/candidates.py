@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from grasping.errors import WorkspaceViolationError
 from grasping.grasp import Grasp
@@ -205,7 +206,8 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
                 np.asarray(i["extent"]), float(i["object_height"]), float(i["table_z"]),
                 float(i["paper_depth"]), cfg)
 
-    def batch(which: list[int], topdown: bool) -> tuple[Evaluation, list[str], Array] | None:
+    def batch(which: list[int], topdown: bool,
+              ) -> tuple[Evaluation, list[str], NDArray[np.intp]] | None:
         Ts, ws, kinds, grp = [], [], [], []
         for g in which:
             it = items[g]

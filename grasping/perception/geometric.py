@@ -12,7 +12,11 @@ Steps, all vectorised (OpenCV / numpy, no loop over pixels):
    neighbouring cores (dilation confined to the foreground);
 5. merge touching regions of one colour (an object cut by its own folds) or of one hue (its
    lit top and shaded side), and slivers into their neighbour;
-6. back at full resolution, re-test every pixel with depth against the plane, and score each
+6. merge the fragments of one object by geometry alone
+   (:func:`grasping.perception.regions.merge_fragments`: a container's inside, a tool's shaft at
+   its handle, a boundary the surface runs on across, a convex union; two flat blocks side by
+   side stay apart);
+7. back at full resolution, re-test every pixel with depth against the plane, and score each
    instance from its quality (share with depth, fill of its box, cut by the border).
 """
 
@@ -145,6 +149,9 @@ class GeometricSegmenter(Segmenter):
     The instance split runs at ``1 / stride`` resolution (pixel-exact subsampling); the labels are
     then brought back to full resolution, where every pixel with depth is re-tested against the
     plane, so mask outlines stay full-resolution where the depth is known.
+
+    Set ``debug_log`` to a list to have the fragment merge append one dict of features per
+    pair of touching regions (for tuning :class:`~grasping.perception.regions.FragmentParams`).
     """
 
     def __init__(self, config: GeometricSegmenterConfig | None = None) -> None:

@@ -4,10 +4,12 @@ The scene model (:class:`CloudModel`) is built from the observed points alone: a
 over the table (4 mm cells, world x/y, heights above the fitted table plane), each cell as high
 as the highest point seen in it, and the space under an observed surface taken as solid down to
 the table (the camera looks from above: what it cannot see under a top surface is the object).
-Normals come from the same height field (its gradient): an observed top surface has its own
-normal, a wall that the camera cannot see gets a horizontal one. ``normals`` given with the
-points (e.g. estimated on the depth image) replace the height-field normals of the cells they
-fall in where the field is not a wall.
+Normals are estimated on the same cloud, through its height field: a top surface's from the
+smaller one-sided slope (minmod: an edge does not tilt the top beside it), a wall that the
+camera cannot see gets the horizontal direction of the smoothed field's slope. A ray across the
+closing axis that enters the solid through a wall takes the wall's normal, else the top's.
+``normals`` given with the points (e.g. estimated on the depth image) replace the top-surface
+normals of the cells they fall in.
 
 A grasp (``T_world_tcp``: z = approach, x = closing axis, width = opening) is checked with the
 gripper's real geometry (:mod:`grasping.perception.gripper_geometry`, from the MJCF):
@@ -27,7 +29,8 @@ gripper's real geometry (:mod:`grasping.perception.gripper_geometry`, from the M
    - balance: 0.5 + 0.5 x exp(-d^2 / 2 sigma^2), d = the lever of the object's centre about the
      closing axis under gravity (a long tool held at one end turns out of the fingers).
 
-A colliding grasp, or one with nothing between its pads, has quality 0. The same function
+A colliding grasp, one with nothing between its pads or with a contact outside the friction
+cone has quality 0. The same function
 scores the paper's initial grasp, the searched candidates and the demonstration-derived grasps
 (:func:`grasp_quality`), so their scores mean the same thing.
 """
