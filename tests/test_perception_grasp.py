@@ -61,24 +61,32 @@ def test_symmetric_objects_centre_and_boxes_yaw(scenes) -> None:
 
 
 def test_grasp_height_is_between_table_and_top(scenes) -> None:
+    # The paper's depth rule exactly; the searched grasps (depth is one of the searched
+    # variables) stay between the table and the top with the pads on the object.
     for sc in scenes:
-        result = detect(sc.frame)
-        for obj, det in matched(sc, result):
-            g = det.initial_grasp
-            if g is None:
-                continue
+        for mode in ("paper", "search"):
+            _check_heights(sc, detect(sc.frame, config=DetectionConfig(candidates=mode)), mode)
+
+
+def _check_heights(sc: SyntheticScene, result, mode: str) -> None:
+    for obj, det in matched(sc, result):
+        for g in det.candidates:
             top = obj.position[2] + obj.half_size[2]
             assert g.position[2] >= 0.004 - 1e-3  # never into the table
             assert g.position[2] < top
+            pad_lo, pad_hi = g.position[2] - 0.0025, g.position[2] + 0.0375
+            np.testing.assert_allclose(g.pregrasp(C.PREGRASP_DISTANCE)[:3, 3],
+                                       g.position - C.PREGRASP_DISTANCE * g.approach)
+            if mode == "search":
+                assert min(pad_hi, top) - max(pad_lo, 0.0) >= min(top, 0.04) - 0.02
+                assert g.provenance == "initial" and 0 < g.score <= 1
+                continue
             # Pads (40 mm above the TCP from 2.5 mm below it) centred at mid-height, at most
             # 4 cm below the top, never into the table.
             expected = max(top - min(0.04, top / 2 + 0.0175), 0.004)
             assert abs(g.position[2] - expected) < 0.004
-            pad_lo, pad_hi = g.position[2] - 0.0025, g.position[2] + 0.0375
             assert pad_lo - 0.004 <= top / 2 <= pad_hi + 0.004 or top > 0.045
             assert min(pad_hi, top) - max(pad_lo, 0.0) >= min(top, 0.04) - 0.006
-            np.testing.assert_allclose(g.pregrasp(C.PREGRASP_DISTANCE)[:3, 3],
-                                       g.position + [0, 0, C.PREGRASP_DISTANCE])
             assert g.provenance == "initial" and 0 < g.score <= 1
             assert g.object_id == det.object_id
 

@@ -60,6 +60,8 @@ class QualityConfig:
         margin: how far around the points the height field reaches.
         surface_tol: a gripper sample this far under an observed surface still counts as free
             (depth noise).
+        contact_tol: a ray sample this far under an observed surface is in the solid (the
+            solid between the pads; thin objects need a small one).
         table_clearance: gripper samples must stay this far above the table plane.
         sweep: the pads and fingers are also checked this far back along the approach.
         width_margin: opening beyond the solid between the pads (split on both sides).
@@ -73,6 +75,7 @@ class QualityConfig:
     cell: float = 0.004
     margin: float = 0.12
     surface_tol: float = 0.003
+    contact_tol: float = 0.001
     table_clearance: float = 0.002
     sweep: float = 0.03
     width_margin: float = 0.02
@@ -236,8 +239,10 @@ def _boxes_at(geo: GripperGeometry, widths: Array) -> Array:
 def _ray_grid(geo: GripperGeometry, cfg: QualityConfig) -> tuple[Array, Array]:
     """Ray origins (y, z) in the TCP frame through the pads' faces, and x samples across."""
     half_y = 0.5 * geo.pad_size[1]
-    ys = np.array([-0.6 * half_y, 0.6 * half_y])
-    zs = np.array([-0.030, -0.018, -0.006])
+    ys = np.array([-0.6 * half_y, 0.0, 0.6 * half_y])
+    # Along the pads' length, down to just above the fingertips (closing lowers the pads to
+    # 2.5 mm below the TCP: a flat object is held there).
+    zs = np.array([-0.024, -0.012, -0.002, 0.0015])
     yz = np.stack(np.meshgrid(ys, zs, indexing="ij"), axis=-1).reshape(-1, 2)
     half = 0.5 * min(cfg.max_width, geo.max_width)
     xs = np.arange(-half, half + 1e-9, 0.003)
@@ -303,8 +308,7 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
         n, *loc.shape) + t[:, None, None, :])  # (C, Ry, X, 3)
     iy, ix, inside = model.lookup(pw)
     hq = model.heights(pw)
-    occ = inside & (hq < model.height[iy, ix] - cfg.surface_tol) & (hq > 0.0)
-    occ |= hq <= 0.0  # under the table: the pads would meet the table (rejected below)
+    occ = inside & (hq < model.height[iy, ix] - cfg.contact_tol) & (hq > 0.0)
     any_occ = occ.any(axis=2)  # (C, Ry)
     first = np.where(any_occ, occ.argmax(axis=2), -1)
     last = np.where(any_occ, xs.size - 1 - occ[:, :, ::-1].argmax(axis=2), -1)
@@ -392,7 +396,7 @@ def _contact_normals(model: CloudModel, iy: NDArray, ix: NDArray, hq: Array, ci:
     contact) the wall's horizontal normal, else the top surface's."""
     cy, cx = iy[ci, ri, k], ix[ci, ri, k]
     h_out = model.height[iy[ci, ri, k_out], ix[ci, ri, k_out]]
-    through_wall = (h_out < hq[ci, ri, k] - 0.003)[..., None]
+    through_wall = (h_out < hq[ci, ri, k])[..., None]
     return np.where(through_wall, model.wall_normals[cy, cx], model.normals[cy, cx])
 
 
