@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from grasping.perception import DetectionConfig, GeometricSegmenter, detect, grasp_quality
+from grasping.perception.candidates import search_grasps
 from grasping.perception.gripper_geometry import gripper_geometry
 from grasping.perception.initial_grasp import initial_grasp, mask_points
 from grasping.perception.keypoints import compute_keypoints
@@ -198,3 +199,22 @@ def test_learned_grasps_score_on_the_same_scale_with_a_bonus() -> None:
     bad = topdown(0.4, 0.0, -0.01, np.pi / 2)
     s_bad, q_bad = learned_grasp_score(cloud, bad, 0.06, 0.95, 0.7)
     assert q_bad == 0.0 and 0.0 < s_bad < q
+
+
+def test_a_tool_wider_than_the_stroke_overall_is_grasped_by_its_handle() -> None:
+    # A hammer-like tool lying flat: a 240 x 24 mm handle and a 50 x 100 mm head, 24 mm high.
+    # Its outline's short side (100 mm) is wider than the stroke: the paper has no grasp; the
+    # search along the object finds the handle.
+    handle = box_top_cloud(0.12, 0.012, 0.024, centre=(0.40, 0.0))
+    head = box_top_cloud(0.025, 0.05, 0.024, centre=(0.545, 0.0))
+    cloud = np.concatenate([handle, head])
+    model = build_model(cloud, TABLE)
+    info = {"rect_centre": [0.4125, 0.0], "short_axis": [0.0, 1.0], "extent": [0.265, 0.10],
+            "object_height": 0.024, "table_z": 0.0, "paper_depth": 0.0295}
+    centre = np.r_[cloud[:, :2].mean(axis=0), 0.012]
+    grasps, why = search_grasps(model.with_centre(centre), info, None, 0, cloud)
+    assert grasps, why
+    g = grasps[0]
+    assert g.width < 0.06 and abs(g.position[1]) < 0.006  # across the 24 mm handle
+    assert g.position[0] < 0.52  # on the handle, not the head
+    assert 0.0 < g.score <= 1.0
