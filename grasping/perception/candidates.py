@@ -87,8 +87,13 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
     x = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # closing axes (Y, 2)
     along = np.stack([-x[:, 1], x[:, 0]], axis=1)
     half_along = 0.5 * (np.abs(along @ long_) * size[0] + np.abs(along @ s) * size[1])
+    # Yaws across which the whole rectangle is wider than the stroke are kept only when every
+    # yaw is (then a part of the object may fit: a tool's handle).
+    across = np.abs(x @ long_) * size[0] + np.abs(x @ s) * size[1]
+    fits = across <= C.GRIPPER_STROKE
+    yaw_ok = fits if fits.any() else np.ones_like(fits)
     fr = np.asarray(cfg.along_fractions, float)
-    keep_f = (fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)  # (Y, F)
+    keep_f = ((fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)) & yaw_ok[:, None]
     depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
     z = np.maximum(top_z - depth, table_z + 0.004)  # (D,)
     # Every depth at the centre, the paper's depth elsewhere along the object.
