@@ -109,8 +109,9 @@ class CloudModel:
 
     def lookup(self, p: Array) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
         """Cells (iy, ix) of world points (..., 3) and whether they fall inside the field."""
-        fx = (p[..., 0] - self.origin[0]) / self.cell
-        fy = (p[..., 1] - self.origin[1]) / self.cell
+        inv = 1.0 / self.cell
+        fx = (p[..., 0] - float(self.origin[0])) * inv
+        fy = (p[..., 1] - float(self.origin[1])) * inv
         ny, nx = self.height.shape
         inside = (fx >= 0) & (fx < nx) & (fy >= 0) & (fy < ny)
         ix = np.clip(fx.astype(np.intp), 0, nx - 1)
@@ -119,7 +120,7 @@ class CloudModel:
 
     def heights(self, p: Array) -> Array:
         """Heights (...,) of world points above the table plane."""
-        return p @ self.plane[:3] + self.plane[3]
+        return p @ self.plane[:3].astype(p.dtype) + float(self.plane[3])
 
     def with_centre(self, centre: Array) -> CloudModel:
         return CloudModel(self.height, self.normals, self.wall_normals, self.origin, self.cell,
@@ -304,8 +305,10 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     loc[..., 0] = xs[None, :]
     loc[..., 1] = yz[:, 0, None]
     loc[..., 2] = yz[:, 1, None]
-    pw = (np.matmul(loc.reshape(1, -1, 3), np.transpose(R, (0, 2, 1))).reshape(
-        n, *loc.shape) + t[:, None, None, :])  # (C, Ry, X, 3)
+    # float32 for the many samples (world coordinates within a metre: micrometre precision).
+    pw = np.matmul(loc.reshape(1, -1, 3).astype(np.float32),
+                   np.transpose(R, (0, 2, 1)).astype(np.float32)).reshape(n, *loc.shape)
+    pw += t.astype(np.float32)[:, None, None, :]  # (C, Ry, X, 3)
     iy, ix, inside = model.lookup(pw)
     hq = model.heights(pw)
     occ = inside & (hq < model.height[iy, ix] - cfg.contact_tol) & (hq > 0.0)
@@ -408,7 +411,8 @@ def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: A
     hit = np.zeros(R.shape[0], bool)
     if R.shape[0] == 0:
         return hit
-    Rt = np.transpose(R, (0, 2, 1))
+    Rt = np.transpose(R, (0, 2, 1)).astype(np.float32)
+    t32 = t.astype(np.float32)
     for widths, sel in ((w_open, None), (w_contact, moving & ~pad)):
         boxes = _boxes_at(geo, widths)
         lo, size = boxes[:, :, 0].copy(), boxes[:, :, 1] - boxes[:, :, 0]
@@ -419,10 +423,9 @@ def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: A
         else:
             pi, us = part[sel], u[sel]
         loc = lo[:, pi] + us[None] * size[:, pi]  # (C, P, 3)
-        pw = np.matmul(loc, Rt)
-        pw += t[:, None, :]
-        hq = pw @ model.plane[:3]
-        hq += model.plane[3]
+        pw = np.matmul(loc.astype(np.float32), Rt)
+        pw += t32[:, None, :]
+        hq = model.heights(pw)
         iy, ix, inside = model.lookup(pw)
         bad = (hq < cfg.table_clearance) | (
             inside & (hq < model.height[iy, ix] - cfg.surface_tol))
