@@ -40,9 +40,11 @@ def scenes():
 
 
 def test_symmetric_objects_centre_and_boxes_yaw(scenes) -> None:
+    # The paper's grasp: centred on symmetric objects, across a box's short side. (The search
+    # moves grasps along objects by design; tests/test_perception_candidates.py checks it.)
     n_sym = n_box = 0
     for sc in scenes:
-        result = detect(sc.frame)
+        result = detect(sc.frame, config=DetectionConfig(candidates="paper"))
         for obj, det in matched(sc, result):
             g = det.initial_grasp
             if g is None:

@@ -57,7 +57,8 @@ class QualityConfig:
 
     Attributes:
         cell: height-field cell size.
-        margin: how far around the points the height field reaches.
+        margin: how far around the points the height field reaches (beyond it nothing was
+            seen: free, as an empty cell).
         surface_tol: a gripper sample this far under an observed surface still counts as free
             (depth noise).
         contact_tol: a ray sample this far under an observed surface is in the solid (the
@@ -73,7 +74,7 @@ class QualityConfig:
     """
 
     cell: float = 0.004
-    margin: float = 0.12
+    margin: float = 0.02
     surface_tol: float = 0.003
     contact_tol: float = 0.001
     table_clearance: float = 0.002
