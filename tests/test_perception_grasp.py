@@ -40,9 +40,11 @@ def scenes():
 
 
 def test_symmetric_objects_centre_and_boxes_yaw(scenes) -> None:
+    # The paper's grasp: centred on symmetric objects, across a box's short side. (The search
+    # moves grasps along objects by design; tests/test_perception_candidates.py checks it.)
     n_sym = n_box = 0
     for sc in scenes:
-        result = detect(sc.frame)
+        result = detect(sc.frame, config=DetectionConfig(candidates="paper"))
         for obj, det in matched(sc, result):
             g = det.initial_grasp
             if g is None:
@@ -61,24 +63,32 @@ def test_symmetric_objects_centre_and_boxes_yaw(scenes) -> None:
 
 
 def test_grasp_height_is_between_table_and_top(scenes) -> None:
+    # The paper's depth rule exactly; the searched grasps (depth is one of the searched
+    # variables) stay between the table and the top with the pads on the object.
     for sc in scenes:
-        result = detect(sc.frame)
-        for obj, det in matched(sc, result):
-            g = det.initial_grasp
-            if g is None:
-                continue
+        for mode in ("paper", "search"):
+            _check_heights(sc, detect(sc.frame, config=DetectionConfig(candidates=mode)), mode)
+
+
+def _check_heights(sc: SyntheticScene, result, mode: str) -> None:
+    for obj, det in matched(sc, result):
+        for g in det.candidates:
             top = obj.position[2] + obj.half_size[2]
             assert g.position[2] >= 0.004 - 1e-3  # never into the table
             assert g.position[2] < top
+            pad_lo, pad_hi = g.position[2] - 0.0025, g.position[2] + 0.0375
+            np.testing.assert_allclose(g.pregrasp(C.PREGRASP_DISTANCE)[:3, 3],
+                                       g.position - C.PREGRASP_DISTANCE * g.approach)
+            if mode == "search":
+                assert min(pad_hi, top) - max(pad_lo, 0.0) >= min(top, 0.04) - 0.02
+                assert g.provenance == "initial" and 0 < g.score <= 1
+                continue
             # Pads (40 mm above the TCP from 2.5 mm below it) centred at mid-height, at most
             # 4 cm below the top, never into the table.
             expected = max(top - min(0.04, top / 2 + 0.0175), 0.004)
             assert abs(g.position[2] - expected) < 0.004
-            pad_lo, pad_hi = g.position[2] - 0.0025, g.position[2] + 0.0375
             assert pad_lo - 0.004 <= top / 2 <= pad_hi + 0.004 or top > 0.045
             assert min(pad_hi, top) - max(pad_lo, 0.0) >= min(top, 0.04) - 0.006
-            np.testing.assert_allclose(g.pregrasp(C.PREGRASP_DISTANCE)[:3, 3],
-                                       g.position + [0, 0, C.PREGRASP_DISTANCE])
             assert g.provenance == "initial" and 0 < g.score <= 1
             assert g.object_id == det.object_id
 
@@ -108,13 +118,20 @@ def test_object_at_the_image_border() -> None:
 
 
 def test_camera_pose_moves_the_grasps_with_it() -> None:
-    # The same frame with T_world_camera turned 90 deg about z and shifted: grasps follow.
+    # The same frame with T_world_camera turned 90 deg about z and shifted: the paper's grasps
+    # follow exactly; the searched ones (on a world-aligned 4 mm height field) keep their
+    # qualities to within the field's resolution.
     sc = make_scene(3, 4, noise_std=0.002)
     T_shift = make_T(rot_z(np.pi / 2), [0.4, 0.05, 0.0])
     f2 = RGBDFrame(sc.frame.rgb, sc.frame.depth, sc.frame.intrinsics,
                    T_shift @ sc.frame.T_world_camera)
-    g1 = sorted(detect(sc.frame).grasps, key=lambda g: g.object_id)
-    g2 = sorted(detect(f2).grasps, key=lambda g: g.object_id)
+    q1 = sorted((g.object_id, g.score) for g in detect(sc.frame).grasps)
+    q2 = sorted((g.object_id, g.score) for g in detect(f2).grasps)
+    assert [i for i, _ in q1] == [i for i, _ in q2] and q1
+    np.testing.assert_allclose([q for _, q in q1], [q for _, q in q2], atol=0.08)
+    paper = DetectionConfig(candidates="paper")
+    g1 = sorted(detect(sc.frame, config=paper).grasps, key=lambda g: g.object_id)
+    g2 = sorted(detect(f2, config=paper).grasps, key=lambda g: g.object_id)
     assert len(g1) == len(g2) > 0
     for a, b in zip(g1, g2):
         np.testing.assert_allclose(T_shift[:3, :3] @ a.position + T_shift[:3, 3], b.position,

@@ -12,7 +12,11 @@ Steps, all vectorised (OpenCV / numpy, no loop over pixels):
    neighbouring cores (dilation confined to the foreground);
 5. merge touching regions of one colour (an object cut by its own folds) or of one hue (its
    lit top and shaded side), and slivers into their neighbour;
-6. back at full resolution, re-test every pixel with depth against the plane, and score each
+6. merge the fragments of one object by geometry alone
+   (:func:`grasping.perception.regions.merge_fragments`: a container's inside, a tool's shaft at
+   its handle, a boundary the surface runs on across, a convex union; two flat blocks side by
+   side stay apart);
+7. back at full resolution, re-test every pixel with depth against the plane, and score each
    instance from its quality (share with depth, fill of its box, cut by the border).
 """
 
@@ -27,7 +31,13 @@ from scipy import ndimage
 
 from grasping.frame import CameraIntrinsics, RGBDFrame
 from grasping.perception.plane import PlaneFitConfig, fit_table_plane, height_map
-from grasping.perception.regions import MergeParams, grow_labels, merge_regions
+from grasping.perception.regions import (
+    FragmentParams,
+    MergeParams,
+    grow_labels,
+    merge_fragments,
+    merge_regions,
+)
 from grasping.perception.segmentation import Segmentation, Segmenter
 
 
@@ -65,6 +75,10 @@ class GeometricSegmenterConfig:
         merge_min_contact: regions merge only if they touch along at least this many
             (full-resolution) pixels.
         stride: the instance split runs on every ``stride``-th pixel (2: 320x240 for 640x480).
+        fragments: when touching regions are fragments of one object, by geometry (depth and
+            normal continuity across their boundary, convexity of the union, a container's
+            inside): :func:`grasping.perception.regions.merge_fragments`; None = no such
+            merge (the segmenter before object-level merging).
     """
 
     plane: PlaneFitConfig = field(default_factory=PlaneFitConfig)
@@ -83,6 +97,7 @@ class GeometricSegmenterConfig:
     merge_hue_deg: float = 15.0
     merge_min_contact: int = 8
     stride: int = 2
+    fragments: FragmentParams | None = field(default_factory=FragmentParams)
 
 
 def _edge_maps(rgb: NDArray[np.uint8], height: NDArray[np.float32], depth: NDArray[np.float32],
@@ -134,10 +149,14 @@ class GeometricSegmenter(Segmenter):
     The instance split runs at ``1 / stride`` resolution (pixel-exact subsampling); the labels are
     then brought back to full resolution, where every pixel with depth is re-tested against the
     plane, so mask outlines stay full-resolution where the depth is known.
+
+    Set ``debug_log`` to a list to have the fragment merge append one dict of features per
+    pair of touching regions (for tuning :class:`~grasping.perception.regions.FragmentParams`).
     """
 
     def __init__(self, config: GeometricSegmenterConfig | None = None) -> None:
         self.config = config or GeometricSegmenterConfig()
+        self.debug_log: list[dict] | None = None  # set to a list to record the merge features
 
     def segment(self, frame: RGBDFrame) -> Segmentation:
         cfg = self.config
@@ -183,6 +202,12 @@ class GeometricSegmenter(Segmenter):
         lab = grow_labels(lab, fg)
         lab = merge_regions(lab, rgb_s, _merge_params(cfg), max(2, cfg.merge_min_contact // s),
                             min_area_s)
+        if cfg.fragments is not None:
+            d_sub = depth_s[::8, ::8]
+            mpp = float(np.median(d_sub[d_sub > 0])) / (0.5 * (k_s.fx + k_s.fy))
+            lab = merge_fragments(lab, height_s, valid_s, cfg.fragments,
+                                  max(2, cfg.merge_min_contact // s), mpp, rgb_s,
+                                  self.debug_log)
         # Back to full resolution; where depth is known, the plane test decides the outline.
         lab_full = np.zeros(hw, np.uint16)
         up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)

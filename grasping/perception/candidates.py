@@ -1,0 +1,307 @@
+"""Label-free grasp candidates around the paper's initial grasp, on the observed cloud.
+
+Around the object's minimum-area rectangle (the paper's initial grasp's measurements) the search
+tries top-down grasps over yaw (the paper's, +-20 deg, across the long side), position along the
+object (its centre, +-40% of its half-length: a tool's handle or blade when the whole outline
+is wider than the stroke) and depth (the paper's and 12 mm shallower), and edge pinches: the
+closing axis tilted 45 or 60 deg in the vertical plane across one of the rectangle's four
+edges, one pad on the top face and one on the side face (a box lying flat whose top is wider
+than the stroke while its height fits). Every candidate's width and position across the closing
+axis are set from the solid found between its pads; the paper's own grasp is checked as it is.
+All are checked and scored by :func:`grasping.perception.quality.evaluate` (collision with the
+observed points and the table with the gripper's real geometry, points between the pads,
+antipodality from the normals, grip, balance) and the best are returned, best first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from grasping.errors import WorkspaceViolationError
+from grasping.grasp import Grasp
+from grasping.perception.quality import Array, CloudModel, Evaluation, QualityConfig, evaluate
+from grasping.transforms import rot_y, topdown_R
+from robots.safety import DEFAULT_WORKSPACE, Workspace
+from robots.xarm6 import constants as C
+
+
+@dataclass(frozen=True)
+class CandidateConfig:
+    """What the search tries around the paper's initial grasp.
+
+    Attributes:
+        yaw_offsets_deg: top-down yaws relative to the rectangle's short side (90 = across the
+            long side).
+        along_fractions: positions along the object (fractions of its half-length, across
+            the closing axis).
+        depth_offsets: TCP depths relative to the paper's depth (m; negative = shallower), at
+            the object's centre (elsewhere along it, the first).
+        pinch_tilts_deg: tilts of the edge pinch (closing axis tilted from horizontal, the
+            pads on the top face and the side face of an edge); empty = none.
+        pinch_depth: how far the TCP goes past the edge along the approach (m).
+        pinch_along: positions along each edge (fractions of its half-length).
+        pinch_below: the edge pinches are tried only when no top-down candidate reaches this
+            quality (they hold by friction at 45-60 deg: a last resort).
+        keep: at most this many candidates are returned, best first.
+        max_checks: collisions are checked for this many searched candidates per object,
+            those of highest quality before the check (twice as many more when none passes).
+    """
+
+    yaw_offsets_deg: tuple[float, ...] = (0.0, -20.0, 20.0, 90.0)
+    along_fractions: tuple[float, ...] = (0.0, -0.4, 0.4)
+    depth_offsets: tuple[float, ...] = (0.0, -0.012)
+    pinch_tilts_deg: tuple[float, ...] = (45.0, 60.0)
+    pinch_depth: float = 0.018
+    pinch_along: tuple[float, ...] = (0.0, -0.4, 0.4)
+    pinch_below: float = 0.3
+    keep: int = 4
+    max_checks: int = 4
+
+
+def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: float,
+                    table_z: float, paper_depth: float, cfg: CandidateConfig,
+                    topdown: bool = True, pinch: bool = True) -> tuple[Array, list[str]]:
+    """Candidate TCP poses (K, 4, 4) around an object and their kinds ("topdown", "pinch").
+
+    Args:
+        centre: (2,) the rectangle's centre (world x, y).
+        short_axis: (2,) unit vector of the rectangle's short side.
+        size: (2,) the rectangle's long and short extents (m).
+        top_height: the object's top above the table (m).
+        table_z: the table's world z under the centre.
+        paper_depth: the paper's TCP depth below the top (m).
+        cfg: what to try.
+        topdown: include the top-down candidates.
+        pinch: include the edge pinches.
+    """
+    s = np.asarray(short_axis, float) / max(1e-12, float(np.linalg.norm(short_axis)))
+    long_ = np.array([-s[1], s[0]])
+    yaw0 = float(np.arctan2(s[1], s[0]))
+    c = np.asarray(centre, float)
+    top_z = table_z + top_height
+    # Top-down: yaw x position along the object x depth (all combinations, vectorised).
+    yaws = yaw0 + np.deg2rad(np.asarray(cfg.yaw_offsets_deg, float))
+    x = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # closing axes (Y, 2)
+    along = np.stack([-x[:, 1], x[:, 0]], axis=1)
+    half_along = 0.5 * (np.abs(along @ long_) * size[0] + np.abs(along @ s) * size[1])
+    # Yaws across which the whole rectangle is wider than the stroke are kept only when every
+    # yaw is (then a part of the object may fit: a tool's handle).
+    across = np.abs(x @ long_) * size[0] + np.abs(x @ s) * size[1]
+    fits = across <= C.GRIPPER_STROKE
+    yaw_ok = fits if fits.any() else np.ones_like(fits)
+    fr = np.asarray(cfg.along_fractions, float)
+    keep_f = ((fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)) & yaw_ok[:, None]
+    depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
+    z = np.maximum(top_z - depth, table_z + 0.004)  # (D,)
+    # Every depth at the centre, the paper's depth elsewhere along the object.
+    keep = np.broadcast_to(keep_f[:, :, None], (yaws.size, fr.size, depth.size)) & (
+        (fr[None, :, None] == 0.0) | (np.arange(depth.size)[None, None, :] == 0))
+    yi, fi, di = np.nonzero(keep)
+    xy = c + (fr[fi] * np.maximum(0.0, half_along[yi] - 0.012))[:, None] * along[yi]
+    n_td = yi.size
+    T_td = np.zeros((n_td, 4, 4))
+    T_td[:, 3, 3] = 1.0
+    T_td[:, 0, 0], T_td[:, 1, 0] = x[yi, 0], x[yi, 1]  # x = closing axis
+    T_td[:, 0, 1], T_td[:, 1, 1] = x[yi, 1], -x[yi, 0]  # y = z cross x, z = down
+    T_td[:, 2, 2] = -1.0
+    T_td[:, :2, 3] = xy
+    T_td[:, 2, 3] = z[di]
+    poses, kinds = ([T_td], ["topdown"] * n_td) if topdown else ([np.zeros((0, 4, 4))], [])
+    if pinch and top_height >= 0.02 and cfg.pinch_tilts_deg:
+        sides = ((s, 0.5 * size[1], 0.5 * size[0]), (-s, 0.5 * size[1], 0.5 * size[0]),
+                 (long_, 0.5 * size[0], 0.5 * size[1]), (-long_, 0.5 * size[0], 0.5 * size[1]))
+        out = []
+        for tilt in cfg.pinch_tilts_deg:
+            Ry = rot_y(-np.deg2rad(tilt))
+            for e, half_e, half_edge in sides:
+                # Top-down with x = e (outward), turned about the TCP y: approach toward -e
+                # and down, closing axis from the top face to the side face.
+                R = topdown_R(float(np.arctan2(e[1], e[0]))) @ Ry
+                edge_dir = np.array([-e[1], e[0]])
+                for f in cfg.pinch_along:
+                    if f != 0.0 and half_edge < 0.03:
+                        continue
+                    corner = np.r_[c + half_e * e + f * (half_edge - 0.015) * edge_dir, top_z]
+                    T = np.eye(4)
+                    T[:3, :3] = R
+                    T[:3, 3] = corner + cfg.pinch_depth * R[:, 2]
+                    out.append(T)
+        if out:
+            poses.append(np.asarray(out))
+            kinds += ["pinch"] * len(out)
+    return np.concatenate(poses), kinds
+
+
+def _refine(points_world: Array, T: Array, width: float,
+            cfg: QualityConfig) -> tuple[Array, float]:
+    """Centre a checked candidate between the object's own points in its pads' band and
+    narrow its opening to their extent + ``width_margin`` (never wider than checked)."""
+    R, t = T[:3, :3], T[:3, 3]
+    p = (points_world - t) @ R
+    sel = (np.abs(p[:, 1]) <= 0.0145) & (p[:, 2] > -0.05) & (p[:, 2] < 0.003) & (
+        np.abs(p[:, 0]) < 0.5 * width)
+    if np.count_nonzero(sel) < 5:
+        return T, width
+    x = p[sel, 0]
+    lo, hi = float(x.min()), float(x.max())
+    w = float(min(width, hi - lo + cfg.width_margin))
+    shift = 0.5 * (lo + hi)
+    # Keep the pads where they were checked: the narrower opening must lie inside it.
+    if abs(shift) + 0.5 * w > 0.5 * width:
+        return T, width
+    T2 = T.copy()
+    T2[:3, 3] = t + shift * R[:, 0]
+    return T2, w
+
+
+NEEDED = ("rect_centre", "short_axis", "extent", "object_height", "table_z", "paper_depth")
+
+
+@dataclass(frozen=True)
+class SearchItem:
+    """One object to search grasps for.
+
+    Attributes:
+        info: the initial grasp's measurements (``rect_centre``, ``short_axis``, ``extent``,
+            ``object_height``, ``table_z``, ``paper_depth``), see
+            :func:`grasping.perception.initial_grasp.initial_grasp`.
+        paper: the paper's initial grasp, or None; checked as it is (its pose and width).
+        object_id: the detection's index.
+        points_world: (N, 3) the object's points: a searched candidate's opening and centre
+            are refined on them (the height field's cells only bound them), never wider than
+            what was checked.
+        centre: (3,) the object's centre (world) for the balance term.
+    """
+
+    info: dict
+    paper: Grasp | None
+    object_id: int
+    points_world: Array
+    centre: Array
+
+
+def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfig | None = None,
+                 quality: QualityConfig | None = None, workspace: Workspace = DEFAULT_WORKSPACE,
+                 pregrasp_distance: float = C.PREGRASP_DISTANCE,
+                 ) -> list[tuple[list[Grasp], str | None]]:
+    """Ranked grasp candidates of every object of a frame, best first (quality > 0 only),
+    checked in one batch on the frame's observed solid.
+
+    Args:
+        model: the observed solid of the frame (every object's points).
+        items: the objects.
+        cfg: what to try.
+        quality: the check's settings.
+        workspace: grasps and pre-grasps must lie in it.
+        pregrasp_distance: pre-grasp offset.
+
+    Returns:
+        Per item ``(grasps, None)`` or ``([], reason)``.
+    """
+    cfg = cfg or CandidateConfig()
+    qcfg = quality or QualityConfig()
+    ok = [all(k in it.info for k in NEEDED) for it in items]
+
+    def args(it: SearchItem) -> tuple:
+        i = it.info
+        return (np.asarray(i["rect_centre"]), np.asarray(i["short_axis"]),
+                np.asarray(i["extent"]), float(i["object_height"]), float(i["table_z"]),
+                float(i["paper_depth"]), cfg)
+
+    def batch(which: list[int], topdown: bool,
+              ) -> tuple[Evaluation, list[str], NDArray[np.intp]] | None:
+        Ts, ws, kinds, grp = [], [], [], []
+        for g in which:
+            it = items[g]
+            P, K = candidate_poses(*args(it), topdown=topdown, pinch=not topdown)
+            w = np.full(len(K), np.nan)
+            if topdown and it.paper is not None:
+                P = np.concatenate([P, it.paper.T_world_tcp[None]])
+                w = np.r_[w, it.paper.width]
+                K = [*K, "paper"]
+            Ts.append(P)
+            ws.append(w)
+            kinds += K
+            grp.append(np.full(len(K), g, np.intp))
+        if not kinds:
+            return None
+        gr = np.concatenate(grp)
+        cen = np.stack([items[g].centre for g in gr])
+        ev = evaluate(model, np.concatenate(Ts), np.concatenate(ws), qcfg, recentre=True,
+                      max_checks=cfg.max_checks, centres=cen, groups=gr)
+        return ev, kinds, gr
+
+    first = batch([g for g in range(len(items)) if ok[g]], True)
+    evs = [] if first is None else [first]
+    if cfg.pinch_tilts_deg and first is not None:
+        best = np.zeros(len(items))
+        np.maximum.at(best, first[2], first[0].quality)
+        low = [g for g in range(len(items)) if ok[g] and best[g] < cfg.pinch_below]
+        second = batch(low, False) if low else None
+        if second is not None:
+            evs.append(second)
+    # Flatten the batches: quality, group, kind and where each candidate lies.
+    q_all = np.concatenate([ev.quality for ev, _, _ in evs]) if evs else np.zeros(0)
+    g_all = np.concatenate([gr for _, _, gr in evs]) if evs else np.zeros(0, np.intp)
+    src = [(b, i) for b, (_, kinds, _) in enumerate(evs) for i in range(len(kinds))]
+    order = np.lexsort((-q_all, g_all))
+    out: list[tuple[list[Grasp], str | None]] = []
+    for g, it in enumerate(items):
+        if not ok[g]:
+            out.append(([], "no measurements to search candidates around"))
+            continue
+        lo_i, hi_i = np.searchsorted(g_all[order], [g, g + 1])
+        mine = order[lo_i:hi_i]
+        grasps: list[Grasp] = []
+        outside: list[str] = []
+        for c in mine[q_all[mine] > 0.0]:
+            if len(grasps) >= cfg.keep:
+                break
+            b, i = src[int(c)]
+            ev, kinds, _ = evs[b]
+            T_i, w_i, kind = ev.T_world_tcp[i], float(ev.width[i]), kinds[i]
+            if kind != "paper":
+                T_i, w_i = _refine(it.points_world, T_i, w_i, qcfg)
+            grasp = Grasp(T_i, w_i, float(q_all[c]), it.object_id, "initial",
+                          {"candidate": kind, "antipodal": round(float(ev.antipodal[i]), 4),
+                           "grip": round(float(ev.grip[i]), 4),
+                           "balance": round(float(ev.balance[i]), 4),
+                           "object_height": it.info.get("object_height"),
+                           "extent": it.info.get("extent")})
+            try:
+                workspace.check(grasp.T_world_tcp, "grasp")
+                workspace.check(grasp.pregrasp(pregrasp_distance), "pre-grasp")
+            except WorkspaceViolationError as e:
+                outside.append(str(e))
+                continue
+            grasps.append(grasp)
+        if grasps:
+            out.append((grasps, None))
+            continue
+        counts: dict[str, int] = {}
+        for c in mine:
+            b, i = src[int(c)]
+            r = evs[b][0].reason[i]
+            if r:
+                counts[r] = counts.get(r, 0) + 1
+        if outside:
+            counts[f"outside the workspace: {outside[0]}"] = len(outside)
+        why = ", ".join(f"{k} ({v})" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
+        out.append(([], f"no candidate passed the check of {mine.size}: {why}"))
+    return out
+
+
+def search_grasps(model: CloudModel, info: dict, paper: Grasp | None, object_id: int,
+                  points_world: Array, cfg: CandidateConfig | None = None,
+                  quality: QualityConfig | None = None,
+                  workspace: Workspace = DEFAULT_WORKSPACE,
+                  pregrasp_distance: float = C.PREGRASP_DISTANCE,
+                  ) -> tuple[list[Grasp], str | None]:
+    """Ranked grasp candidates of one object (:func:`search_frame` for one
+    :class:`SearchItem`, its centre the model's)."""
+    item = SearchItem(info, paper, object_id, np.asarray(points_world, np.float64),
+                      np.asarray(model.centre, np.float64))
+    return search_frame(model, [item], cfg, quality, workspace, pregrasp_distance)[0]
