@@ -202,6 +202,7 @@ def segmentation_scores(args: BenchArgs) -> int:
     mean IoU, the share of objects split into several masks and of masks covering two objects
     (ground truth read here only, :mod:`grasping.perception.scoring`)."""
     from grasping.perception.scene_capture import capture_at_detection_pose
+    from grasping.perception.regions import FragmentParams
     from grasping.perception.scoring import InstanceScore, score_instances
 
     n_scenes = 8 if args.size == "smoke" else 40
@@ -213,8 +214,8 @@ def segmentation_scores(args: BenchArgs) -> int:
         cap = capture_at_detection_pose(args.seed + 500 + k, n, graspable_only=n > 4)
         try:
             cfg = _config(args)
-            if args.no_fragments:
-                cfg = replace(cfg, segmenter=replace(cfg.segmenter, fragments=None))
+            frag = None if args.no_fragments else FragmentParams()  # opt-in: measured here
+            cfg = replace(cfg, segmenter=replace(cfg.segmenter, fragments=frag))
             result = detect(cap.frame, config=cfg)
             t_seg.append(result.timings["segmentation"])
             scores.append(score_instances(cap, [d.mask for d in result.detections], rng))

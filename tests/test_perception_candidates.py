@@ -135,7 +135,7 @@ def test_a_wide_flat_box_gets_a_tilted_grasp_whose_fingers_miss_the_cloud(cracke
     paper = detect(sc.frame, config=DetectionConfig(candidates="paper"))
     assert len(paper.detections) == 1 and paper.grasps == []
     assert "stroke" in (paper.detections[0].rejection or "")
-    r = detect(sc.frame)
+    r = detect(sc.frame, config=DetectionConfig(candidates="search"))
     (d,) = r.detections
     assert d.candidates and d.initial_grasp is d.candidates[0]
     g = d.initial_grasp
@@ -164,7 +164,7 @@ def test_the_paper_flag_reproduces_the_papers_initial_grasp() -> None:
     sc = make_scene(4, 5, noise_std=0.002)
     cfg = DetectionConfig(candidates="paper")
     r = detect(sc.frame, config=cfg)
-    searched = detect(sc.frame)
+    searched = detect(sc.frame, config=DetectionConfig(candidates="search"))
     seg = GeometricSegmenter(cfg.segmenter).segment(sc.frame)
     assert r.grasps and len(seg) == len(r.detections) and r.plane is not None
     for i, (d, ds) in enumerate(zip(r.detections, searched.detections)):

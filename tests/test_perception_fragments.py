@@ -92,7 +92,8 @@ def test_a_bowl_on_the_twin_is_one_mask() -> None:
         assert bowl
         scored = np.isin(np.arange(len(names)), bowl)
         old = GeometricSegmenter(GeometricSegmenterConfig(fragments=None)).segment(cap.frame)
-        new = GeometricSegmenter().segment(cap.frame)
+        new = GeometricSegmenter(GeometricSegmenterConfig(fragments=FragmentParams())).segment(
+            cap.frame)
         s_old = score_labels(gt, scored, names, old.masks)
         s_new = score_labels(gt, scored, names, new.masks)
     finally:

@@ -71,7 +71,7 @@ def test_initial_grasps_lift_single_objects() -> None:
         try:
             result = detect(cap.frame)
             assert result.grasps, result.reason
-            rise = execute_topdown(cap, result.grasps[0], hold_s=0.5, object_index=0)
+            rise = execute_topdown(cap, result.grasps[0], object_index=0)
             lifted.append((cap.scene.object_names[0], round(rise, 3)))  # type: ignore[attr-defined]
         finally:
             cap.close()

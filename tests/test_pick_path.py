@@ -36,7 +36,7 @@ def demo_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_execute_runs_the_demonstrated_approach_and_lifts(demo_folder: Path) -> None:
-    from grasping.demos.engine import GraspEngine
+    from grasping.demos.engine import LEARNED_RULES, GraspEngine
     from grasping.demos.library import DemoLibrary
     from grasping.search import engine_searcher
     from robots.xarm6.kinematics import XArm6Kinematics
@@ -56,7 +56,7 @@ def test_execute_runs_the_demonstrated_approach_and_lifts(demo_folder: Path) -> 
         sel = session.selected
         assert sel is not None, session.status
         g = session.grasps_for(sel)[0]
-        assert g.provenance in ("pseudo", "demonstrated") and g.waypoints is not None, g
+        assert g.provenance in LEARNED_RULES and g.waypoints is not None, g
         tcp: list[np.ndarray] = []
         body = world.scene.data.body(int(world.scene.object_body_ids[0]))
         z0, z_max = float(body.xpos[2]), [0.0]
@@ -68,8 +68,7 @@ def test_execute_runs_the_demonstrated_approach_and_lifts(demo_folder: Path) -> 
         world.arm.step_callback = record
         assert session.execute(wait=True), session.status
         world.arm.step_callback = None
-        assert "executed the demonstrated" in session.status or "executed the pseudo" in \
-            session.status, session.status
+        assert f"executed the {g.provenance} grasp" in session.status, session.status
         path = np.stack(tcp)
         plan = session.planner.approach_poses(g, world.arm.kin.fk(world.q_detection))
         for T in plan:  # every rest point of the demonstrated approach was passed within 5 mm

@@ -79,6 +79,17 @@ class SlowArm(Arm):
         DEFAULT_WORKSPACE.cap_tcp_speed(speed)
         raise ArmError("SlowArm has no Cartesian motion")
 
+    def follow_trajectory(self, trajectory) -> None:  # noqa: ANN001 - JointTrajectory
+        self._halt.clear()
+        self.started.append((time.monotonic(), trajectory.q_end))
+        t0 = time.monotonic()
+        while not self._halt.is_set():
+            t = time.monotonic() - t0
+            self.q = trajectory.sample(t)[0]
+            if t >= trajectory.duration:
+                return
+            time.sleep(0.005)
+
     def set_gripper(self, width: float, force: float | None = None) -> GripperState:
         return GripperState(float(width), 0.0, False)
 

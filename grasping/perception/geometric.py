@@ -77,8 +77,10 @@ class GeometricSegmenterConfig:
         stride: the instance split runs on every ``stride``-th pixel (2: 320x240 for 640x480).
         fragments: when touching regions are fragments of one object, by geometry (depth and
             normal continuity across their boundary, convexity of the union, a container's
-            inside): :func:`grasping.perception.regions.merge_fragments`; None = no such
-            merge (the segmenter before object-level merging).
+            inside): :func:`grasping.perception.regions.merge_fragments`; None (the default
+            until the benchmark shows it helps: on the twin it changed a screwdriver's
+            demonstrated-grasp transfer from held to missed, ``tests/test_pick_path.py``) = no
+            such merge. ``FragmentParams()`` turns it on.
     """
 
     plane: PlaneFitConfig = field(default_factory=PlaneFitConfig)
@@ -97,7 +99,7 @@ class GeometricSegmenterConfig:
     merge_hue_deg: float = 15.0
     merge_min_contact: int = 8
     stride: int = 2
-    fragments: FragmentParams | None = field(default_factory=FragmentParams)
+    fragments: FragmentParams | None = None
 
 
 def _edge_maps(rgb: NDArray[np.uint8], height: NDArray[np.float32], depth: NDArray[np.float32],
