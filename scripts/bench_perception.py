@@ -201,8 +201,8 @@ def segmentation_scores(args: BenchArgs) -> int:
     """Object-level scores of the default segmenter on tabletop scenes (1 to 8 objects): recall,
     mean IoU, the share of objects split into several masks and of masks covering two objects
     (ground truth read here only, :mod:`grasping.perception.scoring`)."""
-    from grasping.perception.scene_capture import capture_at_detection_pose
     from grasping.perception.regions import FragmentParams
+    from grasping.perception.scene_capture import capture_at_detection_pose
     from grasping.perception.scoring import InstanceScore, score_instances
 
     n_scenes = 8 if args.size == "smoke" else 40
