@@ -420,7 +420,8 @@ def write_reports_from(store: ResultsStore | Sequence[TrialRecord], out: Path, s
         "demonstrations": [r.info for r in records if r.experiment == "demonstrations"],
         "trials": [r.to_dict() for r in records]}
     path = out / "results.json"
-    path.write_text(json.dumps(_clean(summary), indent=1, default=_jsonable, allow_nan=False))
+    path.write_text(json.dumps(_clean(summary), separators=(",", ":"), default=_jsonable,
+                               allow_nan=False))  # compact: the full run's records stay < 5 MB
     files["json"] = path
     return files
 
