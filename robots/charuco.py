@@ -69,7 +69,8 @@ class BoardSpec:
         columns run along board x, rows along board y."""
         sx, sy = self.size
         w, h = round(sx * px_per_m), round(sy * px_per_m)
-        return self.board().generateImage((w, h), marginSize=0, borderBits=1)
+        img = self.board().generateImage((w, h), marginSize=0, borderBits=1)
+        return np.asarray(img, dtype=np.uint8)
 
     def to_dict(self) -> dict[str, float | int | str]:
         return {"squares_x": self.squares_x, "squares_y": self.squares_y,
@@ -122,7 +123,8 @@ def detect_board(rgb: NDArray[np.uint8], intrinsics: CameraIntrinsics, spec: Boa
         return None
     corners = cv2.cornerSubPix(gray, np.ascontiguousarray(corners, np.float32), (5, 5), (-1, -1),
                                (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4))
-    obj, imgp = board.matchImagePoints(corners, ids)
+    # OpenCV's stubs type a single (N, 1, 2) corner array as a sequence; it takes one array.
+    obj, imgp = board.matchImagePoints(corners, ids)  # type: ignore[call-overload, arg-type]
     obj = np.asarray(obj, np.float64).reshape(-1, 3)
     imgp = np.asarray(imgp, np.float64).reshape(-1, 2)
     K = intrinsics.K

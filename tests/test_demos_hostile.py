@@ -239,3 +239,15 @@ def test_two_writers_keep_the_index_true(tmp_path):
     assert gone not in listed and len(listed) == 24
     with pytest.raises(InvalidInputError):
         DemoLibrary(root, read_only=True).remove(on_disk[1])
+
+
+def test_demos_cli_usage_names_the_subcommand_and_counts_in_english(tmp_path, capsys) -> None:
+    import pytest as _pytest
+
+    from grasping.demos.cli import main, plural
+
+    assert plural(1, "demonstration") == "1 demonstration"
+    assert plural(2, "demonstration") == "2 demonstrations"
+    with _pytest.raises(SystemExit):
+        main(["--help"])
+    assert "grasping demos" in capsys.readouterr().out

@@ -173,7 +173,8 @@ class Scorer:
                   stamp: float | None = None) -> tuple[int, float]:
         """The object a detection mask covers most in the frame it was seen in (``stamp``;
         default the last one), and the fraction."""
-        seg = self._seg.get(self._last if stamp is None else float(stamp))
+        key = self._last if stamp is None else float(stamp)
+        seg = None if key is None else self._seg.get(key)
         if mask is None or seg is None:
             return -1, 0.0
         t, f, _ = _match(seg, self.n, [mask])

@@ -115,7 +115,7 @@ class World:
         from grasping.errors import TeleograspError
 
         try:
-            q = detection_pose_joints(self.planner.kin, (float(point[0]), float(point[1])))
+            q = detection_pose_joints(_kinematics(), (float(point[0]), float(point[1])))
             self.arm.move_to_joints(q)
         except TeleograspError:
             return None

@@ -25,7 +25,9 @@ class Config:
     """Demonstration library maintenance."""
 
     action: Annotated[Literal["list", "remove", "export"], tyro.conf.Positional]
+    """list the demonstrations, remove one, or export them all."""
     library: Annotated[Path, tyro.conf.Positional]
+    """the library folder."""
     target: Annotated[str | None, tyro.conf.Positional] = None
     """demo id (remove) or output file / folder (export)."""
     format: Literal["robomimic", "lerobot"] = "robomimic"
@@ -47,7 +49,7 @@ def run(cfg: Config) -> int:
                 print(f"{d.demo_id}  {printable(d.label, 40):<24} {d.num_waypoints:2d} "
                       f"waypoints  {printable(d.operator, 60)}  "
                       f"frame={'yes' if d.frame is not None else 'no'}")
-            print(f"{len(lib)} demonstrations, labels "
+            print(f"{plural(len(lib), 'demonstration')}, labels "
                   f"[{', '.join(printable(x, 40) for x in lib.labels())}]")
         elif cfg.action == "remove":
             if not cfg.target:
@@ -72,8 +74,13 @@ def run(cfg: Config) -> int:
             print(f"skipped {printable(path)}: {printable(msg, 400)}", file=sys.stderr)
 
 
+def plural(n: int, noun: str) -> str:
+    """'1 demonstration', '2 demonstrations'."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def main(argv: list[str] | None = None) -> int:
-    return run(tyro.cli(Config, args=argv))
+    return run(tyro.cli(Config, args=argv, prog="grasping demos"))
 
 
 if __name__ == "__main__":

@@ -370,7 +370,9 @@ class DemoLibrary:
 
     def __repr__(self) -> str:
         where = "memory" if self.root is None else str(self.root)
-        return f"DemoLibrary({where}: {len(self)} demonstrations, {len(self.labels())} labels)"
+        n, k = len(self), len(self.labels())
+        return (f"DemoLibrary({where}: {n} demonstration{'' if n == 1 else 's'}, "
+                f"{k} label{'' if k == 1 else 's'})")
 
 
 def _index_entry(folder: Path) -> dict[str, Any] | None:
