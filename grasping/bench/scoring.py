@@ -153,7 +153,6 @@ class Scorer:
         self._low_lift = np.zeros(0)
         self._contact: set[int] = set()
         self._held_now: set[int] = set()
-        self.visible_ever: set[int] = set()
         self._last: float | None = None
         world.capture_hooks[:] = [self._on_capture]  # one scorer per world
 
@@ -167,7 +166,6 @@ class Scorer:
         seg = self.world.camera.segmentation()
         self._seg[float(frame.stamp)] = seg
         self._last = float(frame.stamp)
-        self.visible_ever |= _match(seg, self.n, [])[2]
 
     def attribute(self, mask: NDArray[np.bool_] | None,
                   stamp: float | None = None) -> tuple[int, float]:
