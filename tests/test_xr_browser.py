@@ -5,7 +5,6 @@ panel runs Search and the page draws the grasps the perception proposed."""
 
 from __future__ import annotations
 
-import contextlib
 import os
 from pathlib import Path
 
@@ -42,20 +41,8 @@ def screenshot_path(tmp_path_factory) -> Path:
     return folder / "webxr.png"
 
 
-@contextlib.contextmanager
-def camera_cloud_paused(bridge):
-    """Stop the bridge's own camera clouds while a test sends its own: the page keeps only the
-    newest cloud, so a camera frame landing first would replace the test's."""
-    camera, bridge.cloud_camera = bridge.cloud_camera, None
-    try:
-        yield
-    finally:
-        bridge.cloud_camera = camera
-
-
 def show_cloud(page, bridge, frame: bytes, condition: str, timeout_s: float = 60.0) -> None:
-    """Send ``frame`` until the page's ``condition`` holds (a camera frame already in flight
-    when the camera was paused may still replace it once)."""
+    """Send ``frame`` until the page's ``condition`` holds (the page may be slow to draw)."""
     import time
 
     deadline = time.monotonic() + timeout_s
@@ -188,7 +175,7 @@ def test_panel_search_shows_grasps_and_screenshot(rig, bridge, page, screenshot_
     from webteleop.xr import messages
 
     pts, cols = cloud_from_frame(rig[0].user_camera.capture(), 30_000, np.random.default_rng(0))
-    with camera_cloud_paused(bridge):  # a full headset-sized cloud
+    with bridge.paused_cloud():  # a full headset-sized cloud
         show_cloud(page, bridge, messages.cloud_frame(pts, cols), "teleo.stats.cloudPoints > 8000")
     page.evaluate("xrEmulator.lookFrom(xrDevice, [0.5, 1.3, -1.2], [0.0, 0.78, -0.75])")
     set_controller(page, "right", [0.22, 1.0, -1.0])
@@ -231,7 +218,7 @@ def test_desktop_page_without_xr_is_a_viewer(rig, bridge, page):
         pts = np.random.default_rng(1).random((5000, 3)).astype(np.float32)
         from webteleop.xr import messages
 
-        with camera_cloud_paused(bridge):
+        with bridge.paused_cloud():
             show_cloud(desk, bridge, messages.cloud_frame(pts, np.zeros((5000, 3), np.uint8)),
                        "teleo.stats.cloudPoints === 5000")
             first = np.array(desk.evaluate("Array.from(teleo.cloud.positions.array.slice(0, 3))"))

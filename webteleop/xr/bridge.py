@@ -26,7 +26,9 @@ import logging
 import secrets
 import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -107,6 +109,7 @@ class XRBridge:
         self._ids = itertools.count(1)
         self._jobs = ThreadPoolExecutor(1, thread_name_prefix="xr-session")
         self._halt = threading.Event()
+        self._cloud_lock = threading.Lock()  # held around one capture + publish
         self._loop: asyncio.AbstractEventLoop | None = None
         self._stopping: asyncio.Event | None = None
         self._ready = threading.Event()
@@ -407,6 +410,20 @@ class XRBridge:
             c.cloud = frame
             c.wake.set()
 
+    @contextmanager
+    def paused_cloud(self) -> Iterator[None]:
+        """Stop the live camera cloud inside the block (e.g. to show a cloud of your own).
+
+        On entry any camera frame already being captured has been queued, so a cloud published
+        inside the block is not replaced by a late camera frame."""
+        with self._cloud_lock:
+            camera, self.cloud_camera = self.cloud_camera, None
+        try:
+            yield
+        finally:
+            with self._cloud_lock:
+                self.cloud_camera = camera
+
     def _cloud_loop(self) -> None:
         import numpy as np
 
@@ -416,13 +433,14 @@ class XRBridge:
         period = 1.0 / max(self.config.cloud_hz, 0.1)
         while not self._halt.is_set():
             t0 = time.perf_counter()
-            if self.cloud_camera is not None and self.clients:
-                try:
-                    pts, cols = cloud_from_frame(self.cloud_camera.capture(),
-                                                 self.config.max_points, rng)
-                    self.publish_cloud(messages.cloud_frame(pts, cols))
-                except Exception:
-                    log.exception("xr point-cloud update failed")
+            with self._cloud_lock:
+                camera = self.cloud_camera
+                if camera is not None and self.clients:
+                    try:
+                        pts, cols = cloud_from_frame(camera.capture(), self.config.max_points, rng)
+                        self.publish_cloud(messages.cloud_frame(pts, cols))
+                    except Exception:
+                        log.exception("xr point-cloud update failed")
             busy = time.perf_counter() - t0
             self._halt.wait(max(period - busy, busy, 0.02))
 
