@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -98,6 +100,13 @@ def test_state_and_grasp_round_trip():
     np.testing.assert_array_equal(g2.T_world_tcp, g.T_world_tcp)
     assert (g2.width, g2.score, g2.object_id, g2.provenance, g2.info) == (0.04, 0.8, 2, "initial",
                                                                          {"k": 1})
+    assert g2.waypoints is None
+    # a learned grasp keeps its demonstrated approach over the wire (Execute runs it)
+    W = np.stack([make_T(topdown_R(0.1 * i), [0.4, -0.1, 0.3 - 0.05 * i]) for i in range(3)])
+    g3 = codec.grasp_from_dict(json.loads(json.dumps(codec.grasp_to_dict(g.with_(waypoints=W)))))
+    assert g3.waypoints is not None
+    np.testing.assert_array_equal(g3.waypoints, W)
+    np.testing.assert_array_equal(g3.T_world_tcp, g.T_world_tcp)
 
 
 def test_handler_results_of_every_shape_are_accepted():

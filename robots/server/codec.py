@@ -215,10 +215,11 @@ def grasp_to_dict(g: Grasp) -> dict[str, Any]:
 
 
 def grasp_from_dict(d: dict[str, Any]) -> Grasp:
+    """The exact pose when the sender included it, and the demonstrated approach (waypoints)."""
+    g = Grasp.from_dict(d)
     if "T_world_tcp" in d:
-        return Grasp(np.asarray(d["T_world_tcp"]), float(d["width"]), float(d["score"]),
-                     int(d["object_id"]), str(d["provenance"]), dict(d.get("info", {})))
-    return Grasp.from_dict(d)
+        g = g.with_(T_world_tcp=np.asarray(d["T_world_tcp"], dtype=np.float64))
+    return g
 
 
 # --- replies and errors ---------------------------------------------------------------------
