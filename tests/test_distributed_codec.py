@@ -199,3 +199,104 @@ def test_slow_service_times_out_with_its_own_message():
     finally:
         client.close()
         service.close()
+
+
+def small_demo(seed: int = 0):
+    from grasping.demos import Demonstration
+    from grasping.transforms import make_T, topdown_R
+
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(0.0, 0.02, (400, 3)) + [0.0, 0.0, 0.45]
+    W = np.stack([make_T(topdown_R(0.3), [0.4, 0.0, z]) for z in (0.2, 0.05, 0.05)])
+    return Demonstration.record("cup", pts, make_T(topdown_R(0.0), [0.4, 0.0, 0.45]), W,
+                                gripper=np.array([0.085, 0.085, 0.0]),
+                                timestamps=np.array([0.0, 1.0, 2.0]))
+
+
+def test_demonstrations_reach_the_service_checked_like_files(tmp_path):
+    from grasping.demos import DemoLibrary
+    from grasping.demos.storage import demo_to_message
+    from grasping.errors import DemoFormatError
+    from robots.server.transport import grasp_key, open_session, request
+
+    class Keeper:  # a handler with a library, as the engine's
+        def __init__(self) -> None:
+            self.library = DemoLibrary(tmp_path / "service-demos")
+
+        def __call__(self, frame: RGBDFrame) -> list[Grasp]:
+            return []
+
+    ep = endpoint(free_port())
+    handler = Keeper()
+    service = GraspService(handler, GraspServiceConfig(listen=ep))
+    service.start()
+    client = RemoteGraspService(ep, timeout=5.0)
+    try:
+        client.connect(timeout=5.0)
+        demo = DemoLibrary(tmp_path / "operator").add(small_demo())
+        assert client.add_demo(demo) is True
+        assert client.add_demo(demo) is False  # already there: nothing doubled
+        assert client.demo_ids() == [demo.demo_id]
+        kept = DemoLibrary(tmp_path / "service-demos").get(str(demo.demo_id))  # on disk there
+        np.testing.assert_array_equal(kept.points_camera, demo.points_camera)
+        # altered on the way: refused, naming the checksum; the library is unchanged
+        meta, data = demo_to_message(DemoLibrary(None).add(small_demo(1)))
+        bad = bytearray(data)
+        bad[len(bad) // 2] ^= 0xFF
+        session = open_session(connect=[ep])
+        key = grasp_key("default").replace("/request", "/demos/add")
+        with pytest.raises(DemoFormatError, match="checksum mismatch"):
+            request(session, key, codec.pack({"meta": meta}, {"arrays": np.frombuffer(
+                bytes(bad), np.uint8)}), 5.0, "grasp service", ep)
+        with pytest.raises(DemoFormatError, match="not a library id"):
+            request(session, key, codec.pack({"meta": {**meta, "demo_id": "../x"}}, {
+                "arrays": np.frombuffer(data, np.uint8)}), 5.0, "grasp service", ep)
+        session.close()
+        assert client.demo_ids() == [demo.demo_id]
+        assert client.remove_demo(str(demo.demo_id)) and client.demo_ids() == []
+    finally:
+        client.close()
+        service.close()
+
+
+def test_a_service_without_a_library_says_so():
+    ep = endpoint(free_port())
+    service = GraspService(centroid_of_valid_pixels, GraspServiceConfig(listen=ep))
+    service.start()
+    client = RemoteGraspService(ep, timeout=3.0)
+    try:
+        client.connect(timeout=5.0)
+        with pytest.raises(InvalidInputError, match="keeps no demonstrations"):
+            client.demo_ids()
+    finally:
+        client.close()
+        service.close()
+
+
+def test_the_operators_library_catches_up_with_a_service_that_was_down(tmp_path):
+    from grasping.demos import DemoLibrary
+    from webteleop.remote import ServiceDemoStore
+
+    class Keeper:
+        def __init__(self) -> None:
+            self.library = DemoLibrary(None)
+
+        def __call__(self, frame: RGBDFrame) -> list[Grasp]:
+            return []
+
+    ep = endpoint(free_port())
+    store = ServiceDemoStore(tmp_path / "operator", RemoteGraspService(ep, timeout=0.5))
+    first = store.library.add(small_demo(0))
+    assert store.sync() is False and "grasp service" in str(store.last_sync_error)
+    assert [d.demo_id for d in store.library.list()] == [first.demo_id]  # nothing lost here
+    handler = Keeper()
+    service = GraspService(handler, GraspServiceConfig(listen=ep))
+    service.start()
+    try:
+        store.service.connect(timeout=5.0)
+        assert store.sync() and handler.library.list()[0].demo_id == first.demo_id
+        store.remove(str(first.demo_id))  # deleted by the operator: deleted there too
+        assert len(handler.library) == 0
+    finally:
+        store.service.close()
+        service.close()

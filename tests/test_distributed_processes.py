@@ -196,3 +196,50 @@ def test_twin_server_renders_its_wrist_camera_at_the_arm_pose(procs):
     finally:
         arm.disconnect()
         cam.disconnect()
+
+
+def test_a_demo_saved_in_the_app_reaches_the_grasp_service_and_changes_the_next_search(procs):
+    """The operator's library follows the operator: webteleop over a robot server (the twin) and
+    an engine grasp service, each its own process; Save sends the demonstration to the service
+    (with its checksum), the next Search's grasp comes from it, Delete takes it back."""
+    from grasping.transforms import make_T, rot_z, rotation_angle
+    from webteleop.remote import ServiceDemoStore, build_remote_rig
+    from webteleop.session import SessionConfig
+    from webteleop.wiring import session_for
+
+    ep, gep = endpoint(free_port()), endpoint(free_port())
+    procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0",
+                "--scene-objects", "1", "--seed", "5")
+    procs.start("grasping.service", "--listen", gep, "--handler", "engine")
+    rig = build_remote_rig(ep, gep, timeout=20.0)
+    try:
+        assert rig.grasp_service is not None and isinstance(rig.demos, ServiceDemoStore)
+        assert rig.grasp_service.connect(timeout=30.0)["demos"] == 0
+        s = session_for(rig, config=SessionConfig(simulate_rate_hz=0.0, second_looks=0))
+        assert s.initialize(wait=True), s.status
+        assert s.search(wait=True), s.status
+        assert s.detections and s.selected is not None, s.status
+        sel = s.selected
+        g0 = s.grasps_for(sel)[0]
+        assert g0.provenance == "initial"
+        # The operator demonstrates a grasp turned 60 degrees from the initial one, from above.
+        T_grasp = g0.T_world_tcp @ make_T(rot_z(np.deg2rad(60.0)))
+        for dz, closed in ((0.12, False), (0.0, False), (0.0, True)):
+            T = T_grasp.copy()
+            T[2, 3] += dz
+            up = s.set_target(T)
+            assert up.accepted, up.reason
+            s.set_gripper(closed)
+            assert s.record_waypoint() is not None, s.status
+        name = s.save_demonstration("thing")
+        assert name is not None, s.status
+        assert rig.grasp_service.demo_ids() == [name]  # there before the next Search
+        assert s.search(wait=True), s.status
+        g1 = s.grasps_for(s.selected)[0]
+        assert g1.provenance != "initial" and g1.info.get("demo_id") == name
+        assert g1.waypoints is not None  # the demonstrated approach, over the wire
+        assert rotation_angle(g1.T_world_tcp[:3, :3], g0.T_world_tcp[:3, :3]) > np.deg2rad(20)
+        s.delete_demonstration(name)
+        assert rig.grasp_service.demo_ids() == []
+    finally:
+        rig.close()

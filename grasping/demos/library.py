@@ -42,6 +42,7 @@ from typing import Any, Iterator
 
 from grasping.demos.demonstration import Demonstration, validate_label
 from grasping.demos.storage import (
+    DEMO_ID_RE,
     MAX_META_BYTES,
     META_NAME,
     fsync_dir,
@@ -62,7 +63,6 @@ MARKER_NAME = "teleograsp-demos.json"
 INDEX_NAME = "index.json"
 DEMOS_DIR = "demos"
 LOCK_NAME = ".lock"
-DEMO_ID_RE = re.compile(r"^\d{8}T\d{6}-[0-9a-f]{8}$")
 _LEFTOVER_RE = re.compile(r"^\.(?:tmp|trash)-(\d{8}T\d{6}-[0-9a-f]{8})-(\d{1,7})$")
 _ROOT_LEFTOVER_RE = re.compile(
     r"^\.(?:index\.json|teleograsp-demos\.json)\.tmp-(\d{1,7})$")
@@ -284,13 +284,28 @@ class DemoLibrary:
                                   "away to save demonstrations again")
 
     # --- editing ------------------------------------------------------------------------
-    def add(self, demo: Demonstration) -> Demonstration:
-        """Store ``demo`` under a new id; returns the stored copy (with ``demo_id`` set)."""
+    def add(self, demo: Demonstration, keep_id: bool = False) -> Demonstration:
+        """Store ``demo`` under a new id; returns the stored copy (with ``demo_id`` set).
+
+        Args:
+            keep_id: store it under its own ``demo_id`` instead (a copy of a demonstration kept
+                elsewhere, e.g. the operator's library mirrored by the grasp service).
+
+        Raises:
+            InvalidInputError: ``keep_id`` with no valid id, or one the library already holds.
+        """
         if not isinstance(demo, Demonstration):
             raise InvalidInputError(f"expected a Demonstration, got {type(demo).__name__}")
-        demo_id = new_demo_id()
-        while demo_id in self._demos:
+        if keep_id:
+            demo_id = demo.demo_id or ""
+            if not DEMO_ID_RE.match(demo_id):
+                raise InvalidInputError(f"demo_id {demo.demo_id!r} is not a library id")
+            if demo_id in self._demos:
+                raise InvalidInputError(f"the library already holds demonstration {demo_id}")
+        else:
             demo_id = new_demo_id()
+            while demo_id in self._demos:
+                demo_id = new_demo_id()
         stored = replace(demo, demo_id=demo_id)
         if self.root is not None:
             self._writable()

@@ -32,6 +32,7 @@ import hashlib
 import io
 import json
 import os
+import re
 import shutil
 import stat
 import zipfile
@@ -55,6 +56,8 @@ MAX_ARRAYS_BYTES = 256 << 20
 """The largest ``arrays.npz`` read (bytes on disk)."""
 MAX_ARRAYS_EXPANDED_BYTES = 1 << 30
 """The most all arrays of one demonstration may hold once decompressed (bytes)."""
+DEMO_ID_RE = re.compile(r"^\d{8}T\d{6}-[0-9a-f]{8}$")
+"""A demonstration id: UTC time stamp + 8 hex digits (also its folder name)."""
 
 
 def read_regular_file(path: Path, limit: int) -> bytes:
@@ -296,11 +299,57 @@ def read_demo_folder(folder: Path) -> Demonstration:
     meta = read_versioned_json(meta_path, DEMO_FORMAT, DEMO_VERSION,
                                "a teleograsp demonstration")
     data = read_regular_file(arrays_path, MAX_ARRAYS_BYTES)
-    if hashlib.sha256(data).hexdigest() != _get(meta, "arrays_sha256", meta_path):
-        raise DemoFormatError(f"{arrays_path}: checksum mismatch (truncated or altered)")
     if meta.get("demo_id") != folder.name:
         raise DemoFormatError(f"{meta_path}: demo_id {meta.get('demo_id')!r} does not match the "
                               f"folder name {folder.name!r}")
+    return _demo_from_parts(meta, data, meta_path, arrays_path, folder)
+
+
+def demo_to_message(demo: Demonstration) -> tuple[dict[str, Any], bytes]:
+    """``(meta, arrays)``: the stored form of ``demo`` (its ``meta.json`` as a dict and its
+    ``arrays.npz`` bytes, ``meta["arrays_sha256"]`` their checksum), to send it elsewhere.
+
+    Raises:
+        InvalidInputError: ``demo`` has no id, or its info is not plain JSON.
+    """
+    if demo.demo_id is None:
+        raise InvalidInputError("a demonstration needs a demo_id before it is sent")
+    data = _arrays_bytes(demo)
+    meta = demo_meta(demo, hashlib.sha256(data).hexdigest())
+    try:
+        json.dumps(meta, allow_nan=False)
+    except ValueError as e:
+        raise InvalidInputError(f"demonstration {demo.demo_id}: info is not plain JSON ({e})") \
+            from e
+    return meta, data
+
+
+def demo_from_message(meta: Any, data: bytes, source: str) -> Demonstration:
+    """The inverse of :func:`demo_to_message`, trusting nothing (the same checks as a folder).
+
+    Raises:
+        DemoFormatError: a foreign or newer format, a checksum mismatch, a bad id, arrays over
+            the limits or contents that fail validation (the message names ``source``).
+    """
+    where = Path(source)
+    if not isinstance(meta, dict) or meta.get("format") != DEMO_FORMAT:
+        raise DemoFormatError(f"{source}: not a teleograsp demonstration")
+    if meta.get("version") != DEMO_VERSION:
+        raise DemoFormatError(f"{source}: format version {meta.get('version')!r}; this build "
+                              f"reads version {DEMO_VERSION}")
+    if len(data) > MAX_ARRAYS_BYTES:
+        raise DemoFormatError(f"{source}: arrays of {len(data)} bytes exceed "
+                              f"{MAX_ARRAYS_BYTES}")
+    demo_id = meta.get("demo_id")
+    if not isinstance(demo_id, str) or not DEMO_ID_RE.match(demo_id):
+        raise DemoFormatError(f"{source}: demo_id {demo_id!r} is not a library id")
+    return _demo_from_parts(meta, data, where, where, where.with_name(demo_id))
+
+
+def _demo_from_parts(meta: dict[str, Any], data: bytes, meta_path: Path, arrays_path: Path,
+                     folder: Path) -> Demonstration:
+    if hashlib.sha256(data).hexdigest() != _get(meta, "arrays_sha256", meta_path):
+        raise DemoFormatError(f"{arrays_path}: checksum mismatch (truncated or altered)")
     arr = load_npz_checked(data, arrays_path)
     try:
         frame = None
@@ -322,7 +371,7 @@ def read_demo_folder(folder: Path) -> Demonstration:
             T_world_tcp_grasp_raw=arr["T_world_tcp_grasp_raw"], frame=frame,
             initial_grasp=None if g is None else Grasp.from_dict(g),
             operator=str(meta.get("operator", "unknown")), created=float(meta["created"]),
-            demo_id=folder.name, info=dict(meta.get("info") or {}))
+            demo_id=str(meta["demo_id"]), info=dict(meta.get("info") or {}))
     except DemoFormatError:
         raise
     except (TeleograspError, KeyError, ValueError, TypeError, OSError, IndexError,

@@ -2,6 +2,7 @@
 
     python -m grasping.service --listen tcp/0.0.0.0:7448 --key-file ~/.teleograsp.key
     python -m grasping.service --handler engine --demos ~/demos            # the GraspEngine
+    python -m grasping.service --handler engine --calibration cell.json   # a calibrated cell
     python -m grasping.service --handler mypkg.grasps:make_handler          # your own
 """
 
@@ -29,7 +30,11 @@ class GraspServiceCli:
     """'perception' (segmentation + initial grasps), 'engine' (demonstrations) or
     'module:callable'."""
     demos: str | None = None
-    """Demonstration library folder for the 'engine' handler."""
+    """Demonstration library folder for the 'engine' handler (None: in memory). Either way the
+    operator's app sends each demonstration it saves (webteleop --grasp-service)."""
+    calibration: str | None = None
+    """A cell calibration file (teleograsp-calibrate) for the 'engine' handler: the wrist
+    camera's mount and the table plane (None: the twin's constants)."""
     name: str = "default"
     """The service's name in the key expressions."""
     key_file: str | None = None
@@ -41,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     cli = tyro.cli(GraspServiceCli, args=argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     try:
-        service = GraspService(load_handler(cli.handler, cli.demos),
+        service = GraspService(load_handler(cli.handler, cli.demos, cli.calibration),
                                GraspServiceConfig(listen=cli.listen, name=cli.name,
                                                   key_file=cli.key_file),
                                handler_name=cli.handler)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +22,9 @@ from grasping.perception.detect import Detection
 from grasping.service.detections import decode_detections
 from robots.server import codec
 from robots.server.transport import check_endpoint, grasp_key, open_session, request
+
+if TYPE_CHECKING:
+    from grasping.demos import Demonstration
 
 
 @dataclass(frozen=True)
@@ -109,3 +112,30 @@ class RemoteGraspService:
 
     def __call__(self, frame: RGBDFrame) -> list[Grasp]:
         return self.request(frame).grasps
+
+    # --- the service's demonstration library (the engine's) --------------------------------
+    def demo_ids(self) -> list[str]:
+        """The ids of the demonstrations the service's engine uses.
+
+        Raises:
+            InvalidInputError: the service's handler keeps no demonstrations.
+            ServiceUnavailableError: the service does not answer.
+        """
+        header, _ = self._call("demos/list", codec.pack({"_timeout": self.timeout}),
+                               self.timeout)
+        return [str(d["demo_id"]) for d in header.get("demos", [])]
+
+    def add_demo(self, demo: Demonstration) -> bool:
+        """Send a stored demonstration (with its id and checksum); True if the service did not
+        hold it yet. The service checks it as it checks a file and keeps it under its id."""
+        from grasping.demos.storage import demo_to_message
+
+        meta, data = demo_to_message(demo)
+        payload = codec.pack({"meta": meta, "_timeout": self.timeout},
+                             {"arrays": np.frombuffer(data, dtype=np.uint8)})
+        return bool(self._call("demos/add", payload, self.timeout)[0].get("added"))
+
+    def remove_demo(self, demo_id: str) -> bool:
+        """Remove a demonstration from the service's library; True if it held it."""
+        payload = codec.pack({"demo_id": demo_id, "_timeout": self.timeout})
+        return bool(self._call("demos/remove", payload, self.timeout)[0].get("removed"))

@@ -57,14 +57,19 @@ def extract_detections(out: Any) -> list[Any]:
 
 class EngineHandler:
     """The demonstration grasp engine (``grasping.demos.engine.GraspEngine``) over a library
-    folder: ``(frame, q) -> EngineResult``."""
+    folder (None: in memory, filled by the operator's app over ``demos/add``):
+    ``(frame, q) -> EngineResult``. ``calibration`` is the cell's calibration file (the wrist
+    camera's mount and the table plane; None: the twin's constants)."""
 
-    def __init__(self, demos_dir: str | None = None) -> None:
+    def __init__(self, demos_dir: str | None = None, calibration: str | None = None) -> None:
         from grasping.demos import DemoLibrary
         from grasping.demos.engine import GraspEngine
+        from robots.cell_calibration import CellCalibration
         from robots.xarm6.kinematics import XArm6Kinematics
 
-        self.engine = GraspEngine(DemoLibrary(demos_dir), kinematics=XArm6Kinematics())
+        cal = None if calibration is None else CellCalibration.load(calibration)
+        self.library = DemoLibrary(demos_dir)
+        self.engine = GraspEngine(self.library, kinematics=XArm6Kinematics(), calibration=cal)
         self.__name__ = "engine"
 
     def __call__(self, frame: RGBDFrame, q: Any = None) -> Any:
@@ -83,13 +88,15 @@ def transport_probe(frame: RGBDFrame) -> list[Grasp]:
     return []
 
 
-def load_handler(spec: str, demos_dir: str | None = None) -> GraspHandler:
-    """``"perception"``, ``"engine"`` (over ``demos_dir``) or ``"package.module:callable"`` (a
-    factory taking no arguments is called once if it is marked ``make_handler``)."""
+def load_handler(spec: str, demos_dir: str | None = None,
+                 calibration: str | None = None) -> GraspHandler:
+    """``"perception"``, ``"engine"`` (over ``demos_dir``, with the cell's ``calibration``
+    file) or ``"package.module:callable"`` (a factory taking no arguments is called once if it
+    is marked ``make_handler``)."""
     if spec == "perception":
         return perception_handler()
     if spec == "engine":
-        return EngineHandler(demos_dir)
+        return EngineHandler(demos_dir, calibration)
     mod_name, _, attr = spec.partition(":")
     if not attr:
         raise InvalidInputError(

@@ -9,6 +9,7 @@ queryable reports the handler and the number of requests served.
 from __future__ import annotations
 
 import inspect
+import logging
 import threading
 import time
 from dataclasses import dataclass
@@ -16,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from grasping.errors import InvalidInputError
 from grasping.service.detections import encode_detections
 from grasping.service.handlers import GraspHandler, extract_detections, normalize_result
 from robots.server import codec
@@ -28,12 +30,16 @@ from robots.server.transport import (
     require_key,
 )
 
+log = logging.getLogger(__name__)
+
 LANES: dict[str, Lane] = {
     "grasp": Lane(max_bytes=32 << 20, max_pending=4, max_wait_s=30.0),
+    "demos": Lane(max_bytes=64 << 20, max_pending=8, max_wait_s=30.0),
     "ping": Lane(max_bytes=4 << 10, max_pending=16),
 }
 """The grasp service's lanes: requests carry a frame (up to 32 MiB, also after
-decompression); a ping is tiny and never waits behind a request."""
+decompression); a demonstration (its stored form, up to 64 MiB) travels on its own lane; a ping
+is tiny and never waits behind a request."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +59,15 @@ class GraspServiceConfig:
 
 
 class GraspService:
-    """Serve ``handler(frame)`` on ``teleograsp/grasp/<name>/request``."""
+    """Serve ``handler(frame)`` on ``teleograsp/grasp/<name>/request``.
+
+    A handler that keeps a demonstration library (``handler.library``, a
+    :class:`~grasping.demos.DemoLibrary`: the engine's) also serves ``.../demos/list``,
+    ``.../demos/add`` and ``.../demos/remove``, so the operator's demonstrations reach it as
+    they are saved (:class:`~grasping.service.RemoteGraspService.add_demo`). A received
+    demonstration is checked like a file read from disk (format, version, checksum, contents)
+    and kept under its own id; the library (a folder with ``--demos DIR``) stores it.
+    """
 
     def __init__(self, handler: GraspHandler, config: GraspServiceConfig | None = None,
                  handler_name: str = "") -> None:
@@ -67,7 +81,9 @@ class GraspService:
         self._session: Any = None
         self._queryables: Queryables | None = None
         self._stop = threading.Event()
+        self._lock = threading.Lock()  # the handler and library edits, one at a time
         self.requests_served = 0
+        self.library = getattr(handler, "library", None)
 
     def start(self) -> None:
         key = load_key(self.config.key_file)
@@ -77,6 +93,9 @@ class GraspService:
         key = grasp_key(self.config.name)
         self._queryables.serve(key, self._answer, lane="grasp")
         self._queryables.serve(key.replace("/request", "/ping"), self._ping, lane="ping")
+        for leaf, fn in (("list", self._demo_list), ("add", self._demo_add),
+                         ("remove", self._demo_remove)):
+            self._queryables.serve(key.replace("/request", f"/demos/{leaf}"), fn, lane="demos")
 
     def close(self) -> None:
         self._stop.set()
@@ -94,18 +113,62 @@ class GraspService:
             self.close()
 
     def _ping(self, header: dict, arrays: dict) -> bytes:
-        return codec.ok(handler=self.handler_name, requests_served=self.requests_served)
+        return codec.ok(handler=self.handler_name, requests_served=self.requests_served,
+                        demos=None if self.library is None else len(self.library))
+
+    def _demo_library(self) -> Any:
+        if self.library is None:
+            raise InvalidInputError(f"the grasp service's handler {self.handler_name!r} keeps no "
+                                    "demonstrations (run it with --handler engine)")
+        return self.library
+
+    def _demo_list(self, header: dict, arrays: dict) -> bytes:
+        lib = self._demo_library()
+        with self._lock:
+            demos = lib.list()
+        return codec.ok(demos=[{"demo_id": d.demo_id, "label": d.label} for d in demos])
+
+    def _demo_add(self, header: dict, arrays: dict) -> bytes:
+        from grasping.demos.storage import demo_from_message
+
+        lib = self._demo_library()
+        blob = arrays.get("arrays")
+        if blob is None or blob.dtype != np.uint8 or blob.ndim != 1:
+            raise InvalidInputError("demos/add needs the demonstration's arrays as one uint8 "
+                                    "array named 'arrays'")
+        meta = header.get("meta")
+        demo = demo_from_message(meta, blob.tobytes(), f"demonstration "
+                                 f"{meta.get('demo_id') if isinstance(meta, dict) else '?'}")
+        with self._lock:
+            if demo.demo_id in lib:
+                return codec.ok(demo_id=demo.demo_id, added=False)
+            lib.add(demo, keep_id=True)
+        log.info("demonstration %s (%r) received; the library holds %d", demo.demo_id,
+                 demo.label, len(lib))
+        return codec.ok(demo_id=demo.demo_id, added=True)
+
+    def _demo_remove(self, header: dict, arrays: dict) -> bytes:
+        lib = self._demo_library()
+        demo_id = header.get("demo_id")
+        with self._lock:
+            known = isinstance(demo_id, str) and demo_id in lib
+            if known:
+                lib.remove(demo_id)
+        if known:
+            log.info("demonstration %s removed; the library holds %d", demo_id, len(lib))
+        return codec.ok(demo_id=demo_id, removed=known)
 
     def _answer(self, header: dict, arrays: dict) -> bytes:
         t0 = time.perf_counter()
         frame = codec.frame_from_message(header, arrays)
         q = header.get("q")
         t1 = time.perf_counter()
-        if self._takes_q:
-            q_arr = None if q is None else np.asarray(q, dtype=np.float64)
-            out = self.handler(frame, q=q_arr)  # pyright: ignore[reportCallIssue]
-        else:
-            out = self.handler(frame)
+        with self._lock:
+            if self._takes_q:
+                q_arr = None if q is None else np.asarray(q, dtype=np.float64)
+                out = self.handler(frame, q=q_arr)  # pyright: ignore[reportCallIssue]
+            else:
+                out = self.handler(frame)
         grasps, info = normalize_result(out)
         dets, det_arrays = encode_detections(extract_detections(out))
         t2 = time.perf_counter()
