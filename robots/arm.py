@@ -13,6 +13,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from grasping.errors import ArmError
 from robots.trajectory import JointTrajectory
 
 
@@ -99,9 +100,37 @@ class Arm(abc.ABC):
     def close_gripper(self, force: float | None = None) -> GripperState:
         return self.set_gripper(0.0, force)
 
+    # --- servo streaming (live teleoperation) ---------------------------------------------
+    def start_servo(self) -> None:
+        """Start streaming joint targets from the current pose (:mod:`robots.servo`: a steady
+        command rate, speed and acceleration caps, a watchdog that brakes to rest when targets
+        stop). Any other motion command, or :meth:`stop`, ends the stream.
+
+        Raises:
+            ArmError: this arm does not stream.
+        """
+        raise ArmError(f"{type(self).__name__} does not stream joint targets")
+
+    def servo_joints(self, q: Sequence[float] | NDArray) -> None:
+        """New streaming target (6,) rad, checked (limits, workspace) before it is taken; the
+        stream moves towards it under the caps. Returns at once.
+
+        Raises:
+            ArmError: no stream is running (:meth:`start_servo`; a Stop ends it).
+        """
+        raise ArmError(f"{type(self).__name__} does not stream joint targets")
+
+    def stop_servo(self) -> None:
+        """End the stream (the arm holds where the last command left it); no-op when none."""
+
+    @property
+    def servo_running(self) -> bool:
+        """Whether a stream is running (False after a Stop or a stream fault)."""
+        return False
+
     @abc.abstractmethod
     def stop(self) -> None:
-        """Halt all motion at once."""
+        """Halt all motion at once (a running stream included)."""
 
     def __enter__(self) -> Arm:
         self.connect()

@@ -243,3 +243,33 @@ def test_a_demo_saved_in_the_app_reaches_the_grasp_service_and_changes_the_next_
         assert rig.grasp_service.demo_ids() == []
     finally:
         rig.close()
+
+
+def test_remote_arm_streams_live_targets_and_stop_ends_the_stream(procs):
+    """Live teleoperation over the robot server: targets stream on their own lane, the server's
+    arm follows under its caps, Stop ends the stream and a late target is refused."""
+    from grasping.errors import ArmError
+
+    ep = endpoint(free_port())
+    procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0")
+    arm = RemoteArm(ep, timeout=5.0)
+    arm.connect()
+    try:
+        q0 = arm.get_state().q
+        arm.start_servo()
+        assert arm.servo_running
+        target = q0 + np.array([0.1, 0.0, 0.0, 0.0, 0.05, 0.0])
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:
+            arm.servo_joints(target)  # as a gizmo drag sends them
+            if np.abs(arm.get_state().q - target).max() < 5e-3:
+                break
+            time.sleep(0.03)
+        assert np.abs(arm.get_state().q - target).max() < 5e-3
+        arm.stop()
+        arm.get_state()  # the server says whether it still streams
+        assert not arm.servo_running
+        with pytest.raises(ArmError, match="not running"):
+            arm.servo_joints(q0)
+    finally:
+        arm.disconnect()

@@ -371,3 +371,84 @@ def test_a_move_waiting_behind_another_never_starts_after_stop():
     targets = [c for c in fake.calls if c[0] == "set_servo_angle"]
     assert len(targets) == 1 and len(errors) == 2
     assert any("cancelled by Stop" in str(e) for e in errors)
+
+
+def servo_commands(fake: FakeXArmAPI) -> np.ndarray:
+    return np.array([c[1][0][:6] for c in fake.calls_to("set_servo_angle_j")])
+
+
+def test_servo_stream_caps_speed_and_acceleration_and_lands_on_the_target():
+    rate, vmax, acc = 100.0, 0.5, 2.0
+    arm, fake = make_arm(servo_rate_hz=rate, max_joint_speed=vmax, joint_acc=acc,
+                         servo_watchdog_s=5.0)
+    arm.start_servo()
+    target = Q_SAFE + np.array([0.25, -0.1, 0.0, 0.0, 0.0, 0.0])
+    arm.servo_joints(target)
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and not np.allclose(fake.q, target, atol=0.0):
+        time.sleep(0.05)
+    arm.stop_servo()
+    qs = servo_commands(fake)
+    np.testing.assert_array_equal(qs[-1], target)  # reached exactly, never past it
+    v = np.diff(qs, axis=0) * rate  # commanded speed per tick
+    assert np.abs(v).max() <= vmax + 1e-9
+    dv = np.abs(np.diff(np.vstack([np.zeros(6), v, np.zeros(6)]), axis=0)) * rate
+    for j in range(6):  # each joint changes speed at the cap, twice it as it lands
+        landing = int(np.argmax(qs[:, j] == target[j]))
+        assert np.delete(dv[:, j], [landing - 1, landing]).max() <= acc * (1 + 1e-6)
+        assert dv[:, j].max() <= 2 * acc * (1 + 1e-6)
+    assert (np.sign(target - Q_SAFE)[:2] * (qs[:, :2] - target[:2])).max() <= 1e-12
+    assert not fake.violations
+
+
+def test_servo_stalls_never_make_the_command_jump():
+    rate, vmax = 100.0, 0.5
+    arm, fake = make_arm(servo_rate_hz=rate, max_joint_speed=vmax, joint_acc=5.0,
+                         servo_watchdog_s=5.0, servo_stall_s=0.15)
+    fake.servo_stall_calls = {10, 30, 31}  # three 190 ms blocks, two in a row
+    fake.servo_drop_calls = {20, 45, 46}  # lost commands, two in a row
+    arm.start_servo()
+    arm.servo_joints(Q_SAFE + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and len(fake.calls_to("set_servo_angle_j")) < 60:
+        time.sleep(0.05)
+    stream = arm.servo_stream
+    assert stream is not None and stream.running  # stalls and drops below the limits
+    arm.stop_servo()
+    assert stream.stalls >= 3 and stream.missed == 3 and stream.fault is None
+    qs = servo_commands(fake)
+    reached = np.array([q for i, q in enumerate(qs) if i not in fake.servo_drop_calls])
+    # what reached the arm moves one capped step per command, stalls or not
+    assert np.abs(np.diff(reached, axis=0)).max() <= vmax / rate + 1e-9
+    for i in sorted(fake.servo_drop_calls):  # a lost command is sent again, unchanged
+        nxt = min(j for j in range(i + 1, len(qs)) if j not in fake.servo_drop_calls)
+        np.testing.assert_array_equal(qs[nxt], qs[i])
+
+
+@pytest.mark.parametrize("fault", ["stall", "drop"])
+def test_a_servo_link_that_keeps_failing_stops_the_arm(fault):
+    arm, fake = make_arm(servo_rate_hz=100.0, servo_watchdog_s=5.0, servo_stall_s=0.15,
+                         servo_max_stalls=3, servo_max_missed=3)
+    calls = set(range(5, 40))
+    if fault == "stall":
+        fake.servo_stall_calls = calls
+    else:
+        fake.servo_drop_calls = calls
+    arm.start_servo()
+    arm.servo_joints(Q_SAFE + np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    stream = arm.servo_stream
+    assert stream is not None
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and stream.fault is None:
+        time.sleep(0.02)
+    assert isinstance(stream.fault, ArmError)
+    assert ("took over 150 ms" if fault == "stall" else "failed") in str(stream.fault)
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and "emergency_stop" not in fake.names():
+        time.sleep(0.02)
+    assert "emergency_stop" in fake.names()  # the driver stopped the arm
+    assert not stream.running
+    n = len(fake.calls_to("set_servo_angle_j"))
+    assert n == 5 + 3  # the failures counted up to the limit, then nothing more was sent
+    with pytest.raises(ArmError, match="not running"):
+        arm.servo_joints(Q_SAFE)

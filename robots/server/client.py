@@ -86,6 +86,7 @@ class RemoteArm(Arm):
         self._link = _RobotLink(endpoint, name, session, key)
         self.timeout, self.motion_timeout = float(timeout), float(motion_timeout)
         self._connected = False
+        self._servo = False
 
     @property
     def endpoint(self) -> str:
@@ -103,9 +104,6 @@ class RemoteArm(Arm):
     def disconnect(self) -> None:
         self._connected = False
         self._link.close()
-
-    def get_state(self) -> ArmState:
-        return codec.state_from_dict(self._link.call("get_state", self.timeout)[0]["state"])
 
     def move_to_joints(self, q: Sequence[float] | NDArray, speed: float | None = None) -> None:
         a = np.asarray(q, dtype=np.float64).reshape(-1)
@@ -134,7 +132,32 @@ class RemoteArm(Arm):
                             {"width": float(width), "force": force})[0]["gripper"]
         return GripperState(float(g["width"]), float(g["force"]), bool(g["closed"]))
 
+    def start_servo(self) -> None:
+        """Start the server arm's stream (on the motion lane: a Stop flushes a waiting start)."""
+        self._servo = bool(self._link.call("start_servo", self.motion_timeout)[0].get("servo"))
+
+    def servo_joints(self, q: Sequence[float] | NDArray) -> None:
+        """Send a streaming target (checked by the server's arm); returns once it was taken."""
+        a = np.asarray(q, dtype=np.float64).reshape(-1)
+        if a.shape != (6,) or not np.all(np.isfinite(a)):
+            raise InvalidInputError(f"q must be 6 finite joint angles, got {a.tolist()}")
+        self._link.call("servo_joints", min(self.timeout, 1.0), {"q": a.tolist()})
+
+    def stop_servo(self) -> None:
+        self._servo = bool(self._link.call("stop_servo", self.timeout)[0].get("servo"))
+
+    @property
+    def servo_running(self) -> bool:
+        """As the server last said (after a start, a stop or a state request)."""
+        return self._servo
+
+    def get_state(self) -> ArmState:
+        header = self._link.call("get_state", self.timeout)[0]
+        self._servo = bool(header.get("servo"))
+        return codec.state_from_dict(header["state"])
+
     def stop(self) -> None:
+        self._servo = False
         self._link.call("stop", self.timeout)
 
 

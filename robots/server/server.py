@@ -50,10 +50,14 @@ LANES: dict[str, Lane] = {
     "control": Lane(max_bytes=64 << 10, max_pending=64),
     "camera": Lane(max_bytes=64 << 10, max_pending=8),
     "motion": Lane(max_bytes=2 << 20, max_pending=4, cancellable=True),
+    "servo": Lane(max_bytes=4 << 10, max_pending=2, max_wait_s=0.2, cancellable=True),
 }
 """The robot server's lanes; the motion lane accepts the largest requests (2 MiB: 16k
-waypoints) and Stop cancels its waiting commands."""
-MOTION_COMMANDS = ("move_to_joints", "move_cartesian", "set_gripper", "follow_trajectory", "hold")
+waypoints) and Stop cancels its waiting commands. Streaming targets (``servo_joints``) have
+their own small lane that never queues more than two (a late target is worth nothing: the
+next one replaces it) and that Stop also flushes."""
+MOTION_COMMANDS = ("move_to_joints", "move_cartesian", "set_gripper", "follow_trajectory", "hold",
+                   "start_servo")
 
 
 class FrameSource(Protocol):
@@ -125,6 +129,8 @@ class RobotServer:
         q.serve(self.key("cmd/get_state"), self._get_state, lane="control")
         q.serve(self.key("cmd/stop"), self._stop_arm, lane="control")
         q.serve(self.key("cmd/capture"), self._capture, lane="camera")
+        q.serve(self.key("cmd/servo_joints"), self._servo_joints, lane="servo")
+        q.serve(self.key("cmd/stop_servo"), self._stop_servo, lane="control")
         for verb in MOTION_COMMANDS:
             q.serve(self.key(f"cmd/{verb}"), getattr(self, f"_{verb}"), lane="motion",
                     overdue=self._overdue)
@@ -204,7 +210,8 @@ class RobotServer:
 
     # --- command handlers -----------------------------------------------------------------
     def _state_reply(self) -> bytes:
-        return codec.ok(state=codec.state_to_dict(self.arm.get_state()))
+        return codec.ok(state=codec.state_to_dict(self.arm.get_state()),
+                        servo=self.arm.servo_running)
 
     def _get_state(self, header: dict, arrays: dict) -> bytes:
         return self._state_reply()
@@ -212,6 +219,7 @@ class RobotServer:
     def _stop_arm(self, header: dict, arrays: dict) -> bytes:
         if self._queryables is not None:
             self._queryables.cancel("motion")  # first: nothing queued may start after this
+            self._queryables.cancel("servo")
         self.arm.stop()
         return self._state_reply()
 
@@ -219,7 +227,20 @@ class RobotServer:
         """A motion is still running and its caller has given up: nobody watches it, stop."""
         if self._queryables is not None:
             self._queryables.cancel("motion")
+            self._queryables.cancel("servo")
         self.arm.stop()
+
+    def _start_servo(self, header: dict, arrays: dict) -> bytes:
+        self.arm.start_servo()
+        return self._state_reply()
+
+    def _servo_joints(self, header: dict, arrays: dict) -> bytes:
+        self.arm.servo_joints(_numbers(header, "q", "servo_joints", 6))
+        return codec.ok()
+
+    def _stop_servo(self, header: dict, arrays: dict) -> bytes:
+        self.arm.stop_servo()
+        return self._state_reply()
 
     def _capture(self, header: dict, arrays: dict) -> bytes:
         return self.encode_capture(header.get("camera"))

@@ -15,6 +15,7 @@ thread; the moving thread notices it at the next step and holds position there.
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -29,11 +30,14 @@ from grasping.errors import ArmError, InvalidInputError, NotConnectedError
 from grasping.transforms import check_transform, inv_T, make_T, topdown_R
 from robots.arm import Arm, ArmState, GripperState
 from robots.safety import DEFAULT_WORKSPACE, Workspace
+from robots.servo import ServoLimits, ServoStreamer
 from robots.trajectory import JointTrajectory, time_parameterize
 from robots.xarm6 import constants as C
 from robots.xarm6 import model as M
 from robots.xarm6.cartesian import plan_cartesian_path
 from robots.xarm6.kinematics import XArm6Kinematics, check_joint_limits
+
+log = logging.getLogger(__name__)
 
 START_TOLERANCE = 0.03  # rad, largest gap between the arm and a trajectory's first knot
 StepCallback = Callable[[mujoco.MjModel, mujoco.MjData], None]
@@ -55,6 +59,9 @@ class TwinConfig:
         gripper_stall_time: ... for this long (s).
         callback_every: call the step callback every this many physics steps.
         realtime: sleep so simulated time does not run ahead of wall-clock time.
+        servo_rate_hz, servo_joint_acc, servo_watchdog_s: the live stream
+            (:meth:`MujocoArm.start_servo`): commands per second, acceleration cap (rad/s^2),
+            how long without a target before it brakes to rest (s).
         workspace: the safety workspace every target is checked against.
     """
 
@@ -69,6 +76,9 @@ class TwinConfig:
     gripper_stall_time: float = 0.08
     callback_every: int = 1
     realtime: bool = False
+    servo_rate_hz: float = 100.0
+    servo_joint_acc: float = 3.0
+    servo_watchdog_s: float = 0.25
     workspace: Workspace = field(default_factory=lambda: DEFAULT_WORKSPACE)
 
 
@@ -100,6 +110,8 @@ class MujocoArm(Arm):
         self._connected = False
         self._stop = threading.Event()
         self._stop_epoch = 0  # counts stop() calls: a command that began before one never runs
+        self._servo: ServoStreamer | None = None
+        self.last_servo: ServoStreamer | None = None
         self._lock = threading.RLock()
         self._nsteps = 0
         self.sim_time = 0.0  # simulated seconds stepped by this arm
@@ -217,6 +229,7 @@ class MujocoArm(Arm):
     def _run(self, traj: JointTrajectory, epoch: int | None = None) -> None:
         """Track ``traj`` with velocity feed-forward, then settle on its last point. ``epoch``:
         the stop count when the command began (a stop since then: nothing moves)."""
+        self.stop_servo()
         self._stop.clear()
         if epoch is not None and epoch != self._stop_epoch:
             self._hold_here()
@@ -334,6 +347,7 @@ class MujocoArm(Arm):
     def hold(self, duration: float) -> None:
         """Step the physics ``duration`` simulated seconds holding the current command."""
         self._require()
+        self.stop_servo()
         self._stop.clear()
         n = int(round(max(0.0, float(duration)) / self._dt))
         self._begin_realtime()
@@ -357,6 +371,7 @@ class MujocoArm(Arm):
         target = M.drive_from_width(w)
         self._grip_closed = w < M.WIDTH_OPEN - 1e-4
         cfg, dt = self.config, self.model.opt.timestep
+        self.stop_servo()
         self._stop.clear()
         self._begin_realtime()
         ctrl = float(self.data.ctrl[self._grip])
@@ -374,11 +389,80 @@ class MujocoArm(Arm):
                 break
         return self.gripper_state()
 
+    # -- servo streaming ------------------------------------------------------------------
+    def servo_limits(self) -> ServoLimits:
+        c = self.config
+        return ServoLimits(rate_hz=c.servo_rate_hz,
+                           max_joint_speed=c.workspace.cap_joint_speed(c.joint_speed),
+                           max_joint_acc=c.servo_joint_acc, watchdog_s=c.servo_watchdog_s)
+
+    @property
+    def servo_running(self) -> bool:
+        servo = self._servo
+        return servo is not None and servo.running
+
+    def start_servo(self) -> None:
+        """Stream joint targets (:meth:`servo_joints`) from the current pose: each tick of the
+        stream steps the physics for one command period towards the capped command."""
+        self._require()
+        if self.servo_running:
+            return
+        epoch = self._stop_epoch
+        with self._lock:
+            q0 = self.data.qpos[self._qadr].copy()
+        lim = self.servo_limits()
+        n = max(1, int(round(1.0 / (lim.rate_hz * self._dt))))
+        lo, hi = C.JOINT_LOWER, C.JOINT_UPPER
+
+        def send(q: NDArray[np.float64]) -> None:
+            if epoch != self._stop_epoch:
+                raise ArmError("stopped")
+            ctrl = np.minimum(np.maximum(q, lo), hi)
+            for _ in range(n):
+                self._step_once(ctrl)
+
+        self._stop.clear()
+        self._begin_realtime()
+        servo = ServoStreamer(send, q0, lim, on_fault=self._on_servo_fault,
+                              is_fatal=lambda e: True)
+        self._servo = self.last_servo = servo
+        servo.start()
+
+    def servo_joints(self, q: Sequence[float] | NDArray) -> None:
+        """New streaming target (6,) rad: joint limits and the workspace are checked here,
+        along the joint path from the last command."""
+        self._require()
+        q_to = np.asarray(q, dtype=np.float64)
+        check_joint_limits(q_to, "servo target")
+        servo = self._servo
+        if servo is None or not servo.running:
+            raise ArmError("servo streaming is not running: call start_servo() first")
+        q_from = servo.q_command
+        n = max(2, int(np.ceil(np.abs(q_to - q_from).max() / 0.05)) + 1)
+        T_world_base = self.T_world_base
+        for s in np.linspace(0.0, 1.0, n)[1:]:
+            self.config.workspace.check(T_world_base @ self.kin.fk(q_from + s * (q_to - q_from)),
+                                        "servo target")
+        servo.set_target(q_to)
+
+    def stop_servo(self) -> None:
+        servo, self._servo = self._servo, None
+        if servo is not None:
+            servo.stop()
+
+    def _on_servo_fault(self, e: BaseException) -> None:
+        if str(e) != "stopped":
+            log.error("twin servo stream failed (%s); holding position", e)
+        self._hold_here()
+
     def stop(self) -> None:
         """Halt all motion: the running command returns at its next step, holding position;
-        one still being planned or checked does not start."""
+        one still being planned or checked does not start; a stream ends."""
         self._stop_epoch += 1
         self._stop.set()
+        servo, self._servo = self._servo, None
+        if servo is not None:
+            servo.stop(join_timeout=0.5)
         if self._lock.acquire(blocking=False):
             try:
                 self.data.ctrl[self._act] = self.data.qpos[self._qadr]

@@ -45,6 +45,12 @@ class FakeXArmAPI:
         self._lose_object_at: float | None = None
         self.gripper_err = 0
         self.move_delay_s = 0.0
+        # set_servo_angle_j faults by call number (0-based): a call that blocks (SDK issue #154:
+        # ~190 ms) and one whose packet is lost (reply timeout, the arm does not move)
+        self.servo_stall_calls: set[int] = set()
+        self.servo_stall_s = 0.19
+        self.servo_drop_calls: set[int] = set()
+        self._servo_calls = 0
         self.reachable = True
         self.refuse_connect = False
         self._conn_cbs: list[Callable[[dict], None]] = []
@@ -263,6 +269,11 @@ class FakeXArmAPI:
     def set_servo_angle_j(self, angles: Any, speed: Any = None, mvacc: Any = None,
                           mvtime: Any = None, is_radian: Any = None, **kwargs: Any) -> int:
         self._rec("set_servo_angle_j", list(angles), is_radian=is_radian)
+        n, self._servo_calls = self._servo_calls, self._servo_calls + 1
+        if n in self.servo_stall_calls:
+            time.sleep(self.servo_stall_s)
+        if n in self.servo_drop_calls:
+            return 3  # reply timeout: nothing reached the arm
         code = self._move_code()
         if code:
             return code

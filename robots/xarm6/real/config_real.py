@@ -31,7 +31,11 @@ class XArm6RealConfig:
         max_tcp_acc: cap on ``tcp_acc`` (m/s^2).
         move_timeout: seconds a blocking move may take before the driver stops the arm.
         servo_rate_hz: servo streaming rate (``set_servo_angle_j`` in mode 1).
-        servo_watchdog_s: if no new servo target arrives for this long the stream holds still.
+        servo_watchdog_s: if no new servo target arrives for this long the stream brakes to rest
+            (at ``joint_acc``, the stream's acceleration cap) and holds.
+        servo_stall_s: a ``set_servo_angle_j`` slower than this counts as a stall.
+        servo_max_stalls: this many stalls in a row stop the stream and the arm.
+        servo_max_missed: this many failed servo commands in a row stop the stream and the arm.
         gripper_speed: xArm Gripper speed (r/min, the SDK's unit, 1..5000).
         gripper_model: ``"g1"`` (the xArm Gripper) or ``"g2"`` (the xArm Gripper G2). The SDK
             sets and reports a grip force only for the G2 (``set_gripper_g2_position(force=)``,
@@ -58,6 +62,9 @@ class XArm6RealConfig:
     move_timeout: float = 30.0
     servo_rate_hz: float = 100.0
     servo_watchdog_s: float = 0.25
+    servo_stall_s: float = 0.1
+    servo_max_stalls: int = 5
+    servo_max_missed: int = 3
     gripper_speed: float = 3000.0
     gripper_timeout: float = 5.0
     gripper_model: str = "g1"

@@ -23,12 +23,12 @@ from numpy.typing import NDArray
 from grasping.errors import ArmError, InvalidInputError, NotConnectedError, UnreachableError
 from grasping.transforms import check_transform, inv_T
 from robots.arm import Arm, ArmState, GripperState
+from robots.servo import ServoLimits, ServoStreamer
 from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
 from robots.xarm6.real import codes
 from robots.xarm6.real.config_real import G2_STROKE_MM, GRIPPER_UNITS_OPEN, XArm6RealConfig
 from robots.xarm6.real.geometry import T_base_flange, T_to_xarm_pose, xarm_pose_to_T
-from robots.xarm6.real.servo import ServoStreamer
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -71,6 +71,7 @@ class XArm6Real(Arm):
         self._lost = False
         self._fault: codes.XArmError | None = None
         self._servo: ServoStreamer | None = None
+        self._last_servo: ServoStreamer | None = None
         self._mode = -1
         self._ready = False
         self._stop_epoch = 0  # counts stop() calls: a command that began before one never moves
@@ -469,10 +470,31 @@ class XArm6Real(Arm):
             q0 = np.asarray(self._call("get_servo_angle", api.get_servo_angle, is_radian=True),
                             dtype=np.float64)[:6]
             self._ensure_mode(MODE_SERVO)
-            self._servo = ServoStreamer(self._send_servo, q0, self.config.servo_rate_hz,
-                                        self._joint_speed(None), self.config.servo_watchdog_s,
-                                        on_fault=self._on_servo_fault)
+            self._servo = ServoStreamer(
+                self._send_servo, q0, self.servo_limits(), on_fault=self._on_servo_fault,
+                is_fatal=lambda e: self._lost or self._fault is not None
+                or isinstance(e, NotConnectedError))
+            self._last_servo = self._servo
             self._servo.start()
+
+    @property
+    def servo_running(self) -> bool:
+        servo = self._servo
+        return servo is not None and servo.running
+
+    @property
+    def servo_stream(self) -> ServoStreamer | None:
+        """The running stream, else the last one (its counters: ticks, stalls, missed,
+        watchdog trips, fault)."""
+        return self._servo or self._last_servo
+
+    def servo_limits(self) -> ServoLimits:
+        """The caps the stream enforces (servo mode applies none of its own)."""
+        c = self.config
+        return ServoLimits(rate_hz=c.servo_rate_hz, max_joint_speed=self._joint_speed(None),
+                           max_joint_acc=min(c.joint_acc, c.max_joint_acc),
+                           watchdog_s=c.servo_watchdog_s, stall_s=c.servo_stall_s,
+                           max_stalls=c.servo_max_stalls, max_missed=c.servo_max_missed)
 
     def servo_joints(self, q: Sequence[float] | NDArray) -> None:
         """New teleoperation target (6,) rad; checked against limits and the workspace here."""
