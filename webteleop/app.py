@@ -103,6 +103,10 @@ class TeleopApp:
         self._panels_lock = threading.Lock()
         self.cloud_updates = 0
         self.cloud_paused = False  # the benchmark sends its own clouds
+        self._cloud_wake = threading.Event()
+        self.wrist_view: tuple[np.ndarray, str] | None = None  # (image, caption) all panels show
+        self._wrist_q: np.ndarray | None = None  # arm joints at the wrist image's capture
+        self._search_stamp: float | None = None  # when the shown wrist image was Search's
         self.server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
         self.server.gui.configure_theme(control_width="large", dark_mode=False)
         sc = self.server.scene
@@ -116,6 +120,8 @@ class TeleopApp:
                                         np.zeros((1, 3), np.uint8), point_size=cfg.point_size,
                                         point_shape="square", point_shading="flat")
         self.grasp_nodes: list[Any] = []
+        self.object_labels: list[Any] = []
+        self._highlight: list[Any] = []
         self._waypoint_nodes: list[Any] = []
         self.preview_updates = 0
         self._twin_cfg: np.ndarray | None = None
@@ -164,15 +170,80 @@ class TeleopApp:
         if ev.kind == "preview":
             self._update_preview()
         elif ev.kind in ("detections", "selection"):
+            if ev.kind == "detections":
+                self._search_view()
+            else:
+                self._annotate_search_view()
             self._draw_grasps()
         elif ev.kind == "waypoints":
             self._draw_waypoints()
         elif ev.kind == "arm":
             self._update_twin()
+        elif ev.kind == "executed":
+            self._update_twin()
+            self._draw_grasps()  # drawn as stale now: the objects may have moved
+        self._broadcast(ev)
+        if ev.kind in ("executed", "busy") and self.session.busy is None:
+            self.wake_cloud()
+            if self._live_wrist(ev.kind):
+                self._broadcast(SessionEvent("wrist", ev.source))
+
+    def _broadcast(self, ev: SessionEvent) -> None:
         with self._panels_lock:
             panels = list(self.panels.values())
         for p in panels:
             p.on_session_event(ev)
+
+    def wake_cloud(self) -> None:
+        """Refresh the live cloud now (after a motion) rather than at the next period."""
+        self._cloud_wake.set()
+
+    # ---------------------------------------------------------------------- wrist image
+    def _search_view(self) -> None:
+        self._wrist_q = self._arm_q()
+        self._search_stamp = time.time()
+        self._annotate_search_view()
+
+    def _annotate_search_view(self) -> None:
+        s = self.session
+        frame = s.frame
+        if frame is None or self._search_stamp is None:
+            return
+        dets, sel = s.detections, s.selected
+        img = drawing.overlay_masks(frame.rgb, [d.mask for d in dets], sel)
+        img = drawing.label_objects(img, [d.mask for d in dets], sel)
+        at = time.strftime("%H:%M:%S", time.localtime(self._search_stamp))
+        self.wrist_view = (img[::2, ::2].copy(),
+                           f"wrist camera at Search, {at} (numbers = the Object list)")
+
+    def _arm_q(self) -> np.ndarray | None:
+        try:
+            return np.asarray(self.session.arm.get_state().q, dtype=np.float64).copy()
+        except Exception:
+            return None
+
+    def _live_wrist(self, why: str) -> bool:
+        """After a motion, a fresh wrist capture replaces the image (the Search picture is
+        kept while the arm has not moved since). Returns whether the image changed."""
+        cam = self.wrist_camera
+        q = self._arm_q()
+        if cam is None or q is None:
+            return False
+        if self._wrist_q is not None and float(np.abs(q - self._wrist_q).max()) < 1e-3 \
+                and why != "executed":
+            return False
+        try:
+            frame = cam.capture()
+        except Exception:
+            log.exception("wrist capture failed")
+            return False
+        self._wrist_q = q
+        self._search_stamp = None  # the Search annotations no longer match the picture
+        stamp = time.strftime("%H:%M:%S")
+        what = "after Execute" if why == "executed" else "after the last motion"
+        self.wrist_view = (np.ascontiguousarray(frame.rgb[::2, ::2]),
+                           f"wrist camera {what}, {stamp}")
+        return True
 
     def _update_preview(self) -> None:
         s = self.session
@@ -195,19 +266,48 @@ class TeleopApp:
         self.twin_urdf.update_cfg(cfg)
 
     def _draw_grasps(self) -> None:
-        for n in self.grasp_nodes:
+        """Each proposal as a gripper coloured by its rule (initial / pseudo / demonstrated /
+        orientation-only); the one Execute runs opaque with a frame; each object's index (the
+        Object list's) drawn at the object."""
+        for n in [*self.grasp_nodes, *self.object_labels, *self._highlight]:
             n.remove()
-        self.grasp_nodes = []
-        sel = self.session.selected
-        for i, g in enumerate(self.session.grasps):
+        self.grasp_nodes, self.object_labels, self._highlight = [], [], []
+        s = self.session
+        sel = s.selected
+        _, chosen_grasp = s._execute_choice()  # noqa: SLF001 - the grasp Execute would run
+        stale = s.last_pick[0] is not None
+        sc = self.server.scene
+        for i, g in enumerate(s.grasps):
             colour = drawing.grasp_colour(g.provenance)
             mesh = drawing.gripper_mesh(g.width)
-            chosen = sel is not None and g.object_id == sel
-            node = self.server.scene.add_mesh_simple(
+            chosen = g is chosen_grasp
+            opacity = 1.0 if chosen else (0.5 if sel is not None and g.object_id == sel else 0.25)
+            if stale:
+                opacity *= 0.5
+            node = sc.add_mesh_simple(
                 f"/grasps/g{i}", mesh.vertices.astype(np.float32), mesh.faces.astype(np.uint32),
-                color=colour, opacity=0.95 if chosen else 0.55,
+                color=colour, opacity=opacity,
                 wxyz=R_to_quat_wxyz(g.T_world_tcp[:3, :3]), position=g.T_world_tcp[:3, 3])
             self.grasp_nodes.append(node)
+            if chosen:
+                self._highlight.append(sc.add_frame(
+                    "/grasps/selected", axes_length=0.06, axes_radius=0.004,
+                    wxyz=R_to_quat_wxyz(g.T_world_tcp[:3, :3]), position=g.T_world_tcp[:3, 3]))
+        frame = s.frame
+        if frame is None:
+            return
+        T = frame.T_world_camera
+        for i, d in enumerate(s.detections):
+            pts = np.asarray(getattr(d, "points_camera", np.zeros((0, 3))), dtype=np.float64)
+            if pts.size == 0:
+                continue
+            p_world = pts.mean(axis=0) @ T[:3, :3].T + T[:3, 3]
+            text = str(i) if s.grasps_for(i) else f"{i}: no grasp"
+            if i == sel:
+                text = f"[{text}]"
+            self.object_labels.append(sc.add_label(
+                f"/objects/o{i}", text, position=p_world + np.array([0.0, 0.0, 0.06]),
+                anchor="bottom-center"))
 
     def _draw_waypoints(self) -> None:
         for n in self._waypoint_nodes:
@@ -263,7 +363,8 @@ class TeleopApp:
                 except Exception:
                     log.exception("point-cloud update failed")
             busy = time.perf_counter() - t0
-            self._stopping.wait(max(period - busy, busy * (1.0 - duty) / duty, 1e-3))
+            self._cloud_wake.wait(max(period - busy, busy * (1.0 - duty) / duty, 1e-3))
+            self._cloud_wake.clear()
 
     def _arm_loop(self) -> None:
         period = 1.0 / max(self.config.arm_hz, 0.1)
@@ -275,6 +376,7 @@ class TeleopApp:
     def stop(self) -> None:
         """Stop the loops, the arm's motion and the server (the port is free afterwards)."""
         self._stopping.set()
+        self._cloud_wake.set()
         for t in self._threads:
             t.join(timeout=5.0)
         self._unsubscribe()

@@ -189,6 +189,9 @@ class ClientHandle:
     def record_waypoint(self) -> Any:
         return self._gated("Record waypoint", lambda: self.session.record_waypoint(self.client_id))
 
+    def clear_waypoints(self) -> None:
+        self._gated("Clear waypoints", lambda: self.session.clear_waypoints(self.client_id))
+
     def move(self) -> Any:
         return self._gated("Move", lambda: self.session.move(self.client_id))
 

@@ -54,7 +54,17 @@ class LibraryDemoStore:
     def entries(self) -> list[DemoEntry]:
         with self._lock:
             demos = self.library.list()
-        return [DemoEntry(d.demo_id or "?", d.label, d.num_waypoints) for d in demos]
+        out = []
+        for d in demos:
+            oid = d.info.get("object_id") if isinstance(d.info, dict) else None
+            out.append(DemoEntry(d.demo_id or "?", d.label, d.num_waypoints,
+                                 int(oid) if isinstance(oid, int) else None))
+        return out
+
+    @property
+    def location(self) -> str | None:
+        root = self.library.root
+        return None if root is None else str(root)
 
     def remove(self, name: str) -> None:
         with self._lock:

@@ -91,3 +91,47 @@ def line_segments(points: NDArray) -> NDArray[np.float32]:
     if len(p) < 2:
         return np.zeros((0, 2, 3), dtype=np.float32)
     return np.stack([p[:-1], p[1:]], axis=1)
+
+
+def clip_text(text: str, limit: int = 200) -> str:
+    """``text`` cut to ``limit`` characters with an ellipsis saying how much was left out."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}… ({len(text) - limit} more characters)"
+
+
+def mask_centre(mask: NDArray[np.bool_]) -> tuple[int, int] | None:
+    """Pixel (u, v) of a mask's centre of mass, or None for an empty mask."""
+    v, u = np.nonzero(np.asarray(mask, dtype=bool))
+    if v.size == 0:
+        return None
+    return int(round(float(u.mean()))), int(round(float(v.mean())))
+
+
+def label_objects(rgb: NDArray[np.uint8], masks: Sequence[NDArray[np.bool_]],
+                  selected: int | None = None) -> NDArray[np.uint8]:
+    """``rgb`` (H, W, 3) with each object's index written at its mask's centre (the selected
+    one in a white box), the numbers the panel's Object list uses."""
+    import cv2
+
+    out = np.ascontiguousarray(rgb.copy())
+    scale = max(out.shape[0] / 480.0, 0.5)
+    for i, m in enumerate(masks):
+        c = mask_centre(m) if np.asarray(m).shape == rgb.shape[:2] else None
+        if c is None:
+            continue
+        text = str(i)
+        (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 1.2 * scale, 2)
+        org = (c[0] - tw // 2, c[1] + th // 2)
+        if i == selected:
+            cv2.rectangle(out, (org[0] - 6, org[1] - th - 6), (org[0] + tw + 6, org[1] + 6),
+                          (255, 255, 255), -1)
+            cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 1.2 * scale, (0, 0, 0), 2,
+                        cv2.LINE_AA)
+        else:
+            cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 1.2 * scale, (0, 0, 0), 5,
+                        cv2.LINE_AA)
+            cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 1.2 * scale, (255, 255, 255),
+                        2, cv2.LINE_AA)
+    return out

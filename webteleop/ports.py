@@ -121,6 +121,7 @@ class DemoEntry:
     name: str
     label: str
     num_waypoints: int
+    object_id: int | None = None
 
 
 class DemoStore(Protocol):
@@ -133,3 +134,8 @@ class DemoStore(Protocol):
     def entries(self) -> list[DemoEntry]: ...
 
     def remove(self, name: str) -> None: ...
+
+    @property
+    def location(self) -> str | None:
+        """Where demonstrations persist (a folder), or None when kept in memory only."""
+        ...

@@ -165,8 +165,8 @@ class TeleopSession(SessionActions):
              source: str | None = None) -> None:
         with self._lock:
             self._s.status = message
-            self._log.append(LogLine(time.time(), level, message))
-        log.info("%s: %s", level, message)
+            self._log.append(LogLine(time.time(), level, message, source))
+        log.info("[%s] %s: %s", source or "server", level, message[:500])
         self._emit("status", source, message)
 
     def refuse(self, message: str, source: str | None = None) -> None:
@@ -191,6 +191,18 @@ class TeleopSession(SessionActions):
     def q_preview(self) -> NDArray[np.float64]:
         with self._lock:
             return self._s.q_preview.copy()
+
+    @property
+    def target_note(self) -> str:
+        """Why the target is not where it was dragged ("" when it is)."""
+        with self._lock:
+            return self._s.target_note
+
+    @property
+    def last_pick(self) -> tuple[Any, str]:
+        """The last Execute's result (``PickResult`` or None) and what it ran."""
+        with self._lock:
+            return self._s.last_pick, self._s.last_pick_what
 
     @property
     def target_ok(self) -> bool:
@@ -290,6 +302,9 @@ class TeleopSession(SessionActions):
                 q_new = q
         with self._lock:
             self._s.T_target = T
+            self._s.target_note = (f"clamped into the workspace at {np.round(p_c, 3).tolist()} m"
+                                   + (" (below the table limit)" if p[2] < p_c[2] else "")
+                                   if clamped else "")
             self._s.target_ok = reason is None
             self._s.q_preview = q_new.copy()
             self._s.preview_gripper_closed = self._s.gripper_closed
@@ -308,6 +323,9 @@ class TeleopSession(SessionActions):
             self._s.gripper_closed = bool(closed)
             self._s.preview_gripper_closed = bool(closed)
         self._emit("gripper", source)
+        self._emit("preview", source)
+        self._say(f"gripper {'closed' if closed else 'open'} (the preview shows it; the next "
+                  "recorded waypoint carries it)", source=source)
 
     # ---------------------------------------------------------------------- waypoints
     def record_waypoint(self, source: str | None = None) -> RecordedWaypoint | None:
@@ -393,7 +411,7 @@ class TeleopSession(SessionActions):
     def save_demonstration(self, label: str, source: str | None = None) -> str | None:
         """Save the recorded trajectory as a demonstration of the selected object, labelled
         ``label``; returns its name (None if refused, with the reason in the status)."""
-        label = str(label).strip()
+        label = str(label).strip(" ")  # a line break is refused by the label rules, not hidden
         with self._lock:
             frame, sel, dets = self._s.frame, self._s.selected, list(self._s.detections)
             wps = tuple(self._s.waypoints)
@@ -420,9 +438,13 @@ class TeleopSession(SessionActions):
         except TeleograspError as e:
             self._say(f"save failed: {e}", "error", source)
             return None
+        with self._lock:  # Save ends the recording
+            self._s.waypoints.clear()
+            self._s.playback_index = 0
         self._emit("demos", source)
-        self._say(f"saved demonstration {name!r} ({len(wps)} waypoints, label {label!r})",
-                  source=source)
+        self._emit("waypoints", source)
+        self._say(f"saved demonstration {name!r} ({len(wps)} waypoints, label {label!r}); "
+                  "the recording is cleared", source=source)
         return name
 
     def delete_demonstration(self, name: str, source: str | None = None) -> None:

@@ -181,38 +181,70 @@ class SessionActions:
         object with its first grasp through :func:`grasping.planning.pick.execute_pick` (the
         benchmark's pick: the demonstration's approach when the grasp has one, pre-grasp,
         descend, close, lift, hold, retreat). The whole plan is solved first."""
-        with self._lock:
-            wps = list(self._s.waypoints)
-            sel = self._s.selected
-            grasps = [g for g in self._s.grasps if sel is not None and g.object_id == sel]
-        if not wps and not grasps:
+        wps, grasp = self._execute_choice()
+        if not wps and grasp is None:
             self.refuse("nothing to execute: record waypoints, or Search and select an object "
                         "with a grasp", source)
             return False
 
         def run() -> None:
             q0 = np.asarray(self.arm.get_state().q, dtype=np.float64)
-            if wps:
-                what = f"trajectory of {len(wps)} waypoints"
-                self._say(f"executing the {what}", source=source)
-                for step in motion.plan_trajectory(wps):
-                    self._check_stop("execute")
-                    self._run_step(step)
-                    self._emit("arm", source)
-                self._check_stop("execute")
-                self._say(f"executed the {what}", source=source)
-                return
-            g = grasps[0]  # the searcher lists an object's final grasp first
-            plan = self.planner.plan_pick(g, q0)
-            what = describe_grasp(g)
-            self._say(f"executing {what}", source=source)
-            result = execute_pick(self.arm, plan,
-                                  check=lambda stage: self._check_stop(f"execute ({stage})"),
-                                  on_stage=lambda stage: self._emit("arm", source))
             with self._lock:
-                self._s.last_pick = result
-            self._say(f"executed {what}: {result.describe()}", source=source)
+                self._s.last_pick, self._s.last_pick_what = None, ""
+            try:
+                if wps:
+                    what = f"your {len(wps)} waypoints"
+                    self._say(f"executing {what}", source=source)
+                    for step in motion.plan_trajectory(wps):
+                        self._check_stop("execute")
+                        self._run_step(step)
+                        self._emit("arm", source)
+                    self._check_stop("execute")
+                    with self._lock:
+                        self._s.last_pick_what = what
+                    self._say(f"executed {what}", source=source)
+                    return
+                assert grasp is not None
+                plan = self.planner.plan_pick(grasp, q0)
+                what = describe_grasp(grasp)
+                self._say(f"executing {what}", source=source)
+                result = execute_pick(self.arm, plan,
+                                      check=lambda stage: self._check_stop(f"execute ({stage})"),
+                                      on_stage=lambda stage: self._emit("arm", source))
+                with self._lock:
+                    self._s.last_pick, self._s.last_pick_what = result, what
+                self._say(f"executed {what}: {result.describe()}", source=source)
+            finally:  # the preview and the gizmo show where the arm really is now
+                st = self.arm.get_state()
+                self._set_preview_to(np.asarray(st.q, dtype=np.float64),
+                                     gripper_closed=bool(st.gripper.closed), source=source)
+                self._emit("executed", source)
         return self._start("execute", run, source, wait, moves_arm=True)
+
+    def _execute_choice(self) -> tuple[list[Any], Grasp | None]:
+        """What Execute (and Simulate all) will run: the recorded waypoints if there are any,
+        else the selected object's best grasp (the searcher's ranking: its first grasp)."""
+        with self._lock:
+            wps = list(self._s.waypoints)
+            sel = self._s.selected
+            grasps = [g for g in self._s.grasps if sel is not None and g.object_id == sel]
+        return wps, (grasps[0] if grasps else None)
+
+    def next_execute(self) -> str:
+        """One line saying what the next Execute will run (the same choice Execute makes)."""
+        wps, grasp = self._execute_choice()
+        if wps:
+            n = len(wps)
+            return f"Execute: your {n} waypoint{'s' if n != 1 else ''} (Clear waypoints to " \
+                   "pick the selected object instead)"
+        if grasp is not None:
+            return f"Execute: {describe_grasp(grasp)}"
+        with self._lock:
+            sel, dets = self._s.selected, list(self._s.detections)
+        if sel is not None and 0 <= sel < len(dets):
+            why = getattr(dets[sel], "rejection", None)
+            return f"Execute: nothing (object {sel} has no grasp" + (f": {why})" if why else ")")
+        return "Execute: nothing yet (Search and select an object, or record waypoints)"
 
     def _run_step(self, step: motion.Step) -> None:
         if step.kind == "gripper":
@@ -229,12 +261,10 @@ class SessionActions:
         recorded trajectory, or the selected object's pick through the same
         :func:`~grasping.planning.pick.execute_pick` on a preview arm. ``on_frame(q,
         gripper_closed)`` sees every played configuration."""
+        wps, grasp = self._execute_choice()
         with self._lock:
-            wps = list(self._s.waypoints)
             q_from = self._s.q_preview.copy()
-            sel = self._s.selected
-            grasps = [g for g in self._s.grasps if sel is not None and g.object_id == sel]
-        if not wps and not grasps:
+        if not wps and grasp is None:
             self.refuse("nothing to simulate: record waypoints, or Search and select an object "
                         "with a grasp", source)
             return False
@@ -251,7 +281,8 @@ class SessionActions:
 
         def run() -> None:
             if not wps:
-                g = grasps[0]
+                g = grasp
+                assert g is not None
                 q_arm = np.asarray(self.arm.get_state().q, dtype=np.float64)
                 plan = self.planner.plan_pick(g, q_arm)
                 preview = PreviewArm(q_arm, show, dt or 1.0 / 30.0)

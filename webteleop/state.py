@@ -60,9 +60,13 @@ class SessionEvent:
 
 @dataclass(frozen=True)
 class LogLine:
+    """One line of the session's history: when (wall clock, s), how it went, what, and which
+    client caused it (None: the server itself)."""
+
     stamp: float
     level: Literal["info", "refused", "error"]
     message: str
+    source: str | None = None
 
 
 @dataclass(frozen=True)
@@ -93,4 +97,6 @@ class _State:
     selected: int | None = None
     busy: str | None = None
     last_pick: Any = None  # grasping.planning.pick.PickResult of the last Execute
+    last_pick_what: str = ""  # what that Execute ran (describe_grasp / "your N waypoints")
+    target_note: str = ""  # why the gizmo target is not where it was dragged (clamped), if so
     status: str = "ready"

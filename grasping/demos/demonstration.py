@@ -29,7 +29,9 @@ from robots.xarm6 import constants as C
 
 Array = NDArray[np.float64]
 
-LABEL_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.+-]{0,63}$")
+LABEL_RE = re.compile(r"^[^\W_][\w .+-]{0,63}$")  # Unicode letters; file names use demo ids
+LABEL_RULES = ("1-64 characters: letters (any language), digits, space, '_', '.', '+', '-', "
+               "starting with a letter or digit")
 MAX_WAYPOINTS = 64
 
 
@@ -42,11 +44,10 @@ def validate_label(label: object) -> str:
     if not isinstance(label, str):
         raise InvalidInputError(f"label must be a string, got {type(label).__name__}")
     if "/" in label or "\\" in label or ".." in label or "\x00" in label:
-        raise InvalidInputError(f"label {label!r} contains '/', '\\\\', '..' or NUL")
+        raise InvalidInputError(f"label {label[:80]!r} contains '/', '\\\\', '..' or NUL")
     if not LABEL_RE.match(label) or label != label.strip():
         raise InvalidInputError(
-            f"label {label!r} must be 1-64 characters of letters, digits, space, '_', '.', '+', "
-            "'-', starting with a letter or digit")
+            f"label {label[:80]!r} must be {LABEL_RULES}")
     return label
 
 
