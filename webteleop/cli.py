@@ -12,6 +12,7 @@ The headset (WebXR) page is served by the same process on ``--xr-port`` (see doc
 
 from __future__ import annotations
 
+import logging
 import signal
 import threading
 from dataclasses import dataclass
@@ -93,18 +94,19 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
                     AppConfig(host=cfg.host, port=cfg.port, cloud_hz=cfg.cloud_hz,
                               max_points=cfg.max_points))
     xr = None
+    xr_missing = None
     if cfg.xr_port is not None:
-        from webteleop.xr import start_bridge
+        from webteleop.xr import files, start_bridge
 
-        xr = start_bridge(session, cfg.host, cfg.xr_port, cloud_camera=cloud_camera,
-                          cert=cfg.xr_cert, key=cfg.xr_key, self_signed=cfg.xr_self_signed,
-                          max_points=min(cfg.max_points, 30_000))
-    print(f"webteleop: open {app.url}", flush=True)
-    if xr is not None:
-        print(f"webteleop: headset (WebXR) page {xr.url}", flush=True)
-    if token is not None:
-        print(f"webteleop: access token (enter it in the panel before taking control): {token}",
-              flush=True)
+        if files.vendor_installed():
+            xr = start_bridge(session, cfg.host, cfg.xr_port, cloud_camera=cloud_camera,
+                              cert=cfg.xr_cert, key=cfg.xr_key, self_signed=cfg.xr_self_signed,
+                              max_points=min(cfg.max_points, 30_000))
+        else:  # never advertise a page that would answer 503
+            xr_missing = (f"webteleop: headset (WebXR) page not served: its packages are not "
+                          f"installed ({files.STATIC_DIR / 'node_modules'} is missing); run "
+                          f"`cd {files.STATIC_DIR} && npm ci` and restart")
+    banner(app.port, cfg.host, token, xr, xr_missing)
     done = stop_event or threading.Event()
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -122,7 +124,27 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
         rig.close()
 
 
+def banner(port: int, host: str, token: str | None, xr: Any, xr_missing: str | None) -> None:
+    """Print the addresses to open (each interface's for a wildcard binding, never
+    ``0.0.0.0``), the headset page (or why there is none) and the access token."""
+    from webteleop.netaddr import reachable_urls
+
+    for url in reachable_urls(host, port):
+        print(f"webteleop: open {url}", flush=True)
+    if xr is not None:
+        scheme = "https" if getattr(xr, "ssl", None) else "http"
+        for url in reachable_urls(host, xr.port, scheme, "/xr/"):
+            print(f"webteleop: headset (WebXR) page {url}", flush=True)
+    elif xr_missing:
+        print(xr_missing, flush=True)
+    if token is not None:
+        print(f"webteleop: access token (enter it in the panel before taking control): {token}",
+              flush=True)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
+    logging.getLogger("webteleop").setLevel(logging.INFO)  # every action, who asked, the result
     run(tyro.cli(WebteleopConfig, args=argv))
 
 
