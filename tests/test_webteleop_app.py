@@ -164,7 +164,11 @@ def test_browser_initialize_search_and_viewer_refused(twin_app, chromium):
 
     wait_for(lambda: len(app.panels) == 2, 60, "the second browser to connect")
     q_before = rig.arm.get_state().q.copy()
-    click(viewer, "Execute")
+    exec_btn = viewer.get_by_role("button", name="Execute", exact=True)
+    exec_btn.wait_for(timeout=120_000)
+    assert exec_btn.is_disabled()  # a viewer's controls are visibly disabled
+    viewer_panel = next(p for p in app.panels.values() if p.me != operator_id)
+    viewer_panel.handle.execute()  # what a click would send is refused all the same
     wait_for(lambda: logged(session, "Execute refused"), 120, "the viewer to be refused")
     time.sleep(0.5)
     assert session.busy is None

@@ -124,6 +124,7 @@ class TeleopApp:
         self._highlight: list[Any] = []
         self._waypoint_nodes: list[Any] = []
         self.preview_updates = 0
+        self.preview_drive = C.GRIPPER_DRIVE_OPEN
         self._twin_cfg: np.ndarray | None = None
         self._update_preview()
         self._update_twin()
@@ -249,6 +250,7 @@ class TeleopApp:
         s = self.session
         drive = C.GRIPPER_DRIVE_CLOSED if s.preview_gripper_closed else C.GRIPPER_DRIVE_OPEN
         self.preview_urdf.update_cfg(np.concatenate([s.q_preview, [drive]]))
+        self.preview_drive = drive  # the gripper drive angle the preview shows
         self.preview_updates += 1
 
     def _update_twin(self) -> None:

@@ -12,6 +12,8 @@ import { ArmMeshes, Markers, PointCloud, applyPose, gripperShape, parseMeshBlob 
 const ACTIONS = ['initialize', 'search', 'execute', 'back', 'move', 'simulate_all',
   'record_waypoint', 'clear_waypoints', 'stop'];
 const STORE_KEY = 'teleograsp.T_room_world';
+export const DEFAULT_EYE = new THREE.Vector3(0, 1.6, 0);
+export const PANEL_POSITION = new THREE.Vector3(-0.32, 1.3, -0.75);
 
 // Robot base 0.75 m up, 0.45 m ahead of the room origin; world x points away from the user.
 export function defaultPlacement() {
@@ -79,9 +81,11 @@ export class App {
     this.previewArm = null;
     this.twinArm = null;
 
+    // In view at the default head pose (standing at the room origin, eyes 1.6 m up, looking
+    // along -z): left of the robot, a little below eye height, facing the eyes.
     this.panel = new Panel(scene);
-    this.panel.mesh.position.set(-0.5, 1.2, -0.5);
-    this.panel.mesh.rotation.y = 0.7;
+    this.panel.mesh.position.copy(PANEL_POSITION);
+    this.panel.mesh.lookAt(DEFAULT_EYE);
     this.controllers = new Controllers(r, scene);
 
     this.bindHud();
@@ -233,6 +237,7 @@ export class App {
     this.stats.cloudPoints = n;
     this.stats.cloudTimes.push(performance.now());
     if (this.stats.cloudTimes.length > 600) this.stats.cloudTimes.shift();
+    this.refreshPanel();  // the counters follow the cloud that is drawn
   }
 
   async loadArm(url) {
