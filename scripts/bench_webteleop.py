@@ -1,16 +1,18 @@
 """Benchmark the operator app on the MuJoCo twin, server side.
 
-1. Gizmo update -> mink IK solved -> preview arm pose queued to the browser: median and p95 over
-   N updates (a browser connected, the update entering where a drag message would).
-2. Point-cloud updates at 50k and 200k points: updates per second delivered to a websocket
+1. Gizmo update -> mink IK solved -> preview arm pose queued to the browser: median and p95 wall
+   (and CPU) over N updates (a browser connected, the update entering where a drag message would).
+2. The live cloud as a browser sees it: updates per second of the app's own refresh loop, each a
+   fresh twin render, beside the render time that bounds it (at most ``cloud_duty`` of a core).
+3. Point-cloud delivery at 50k and 200k points: updates per second delivered to a websocket
    client on loopback (each sent once the previous arrived), with and without the render.
-3. CPU use while idle (nobody touching anything): with no browser, and with one browser
+4. CPU use while idle (nobody touching anything): with no browser, and with one browser
    connected (the live cloud streaming at the configured rate).
-4. A screenshot of the app on the twin (after Initialize, Search and a few waypoints) for the
-   README: ``docs/img/webteleop.png``.
 
-    python scripts/bench_webteleop.py --size smoke     # ~30 s
-    python scripts/bench_webteleop.py --size full      # 1000 gizmo updates, ~2 min
+The README pictures come from ``scripts/screenshots_webteleop.py OUTDIR``.
+
+    python scripts/bench_webteleop.py --size smoke     # ~1 min
+    python scripts/bench_webteleop.py --size full      # 1000 gizmo updates, ~3 min
 """
 
 from __future__ import annotations
@@ -45,12 +47,10 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networki
 class BenchConfig:
     """Attributes:
         size: smoke (quick) or full (1000 gizmo updates, longer idle windows).
-        screenshot: where to write the app screenshot (empty: none).
         seed: scene seed.
     """
 
     size: Literal["smoke", "full"] = "smoke"
-    screenshot: Path = HERE.parent / "docs" / "img" / "webteleop.png"
     seed: int = 0
 
 
@@ -175,6 +175,20 @@ def bench_cloud(app: TeleopApp, n_points: int, reps: int) -> dict[str, float]:
             "bytes_per_update": payload}
 
 
+def bench_live_cloud(app: TeleopApp, seconds: float) -> dict[str, float]:
+    """The app's own live-cloud loop (fresh render, downsample, send) over ``seconds`` with a
+    browser connected: its update rate and the render time bounding it."""
+    app.capture_times.clear()
+    n0, t0 = app.cloud_updates, time.perf_counter()
+    time.sleep(seconds)
+    rate = (app.cloud_updates - n0) / (time.perf_counter() - t0)
+    render = float(np.median(app.capture_times)) if app.capture_times else float("nan")
+    duty = min(max(app.config.cloud_duty, 0.05), 1.0)
+    bound = min(app.config.cloud_hz, duty / render) if render > 0 else app.config.cloud_hz
+    return {"rate_hz": rate, "render_ms": 1e3 * render, "bound_hz": bound,
+            "target_hz": app.config.cloud_hz, "duty": duty}
+
+
 def main(cfg: BenchConfig) -> None:
     full = cfg.size == "full"
     n_gizmo = 1000 if full else 200
@@ -218,6 +232,11 @@ def main(cfg: BenchConfig) -> None:
                   f"CPU median {1e3 * np.median(cpu):.2f} ms, p95 "
                   f"{1e3 * np.percentile(cpu, 95):.2f} ms (aim < 10 ms); machine load "
                   f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+            # --- the live cloud, fresh renders
+            r = bench_live_cloud(app, 20.0 if full else 8.0)
+            print(f"live cloud: {r['rate_hz']:.2f} updates/s, each a fresh twin render of "
+                  f"{r['render_ms']:.0f} ms (median); bound min({r['target_hz']:.0f} Hz, "
+                  f"{r['duty']:.0%} of a core / render) = {r['bound_hz']:.2f} Hz")
             # --- point cloud sizes
             for n in (50_000, 200_000):
                 r = bench_cloud(app, n, 10 if full else 4)
@@ -229,27 +248,6 @@ def main(cfg: BenchConfig) -> None:
             print(f"CPU while idle: {idle_none:.1f}% of one core with no browser, "
                   f"{idle_one:.1f}% with one browser connected (cloud at "
                   f"{app.config.cloud_hz:.0f} Hz, {app.config.max_points // 1000}k points)")
-            # --- screenshot
-            if str(cfg.screenshot):
-                session.set_target(session.T_target)
-                handle.search()
-                wait_for(lambda: session.busy is None and "grasp" in session.status, 90)
-                T = session.T_target
-                for dz in (0.0, -0.05, -0.10):
-                    Ti = T.copy()
-                    Ti[:3, 3] += [0.03, 0.02, dz]
-                    session.set_target(Ti)
-                    session.record_waypoint()
-                time.sleep(2.0 / app.config.cloud_hz + 1.0)
-                for close in page.locator("[class*=Notification] button").all():
-                    try:  # the "software WebGL" notice of a headless browser
-                        close.click(timeout=5_000)
-                    except Exception:
-                        pass
-                time.sleep(1.0)
-                cfg.screenshot.parent.mkdir(parents=True, exist_ok=True)
-                page.screenshot(path=str(cfg.screenshot))
-                print(f"screenshot: {cfg.screenshot}")
             browser.close()
     finally:
         session.stop()

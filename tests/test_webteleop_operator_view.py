@@ -94,7 +94,7 @@ def pages(world, browser):
 def field(page, widget):
     """The input of a panel widget (viser's label names the widget's id; its input has none)."""
     uuid = widget._impl.uuid  # noqa: SLF001
-    return page.locator(f'div:has(> div label[for="{uuid}"]) input').first
+    return page.locator(f'div:has(> div > p > label[for="{uuid}"]) input').first
 
 
 def click(page, name: str) -> None:

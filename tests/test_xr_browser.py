@@ -6,7 +6,6 @@ panel runs Search and the page draws the grasps the perception proposed."""
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,7 +28,6 @@ from tests.xr_browser_helpers import (  # noqa: E402
 )
 
 pytestmark = pytest.mark.browser
-SCREENSHOT = Path(__file__).resolve().parent.parent / "docs" / "img" / "webxr.png"
 
 
 @pytest.fixture(scope="module")
@@ -131,7 +129,25 @@ def test_buttons_gripper_waypoints_follow_mode(rig, page):
     assert session.follow_mode != mode
 
 
-def test_panel_search_shows_grasps_and_screenshot(rig, bridge, page):
+def test_panel_in_view_at_the_default_head_pose(page):
+    """Before anything moves the emulated head: all four corners of the in-XR panel project
+    inside the left eye's view, and the panel faces the eye."""
+    corners = page.evaluate("""() => {
+        const m = teleo.panel.mesh, cam = teleo.renderer.xr.getCamera().cameras[0];
+        m.updateMatrixWorld(true);
+        const pos = m.geometry.attributes.position, out = [];
+        for (let i = 0; i < pos.count; i++) {
+          const v = m.position.clone().set(pos.getX(i), pos.getY(i), pos.getZ(i));
+          out.push(v.applyMatrix4(m.matrixWorld).project(cam).toArray());
+        }
+        return out; }""")
+    ndc = np.array(corners)
+    assert ndc.shape[0] >= 4
+    assert np.all(np.abs(ndc[:, :2]) < 0.95), ndc  # inside the view, not at its edge
+    assert np.all(ndc[:, 2] < 1.0), ndc  # in front of the eye
+
+
+def test_panel_search_shows_grasps_and_screenshot(rig, bridge, page, tmp_path):
     _, session = rig
     aim_left_at(page, "search")
     press(page, "left", "trigger")
@@ -146,6 +162,9 @@ def test_panel_search_shows_grasps_and_screenshot(rig, bridge, page):
     # the live cloud arrives (the user camera over the twin)
     page.wait_for_function("teleo.stats.cloudFrames > 0", timeout=30_000)
     assert 0 < page.evaluate("teleo.stats.cloudPoints") <= 8000
+    # the counters are live: the HUD says how many points are drawn
+    n = page.evaluate("teleo.stats.cloudPoints")
+    assert f"cloud {n} pts" in page.inner_text("#info")
     # look at the workspace from the side for the README picture (controllers in view)
     from webteleop.drawing import cloud_from_frame
     from webteleop.xr import messages
@@ -158,9 +177,9 @@ def test_panel_search_shows_grasps_and_screenshot(rig, bridge, page):
     set_controller(page, "left", [0.45, 1.05, -0.95])
     page.evaluate("xrDevice.controllers.left.quaternion.set(0, 0, 0, 1)")
     wait_frames(page, 5)
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SCREENSHOT))
-    assert SCREENSHOT.stat().st_size > 10_000
+    shot = tmp_path / "webxr.png"  # the README's picture: scripts/screenshots_webteleop.py
+    page.screenshot(path=str(shot))
+    assert shot.stat().st_size > 10_000
 
 
 def test_panel_record_and_back(rig, page):

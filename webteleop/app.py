@@ -102,6 +102,7 @@ class TeleopApp:
         self.panels: dict[int, ClientPanel] = {}
         self._panels_lock = threading.Lock()
         self.cloud_updates = 0
+        self.capture_times: list[float] = []  # wall s of the last live-cloud renders
         self.cloud_paused = False  # the benchmark sends its own clouds
         self._cloud_wake = threading.Event()
         self.wrist_view: tuple[np.ndarray, str] | None = None  # (image, caption) all panels show
@@ -340,7 +341,10 @@ class TeleopApp:
         cam = self.wrist_camera if self.cloud_source == "wrist" else self.user_camera
         if cam is None:
             return 0
+        t0 = time.perf_counter()
         frame = cam.capture()
+        self.capture_times.append(time.perf_counter() - t0)
+        del self.capture_times[:-50]
         pts, cols = drawing.cloud_from_frame(frame, max_points or self.config.max_points,
                                              self._rng)
         if len(pts) == 0:

@@ -88,7 +88,7 @@ class ClientPanel:
             # The token field is masked like a password field (viser's text input has no type).
             uuid = getattr(getattr(self.token, "_impl", None), "uuid", "")
             self.token_css = gui.add_html(
-                f'<style>div:has(> div label[for="{uuid}"]) input '
+                f'<style>div:has(> div > p > label[for="{uuid}"]) input '
                 "{ -webkit-text-security: disc; text-security: disc; }</style>",
                 visible=has_token)
             self.token_btn = gui.add_button("Submit token", visible=has_token)
@@ -272,7 +272,9 @@ class ClientPanel:
         if red != self._gizmo_red:  # unreachable: the gizmo's gripper turns red
             self._gizmo_red = red
             self.gizmo_mesh.color = GIZMO_UNREACHABLE if red else GIZMO_OK
-        self.target_md.content = self._target_text()
+        text = self._target_text()
+        if text != self.target_md.content:  # a drag sends nothing more unless it changes
+            self.target_md.content = text
 
     # ------------------------------------------------------------------------- session -> UI
     def on_session_event(self, ev: SessionEvent) -> None:
