@@ -147,8 +147,23 @@ def test_gizmo_scripting_record_move_simulate_save(kin, tmp_path, synthetic_fram
     np.testing.assert_allclose(demo.points_camera, s.detections[sel].points_camera)
     assert demo.frame is not None and np.array_equal(demo.frame.rgb, synthetic_frame.rgb)
     assert [e.name for e in s.demo_entries()] == [name]
+    assert s.demo_entries()[0].object_id == sel
+    assert s.waypoints == [] and "recording is cleared" in s.status  # Save ends the recording
+    assert s.next_execute().startswith("Execute: ") and "waypoint" not in s.next_execute()
+    assert s.save_demonstration("Tasse für Kaffee") is None  # nothing recorded any more
+    assert s.record_waypoint() is not None
+    assert s.next_execute().startswith("Execute: your 1 waypoint")
+    unicode_name = s.save_demonstration("Tasse für Kaffee")  # Unicode letters are letters
+    assert unicode_name is not None, s.status
+    assert all(c.isascii() for c in unicode_name)  # the folder name stays a plain id
+    assert s.record_waypoint() is not None
+    assert s.save_demonstration("mug\nrim") is None  # a line break is refused, not hidden
+    assert "letters (any language)" in s.status
+    s.clear_waypoints()
+    s.delete_demonstration(unicode_name)
     s.delete_demonstration(name)
     assert s.demo_entries() == []
+    assert any(ln.source is None for ln in s.log_lines(200))
 
 
 def test_unreachable_target_keeps_preview_and_says_why(kin):

@@ -81,3 +81,21 @@ class InstantArm(Arm):
     def stop(self) -> None:
         self.commands.append(("stop", None))
         self.stopped.set()
+
+
+def test_banner_prints_addresses_other_machines_can_open(capsys):
+    """A wildcard binding prints one URL per interface, never 0.0.0.0; a missing headset page
+    is not advertised but explained."""
+    from webteleop.cli import banner
+    from webteleop.netaddr import interface_addresses, reachable_urls
+
+    addrs = [ip for _, ip in interface_addresses()]
+    assert addrs, "no interface address found"
+    banner(8090, "0.0.0.0", "tok123", None, "webteleop: headset (WebXR) page not served: ...")
+    out = capsys.readouterr().out
+    assert "0.0.0.0" not in out
+    for ip in addrs:
+        assert f"http://{ip}:8090" in out
+    assert "tok123" in out and "not served" in out and "/xr/" not in out
+    assert reachable_urls("127.0.0.1", 8090) == ["http://localhost:8090"]
+    assert reachable_urls("10.1.2.3", 8090, "https", "/xr/") == ["https://10.1.2.3:8090/xr/"]
