@@ -79,12 +79,22 @@ def pages(world, browser):
     _, session, app, _ = world
     op = browser.new_context(viewport=VIEWPORT).new_page()
     viewer = browser.new_context(viewport=VIEWPORT).new_page()
+    for pg in (op, viewer):
+        pg.set_default_timeout(SLOW)  # a starved headless browser on a busy machine
     op.goto(app.url)
     viewer.goto(app.url)
     wait_for(lambda: len(app.panels) == 2, 120, "both browsers to connect")
     for pg in (op, viewer):
         pg.get_by_role("button", name="Take control", exact=True).wait_for(timeout=SLOW)
-    op_panel, viewer_panel = sorted(app.panels.values(), key=lambda p: p.client.client_id)
+    def panel_of(pg):  # each browser's own panel: its widgets' ids are on that page only
+        for panel in app.panels.values():
+            uuid = panel.take_btn._impl.uuid  # noqa: SLF001
+            if pg.locator(f'[id="{uuid}"]').count():
+                return panel
+        raise AssertionError("a page without its panel")
+
+    op_panel, viewer_panel = panel_of(op), panel_of(viewer)
+    assert op_panel is not viewer_panel
     yield op, op_panel, viewer, viewer_panel
     for pg in (op, viewer):
         if not pg.is_closed():

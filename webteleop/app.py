@@ -108,6 +108,7 @@ class TeleopApp:
         self.wrist_view: tuple[np.ndarray, str] | None = None  # (image, caption) all panels show
         self._wrist_q: np.ndarray | None = None  # arm joints at the wrist image's capture
         self._search_stamp: float | None = None  # when the shown wrist image was Search's
+        self._stale_grasps = False  # an Execute ran since the grasps were proposed
         self.server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
         self.server.gui.configure_theme(control_width="large", dark_mode=False)
         sc = self.server.scene
@@ -173,6 +174,7 @@ class TeleopApp:
             self._update_preview()
         elif ev.kind in ("detections", "selection"):
             if ev.kind == "detections":
+                self._stale_grasps = False
                 self._search_view()
             else:
                 self._annotate_search_view()
@@ -182,6 +184,7 @@ class TeleopApp:
         elif ev.kind == "arm":
             self._update_twin()
         elif ev.kind == "executed":
+            self._stale_grasps = True
             self._update_twin()
             self._draw_grasps()  # drawn as stale now: the objects may have moved
         self._broadcast(ev)
@@ -278,7 +281,7 @@ class TeleopApp:
         s = self.session
         sel = s.selected
         _, chosen_grasp = s._execute_choice()  # noqa: SLF001 - the grasp Execute would run
-        stale = s.last_pick[0] is not None
+        stale = self._stale_grasps
         sc = self.server.scene
         for i, g in enumerate(s.grasps):
             colour = drawing.grasp_colour(g.provenance)
