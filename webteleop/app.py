@@ -109,6 +109,7 @@ class TeleopApp:
         self._wrist_q: np.ndarray | None = None  # arm joints at the wrist image's capture
         self._search_stamp: float | None = None  # when the shown wrist image was Search's
         self._stale_grasps = False  # an Execute ran since the grasps were proposed
+        self._wrist_after = "busy"  # what the next fresh wrist picture is captioned after
         self.server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
         self.server.gui.configure_theme(control_width="large", dark_mode=False)
         sc = self.server.scene
@@ -188,9 +189,12 @@ class TeleopApp:
             self._update_twin()
             self._draw_grasps()  # drawn as stale now: the objects may have moved
         self._broadcast(ev)
-        if ev.kind in ("executed", "busy") and self.session.busy is None:
+        if ev.kind == "executed":
+            self._wrist_after = "executed"  # the fresh picture comes once the worker is idle
+        if ev.kind == "busy" and self.session.busy is None:
             self.wake_cloud()
-            if self._live_wrist(ev.kind):
+            why, self._wrist_after = self._wrist_after, "busy"
+            if self._live_wrist(why):
                 self._broadcast(SessionEvent("wrist", ev.source))
 
     def _broadcast(self, ev: SessionEvent) -> None:
