@@ -137,13 +137,14 @@ class ClientPanel:
     def _bind(self) -> None:
         h = self.handle
 
-        def user(what: str, fn: Any) -> Any:
+        def user(what: str | None, fn: Any) -> Any:
             """Run ``fn`` only for events a person caused (not our own widget syncs), never
             letting an exception escape into viser's event loop; the server log records it."""
             def cb(event: Any) -> None:
                 if event.client is None or self.closed:
                     return
-                log.info("[%s] %s", self.me, what)
+                if what is not None:  # (not every keystroke in the label field)
+                    log.info("[%s] %s", self.me, what)
                 try:
                     fn()
                 except Exception:
@@ -166,7 +167,7 @@ class ClientPanel:
         self.sim_btn.on_click(user("Simulate all", h.simulate_all))
         self.stop_btn.on_click(user("Stop", h.stop))
         self.object.on_update(user("select object", self._object_changed))
-        self.label.on_update(user("label edited", self._refresh_duplicate))
+        self.label.on_update(user(None, self._refresh_duplicate))
         self.save_btn.on_click(user("Save demonstration",
                                     lambda: h.save_demonstration(self.label.value)))
         self.delete_btn.on_click(user("Delete demonstration", self._confirm_delete))
