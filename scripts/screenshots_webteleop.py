@@ -39,11 +39,13 @@ class ShotsConfig:
     """Attributes:
         out: folder the pictures are written to (created if missing).
         seed: scene seed.
-        headset: also take the headset (WebXR) page's picture (needs static/node_modules).
+        operator: take the operator page's picture.
+        headset: take the headset (WebXR) page's picture (needs static/node_modules).
     """
 
     out: tyro.conf.Positional[Path]
     seed: int = 1
+    operator: bool = True
     headset: bool = True
 
 
@@ -124,9 +126,10 @@ def headset_shot(browser, out: Path, seed: int) -> None:
         pts, cols = cloud_from_frame(rig.user_camera.capture(), 30_000, np.random.default_rng(0))
         bridge.publish_cloud(messages.cloud_frame(pts, cols))
         page.wait_for_function("teleo.stats.cloudPoints > 8000", timeout=30_000)
-        page.evaluate("xrEmulator.lookFrom(xrDevice, [0.5, 1.3, -1.2], [0.0, 0.78, -0.75])")
-        set_controller(page, "right", [0.22, 1.0, -1.0])
-        set_controller(page, "left", [0.45, 1.05, -0.95])
+        # near the default head pose: the panel on the left, the robot and the grasps ahead
+        page.evaluate("xrEmulator.lookFrom(xrDevice, [-0.25, 1.6, 0.25], [0.0, 1.0, -0.7])")
+        set_controller(page, "right", [0.2, 1.1, -0.45])
+        set_controller(page, "left", [-0.15, 1.15, -0.35])
         wait_frames(page, 5)
         path = out / "webxr.png"
         page.screenshot(path=str(path))
@@ -147,7 +150,8 @@ def main(cfg: ShotsConfig) -> None:
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
         try:
-            operator_shot(browser, cfg.out, cfg.seed)
+            if cfg.operator:
+                operator_shot(browser, cfg.out, cfg.seed)
             if cfg.headset:
                 headset_shot(browser, cfg.out, cfg.seed)
         finally:
