@@ -28,6 +28,7 @@ from webteleop.ports import Camera
 from webteleop.session import SessionEvent, TeleopSession
 
 log = logging.getLogger(__name__)
+DRAG_QUIET_S = 0.3  # the live cloud resumes this long after the last gizmo drag
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,7 @@ class TeleopApp:
         self._panels_lock = threading.Lock()
         self.cloud_updates = 0
         self.capture_times: list[float] = []  # wall s of the last live-cloud renders
+        self.last_drag = -1e9  # perf_counter of the last gizmo drag
         self.cloud_paused = False  # the benchmark sends its own clouds
         self._cloud_wake = threading.Event()
         self.wrist_view: tuple[np.ndarray, str] | None = None  # (image, caption) all panels show
@@ -161,6 +163,11 @@ class TeleopApp:
 
     def client_id_for(self, viser_id: int) -> str:
         return f"browser-{viser_id}"
+
+    def note_drag(self) -> None:
+        """A gizmo is being dragged: the live cloud waits (its render would compete with the
+        IK preview for the CPU) until the drag pauses for ``DRAG_QUIET_S``."""
+        self.last_drag = time.perf_counter()
 
     def gizmo_moved(self, viser_id: int, position: Any, wxyz: Any) -> None:
         """A browser dragged its gizmo (the latency path the benchmark times)."""
@@ -369,6 +376,10 @@ class TeleopApp:
         period = 1.0 / max(self.config.cloud_hz, 0.1)
         duty = min(max(self.config.cloud_duty, 0.05), 1.0)
         while not self._stopping.is_set():
+            since_drag = time.perf_counter() - self.last_drag
+            if since_drag < DRAG_QUIET_S:  # a drag in progress: the preview comes first
+                self._stopping.wait(DRAG_QUIET_S - since_drag)
+                continue
             t0 = time.perf_counter()
             if self.server.get_clients() and not self.cloud_paused:
                 try:

@@ -240,6 +240,8 @@ class ClientPanel:
         """Coalesce drags: callbacks may arrive out of order on viser's thread pool, so the
         newest pose is solved and older ones are dropped."""
         self._latest = (position, wxyz)
+        if self.handle.has_control:
+            self.app.note_drag()
         if not self._gizmo_lock.acquire(blocking=False):
             self._gizmo_dirty = True
             return

@@ -52,7 +52,8 @@ class SessionConfig:
 class SessionEvent:
     """A state change. ``kind``: target, preview, gripper, mode, waypoints, detections,
     selection, demos, busy, status, arm, executed (an Execute ended, its result in the state),
-    and the app's own wrist (a fresh wrist picture). ``source``: the client that caused it (or None)."""
+    and the app's own wrist (a fresh wrist picture). ``source``: the client that caused it (or
+    None)."""
 
     kind: str
     source: str | None = None
