@@ -13,10 +13,13 @@ synthetic tabletop. Frames are captured first; only ``detect`` is timed.
 
 ``--mode segmentation`` scores the default segmenter's masks against the rendered ground truth
 on tabletop scenes with 1 to 8 objects (objects at least 50% visible; 8 scenes with
-``--size smoke``, 40 in full). ``--mode grasp`` executes the best initial grasp on one object
-at a time (each category, real contact physics) and prints the attempt-centric success per
-category (lifted >= 10 cm and still held after 2 s; 2 trials per category with
-``--size smoke``, 10 in full).
+``--size smoke``, 40 in full): recall (best IoU > 0.5), the share of objects split into two or
+more masks and the share of masks covering two objects (``--no-fragments``: the segmenter
+without its object-level fragment merge, for the figures before it).
+
+``--mode grasp`` executes the best initial grasp on one object at a time (each category, real
+contact physics) and prints the attempt-centric success per category (lifted >= 10 cm and
+still held after 2 s; 2 trials per category with ``--size smoke``, 10 in full).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import sys  # noqa: E402
 import time  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
+from dataclasses import dataclass, replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Literal  # noqa: E402
 
@@ -71,6 +74,8 @@ class BenchArgs:
     the best object, drop it off the table's view, re-detect from the detection pose."""
     wall_slope: float = 0.0
     """GeometricSegmenterConfig.wall_slope (0 = the default: colour cuts everywhere)."""
+    no_fragments: bool = False
+    """With --mode segmentation: the segmenter without its object-level fragment merge."""
 
 
 def _frames(args: BenchArgs, n_objects: int, n_frames: int) -> list[RGBDFrame]:
@@ -193,29 +198,43 @@ def _config(args: BenchArgs) -> DetectionConfig:
 
 
 def segmentation_scores(args: BenchArgs) -> int:
-    """Mean IoU and recall of the default segmenter on tabletop scenes (1 to 8 objects)."""
+    """Object-level scores of the default segmenter on tabletop scenes (1 to 8 objects): recall,
+    mean IoU, the share of objects split into several masks and of masks covering two objects
+    (ground truth read here only, :mod:`grasping.perception.scoring`)."""
+    from grasping.perception.regions import FragmentParams
     from grasping.perception.scene_capture import capture_at_detection_pose
-    from grasping.perception.scoring import SegmentationScore, score_capture
+    from grasping.perception.scoring import InstanceScore, score_instances
 
     n_scenes = 8 if args.size == "smoke" else 40
     rng = np.random.default_rng(args.seed)
-    ious, names = [], []
+    scores: list[InstanceScore] = []
+    t_seg: list[float] = []
     for k in range(n_scenes):
         n = 1 + k % 8
         cap = capture_at_detection_pose(args.seed + 500 + k, n, graspable_only=n > 4)
         try:
-            result = detect(cap.frame, config=_config(args))
-            sc, nm = score_capture(cap, [d.mask for d in result.detections], rng)
+            cfg = _config(args)
+            frag = None if args.no_fragments else FragmentParams()  # opt-in: measured here
+            cfg = replace(cfg, segmenter=replace(cfg.segmenter, fragments=frag))
+            result = detect(cap.frame, config=cfg)
+            t_seg.append(result.timings["segmentation"])
+            scores.append(score_instances(cap, [d.mask for d in result.detections], rng))
         finally:
             cap.close()
-        ious.append(sc)
-        names += [x.split("_", 1)[1] for x in nm]
-    score = SegmentationScore(np.concatenate(ious))
-    print(f"\nsegmentation vs ground truth, {n_scenes} scenes, {score.ious.size} objects "
-          f">= 50% visible")
-    print(f"  recall (IoU > 0.5) {score.recall:.3f}   mean IoU of found {score.mean_iou:.3f}")
-    missed = sorted({nm for nm, v in zip(names, score.ious) if v <= 0.5})
-    print(f"  missed or split: {', '.join(missed) if missed else 'none'}")
+    sc = InstanceScore.concat(scores)
+    names = [x.split("_", 1)[1] for x in sc.names]
+    print(f"\nsegmentation vs ground truth, {n_scenes} scenes, {sc.ious.size} objects "
+          f">= 50% visible, {sc.merged.size} masks")
+    print(f"  recall (IoU > 0.5) {sc.recall:.3f}   mean IoU of found "
+          f"{float(sc.ious[sc.ious > 0.5].mean()) if (sc.ious > 0.5).any() else 0.0:.3f}")
+    print(f"  objects split into >= 2 masks {sc.split_fraction:.3f} "
+          f"({int((sc.parts >= 2).sum())}/{sc.parts.size})   masks covering two objects "
+          f"{sc.merged_fraction:.3f} ({int(sc.merged.sum())}/{sc.merged.size})")
+    print(f"  segmentation median {1000 * float(np.median(t_seg)):.1f} ms")
+    missed = sorted({nm for nm, v in zip(names, sc.ious) if v <= 0.5})
+    split = sorted({f"{nm}({p})" for nm, p in zip(names, sc.parts) if p >= 2})
+    print(f"  missed: {', '.join(missed) if missed else 'none'}")
+    print(f"  split: {', '.join(split) if split else 'none'}")
     return 0
 
 

@@ -50,8 +50,12 @@ def test_grasps_are_above_the_table_and_in_the_stroke(captures) -> None:
         for g in result.grasps:
             assert g.position[2] >= 0.002
             assert 0 < g.width <= C.GRIPPER_STROKE + 1e-9
-            np.testing.assert_allclose(g.approach, [0, 0, -1], atol=1e-9)
-            assert g.pregrasp(0.15)[2, 3] == pytest.approx(g.position[2] + 0.15)
+            if g.info.get("candidate") == "pinch":  # an edge pinch: tilted, coming down
+                assert -0.95 < g.approach[2] < 0.0
+            else:  # 4-DoF: straight down
+                np.testing.assert_allclose(g.approach, [0, 0, -1], atol=1e-9)
+            np.testing.assert_allclose(g.pregrasp(0.15)[:3, 3], g.position - 0.15 * g.approach)
+            assert 0.0 < g.score <= 1.0
         for d in result.detections:
             assert (d.initial_grasp is None) != (d.rejection is None)
 
@@ -67,8 +71,35 @@ def test_initial_grasps_lift_single_objects() -> None:
         try:
             result = detect(cap.frame)
             assert result.grasps, result.reason
-            rise = execute_topdown(cap, result.grasps[0], hold_s=0.5, object_index=0)
+            rise = execute_topdown(cap, result.grasps[0], object_index=0)
             lifted.append((cap.scene.object_names[0], round(rise, 3)))  # type: ignore[attr-defined]
         finally:
             cap.close()
     assert sum(r > 0.10 for _, r in lifted) >= 3, lifted
+
+
+def test_detect_scene_seed_3_reaches_the_pose_and_sees_objects(tmp_path) -> None:
+    # Seed 3 used to drop a 25 cm storage box under the gripper: the move to the detection pose
+    # wedged it on the fingers and `grasping detect --scene-seed 3` returned nothing, exit 0.
+    from grasping.perception.cli import DetectArgs, run
+
+    out = run(DetectArgs(scene_seed=3, overlay=tmp_path / "overlay.png"))
+    assert len(out["detections"]) >= 3
+    assert (tmp_path / "overlay.png").stat().st_size > 0
+
+
+def test_an_object_on_the_arm_at_the_detection_pose_raises() -> None:
+    from grasping.errors import ArmError
+    from grasping.perception.scene_capture import VIEW_X_RANGE, VIEW_Y_RANGE, check_reached
+    from robots.xarm6.twin import MujocoArm, detection_pose_joints
+    from scenes.tabletop import TabletopConfig, TabletopScene
+
+    # Seed 3's scene as it was without the keep-out (arm_clearance=1 switches it off).
+    scene = TabletopScene.build(TabletopConfig(n_objects=5, seed=3, arm_clearance=1.0,
+                                               x_range=VIEW_X_RANGE, y_range=VIEW_Y_RANGE))
+    arm = MujocoArm(scene.model, scene.data)
+    arm.connect()
+    q = detection_pose_joints(arm.kin)
+    arm.move_to_joints(q)
+    with pytest.raises(ArmError, match="storage_box"):
+        check_reached(scene, arm, q, "the detection pose")

@@ -21,7 +21,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from websockets.exceptions import ConnectionClosed  # noqa: E402
 from websockets.sync.client import connect  # noqa: E402
 
-from grasping.errors import InvalidInputError  # noqa: E402
+from grasping.errors import InvalidInputError, ServiceUnavailableError  # noqa: E402
 from grasping.transforms import R_to_quat_wxyz  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
@@ -41,10 +41,16 @@ def make_session(kin, token: str | None = None, **cfg) -> tuple[TeleopSession, I
                          config=SessionConfig(simulate_rate_hz=cfg.pop("rate", 0.0))), arm
 
 
-class Client:
-    """A scripted page: sends JSON, collects every JSON message it receives."""
+_PAGE_COOKIES: dict[str, str] = {}
 
-    def __init__(self, url: str, **kw: Any) -> None:
+
+class Client:
+    """A scripted page: sends JSON, collects every JSON message it receives. It presents the
+    cookie the bridge's page carries (``page=False``: a script that never loaded the page)."""
+
+    def __init__(self, url: str, page: bool = True, **kw: Any) -> None:
+        if page and url in _PAGE_COOKIES:
+            kw.setdefault("additional_headers", {"Cookie": _PAGE_COOKIES[url]})
         self.ws = connect(url, **kw)
         self.seen: list[dict[str, Any]] = []
 
@@ -76,7 +82,9 @@ class Client:
 
 
 def ws_url(bridge) -> str:
-    return f"ws://127.0.0.1:{bridge.port}/xr/ws"
+    url = f"ws://127.0.0.1:{bridge.port}/xr/ws"
+    _PAGE_COOKIES[url] = bridge.page_cookie()
+    return url
 
 
 def pose_msg(seq: int, T: np.ndarray) -> dict[str, Any]:
@@ -238,13 +246,32 @@ def test_serves_page_mesh_and_rejects_other_paths(kin, tmp_path):
         bridge.stop()
 
 
+def test_a_taken_port_moves_to_the_next_free_one(kin):
+    import socket
+
+    session, _ = make_session(kin)
+    with socket.socket() as other:  # another program holds the port asked for
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        taken = other.getsockname()[1]
+        bridge = start_bridge(session, port=taken)
+        try:
+            assert bridge.port > taken and bridge.url.endswith(f":{bridge.port}/xr/")
+            blob = urllib.request.urlopen(f"http://127.0.0.1:{bridge.port}/xr/arm.bin").read()
+            assert blob[:4] == b"XRM1"
+        finally:
+            bridge.stop()
+        with pytest.raises(ServiceUnavailableError, match="in use|address"):
+            start_bridge(session, port=taken, port_tries=1)  # moving can be switched off
+
+
 @pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl CLI")
 def test_https_with_self_signed_certificate(kin, tmp_path):
     session, _ = make_session(kin)
     bridge = start_bridge(session, port=0, self_signed=True, cert_dir=tmp_path)
     try:
         assert bridge.url.startswith("https://")
-        ctx = ssl.create_default_context(cafile=str(tmp_path / "cert.pem"))
+        ctx = ssl.create_default_context(cafile=str(tmp_path / "ca.pem"))  # what docs trust
         blob = urllib.request.urlopen(f"https://localhost:{bridge.port}/xr/arm.bin",
                                       context=ctx).read()
         assert blob[:4] == b"XRM1"

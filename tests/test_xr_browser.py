@@ -30,6 +30,21 @@ from tests.xr_browser_helpers import (  # noqa: E402
 pytestmark = pytest.mark.browser
 
 
+def show_cloud(page, bridge, frame: bytes, condition: str, timeout_s: float = 60.0) -> None:
+    """Send ``frame`` until the page's ``condition`` holds (the page may be slow to draw)."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        bridge.publish_cloud(frame)
+        try:
+            page.wait_for_function(condition, timeout=5_000)
+            return
+        except Exception:
+            if time.monotonic() > deadline:
+                raise
+
+
 @pytest.fixture(scope="module")
 def rig():
     from webteleop.wiring import build_twin_rig, session_for
@@ -170,8 +185,8 @@ def test_panel_search_shows_grasps_and_screenshot(rig, bridge, page, tmp_path):
     from webteleop.xr import messages
 
     pts, cols = cloud_from_frame(rig[0].user_camera.capture(), 30_000, np.random.default_rng(0))
-    bridge.publish_cloud(messages.cloud_frame(pts, cols))  # a full headset-sized cloud
-    page.wait_for_function("teleo.stats.cloudPoints > 8000", timeout=20_000)
+    with bridge.paused_cloud():  # a full headset-sized cloud
+        show_cloud(page, bridge, messages.cloud_frame(pts, cols), "teleo.stats.cloudPoints > 8000")
     page.evaluate("xrEmulator.lookFrom(xrDevice, [0.5, 1.3, -1.2], [0.0, 0.78, -0.75])")
     set_controller(page, "right", [0.22, 1.0, -1.0])
     set_controller(page, "left", [0.45, 1.05, -0.95])
@@ -213,9 +228,10 @@ def test_desktop_page_without_xr_is_a_viewer(rig, bridge, page):
         pts = np.random.default_rng(1).random((5000, 3)).astype(np.float32)
         from webteleop.xr import messages
 
-        bridge.publish_cloud(messages.cloud_frame(pts, np.zeros((5000, 3), np.uint8)))
-        desk.wait_for_function("teleo.stats.cloudPoints === 5000", timeout=20_000)
-        first = np.array(desk.evaluate("Array.from(teleo.cloud.positions.array.slice(0, 3))"))
+        with bridge.paused_cloud():
+            show_cloud(desk, bridge, messages.cloud_frame(pts, np.zeros((5000, 3), np.uint8)),
+                       "teleo.stats.cloudPoints === 5000")
+            first = np.array(desk.evaluate("Array.from(teleo.cloud.positions.array.slice(0, 3))"))
         assert np.allclose(first, pts[0], atol=1e-6)
     finally:
         desk.close()

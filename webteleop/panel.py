@@ -50,12 +50,14 @@ def _stamp(t: float) -> str:
 class ClientPanel:
     """The GUI and gizmo of one connected browser."""
 
-    def __init__(self, app: TeleopApp, client: viser.ClientHandle) -> None:
+    def __init__(self, app: TeleopApp, client: viser.ClientHandle, *, vouched: bool = True,
+                 address: str | None = None) -> None:
         self.app = app
         self.client = client
         self.closed = False
         session = app.session
-        self.handle = ClientHandle(session, app.client_id_for(client.client_id))
+        self.handle = ClientHandle(session, app.client_id_for(client.client_id),
+                                   vouched=vouched, address=address)
         self.me = self.handle.client_id
         self._gizmo_lock = threading.Lock()
         self._gizmo_dirty = False
@@ -77,7 +79,7 @@ class ClientPanel:
         with gui.add_folder("Activity"):
             self.next_md = gui.add_markdown(self._next_text())
             self.result_md = gui.add_markdown(self._result_text())
-            self.status_md = gui.add_markdown(self._status_text(session.status))
+            self.status_md = gui.add_markdown(self._status_text(session.status_for(self.me)))
             self.log_html = gui.add_html(self._log_html())
         with gui.add_folder("Control"):
             self.control_md = gui.add_markdown(self._control_text())
@@ -191,7 +193,8 @@ class ClientPanel:
         """Delete asks first (a modal naming the demonstration)."""
         v = str(self.demo.value)
         if v == NO_DEMO:
-            self.app.session.refuse("nothing to delete: choose a demonstration", self.me)
+            self.app.session.refuse("nothing to delete: choose a demonstration", self.me,
+                                    private=True)
             return
         if not self.handle.has_control:  # refused with the reason, no modal
             self.handle.delete_demonstration(v.split(" ", maxsplit=1)[0])
@@ -223,8 +226,8 @@ class ClientPanel:
 
     def _cloud_toggled(self) -> None:
         if not self.handle.has_control:
-            self.app.session.refuse(f"camera toggle refused: client {self.me} is a viewer",
-                                    self.me)
+            self.app.session.refuse(f"camera toggle refused: client {self.me} is a viewer "
+                                    "(press Take control)", self.me, private=True)
         else:
             self.app.cloud_source = "wrist" if self.wrist_cloud.value else "user"
             self.app.wake_cloud()
@@ -251,7 +254,7 @@ class ClientPanel:
                 pos, q = self._latest
                 if not self.handle.has_control:
                     self.app.session.refuse(f"gizmo refused: client {self.me} is a viewer "
-                                            "(press Take control)", self.me)
+                                            "(press Take control)", self.me, private=True)
                     self._sync_gizmo(force=True)
                 else:
                     self.handle.set_target_pose(pos, q)
@@ -287,6 +290,9 @@ class ClientPanel:
         try:
             if ev.kind == "status":
                 self._refresh_status()
+            elif ev.kind == "refused":
+                if ev.source == self.me:  # a refusal is told to its asker only
+                    self._refresh_status()
             elif ev.kind == "target":
                 self._sync_gizmo()
             elif ev.kind == "mode":
@@ -328,13 +334,8 @@ class ClientPanel:
     def _status_text(self, message: str) -> str:
         return "**Status:** " + html.escape(drawing.clip_text(message, TEXT_LIMIT))
 
-    def _visible(self, ln: Any) -> bool:
-        """A client sees the server's lines, everybody's actions, and its own refusals."""
-        src = getattr(ln, "source", None)
-        return src is None or src == self.me or ln.level != "refused"
-
     def _log_html(self) -> str:
-        lines = [ln for ln in self.app.session.log_lines(200) if self._visible(ln)][-LOG_LINES:]
+        lines = self.app.session.log_for(self.me, LOG_LINES)
         rows = []
         for ln in reversed(lines):  # newest first: no scrolling needed to see the latest
             who = getattr(ln, "source", None) or "server"
@@ -348,9 +349,7 @@ class ClientPanel:
                 f"{body}</div>")
 
     def _refresh_status(self) -> None:
-        mine = [ln for ln in self.app.session.log_lines(200) if self._visible(ln)]
-        if mine:
-            self.status_md.content = self._status_text(mine[-1].message)
+        self.status_md.content = self._status_text(self.app.session.status_for(self.me))
         self.log_html.content = self._log_html()
 
     def _control_text(self) -> str:
@@ -360,7 +359,10 @@ class ClientPanel:
         if holder == me:
             return f"**{me}: you have control.**"
         who = f"{holder} has control" if holder else "nobody has control"
-        need = " Enter the access token first." if not s.control.is_authenticated(me) else ""
+        need = ""
+        if not s.control.is_authenticated(me):
+            need = (" Enter the access token first." if s.control.token is not None
+                    else " This page was not served by this app: view only.")
         text = f"{me}: **viewer** ({who}). Your controls are disabled: press **Take " \
                f"control** to drive the arm.{need}"
         if holder is None:

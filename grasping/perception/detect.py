@@ -3,23 +3,27 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from grasping.errors import InvalidInputError
 from grasping.frame import RGBDFrame
 from grasping.grasp import Grasp
+from grasping.perception.candidates import CandidateConfig, SearchItem, search_frame
 from grasping.perception.geometric import GeometricSegmenter, GeometricSegmenterConfig
 from grasping.perception.initial_grasp import (
     InitialGraspConfig,
     box_slices,
     initial_grasp,
     mask_points,
+    plane_to_world,
 )
 from grasping.perception.keypoints import compute_keypoints
 from grasping.perception.plane import Plane, fit_table_plane
+from grasping.perception.quality import QualityConfig, build_model, table_plane_world
 from grasping.perception.segmentation import Segmentation, Segmenter
 
 
@@ -31,11 +35,25 @@ class DetectionConfig:
         segmenter: the default (geometric) segmenter's settings, used when none is passed.
         grasp: the initial grasp's settings.
         min_score: detections whose mask score is below this are dropped.
+        candidates: "paper" (default for now, see below) or "search": the paper's initial grasp
+            is one candidate among those
+            searched on the observed cloud (:mod:`grasping.perception.candidates`), every one
+            checked against the cloud and the table with the gripper's geometry and scored by
+            its quality in [0, 1]; ``Detection.initial_grasp`` is the best. "paper": the
+            paper's method as written: the key-point grasp alone, unchecked, scored by its key
+            points' confidence. The search stays opt-in until the benchmark measures it: with it
+            on, a large bowl gets a tilted edge pinch that was never executed on the twin
+            (``tests/test_demos_twin.py`` expects the paper's "no grasp" there).
+        search: what the search tries.
+        quality: the candidate check's settings.
     """
 
     segmenter: GeometricSegmenterConfig = field(default_factory=GeometricSegmenterConfig)
     grasp: InitialGraspConfig = field(default_factory=InitialGraspConfig)
     min_score: float = 0.0
+    candidates: Literal["search", "paper"] = "paper"
+    search: CandidateConfig = field(default_factory=CandidateConfig)
+    quality: QualityConfig = field(default_factory=QualityConfig)
 
 
 @dataclass(frozen=True)
@@ -50,9 +68,13 @@ class Detection:
         keypoints_uv: (5, 2) pixel key points (see :mod:`grasping.perception.keypoints`).
         keypoint_conf: (5,) their confidences (sum 1).
         points_camera: (N, 3) the mask's points with depth, camera frame.
-        initial_grasp: the 4-DoF grasp, or None.
+        initial_grasp: the best grasp (``candidates[0]``), or None. With the search a full
+            6-DoF pose (top-down, or tilted for an edge pinch), score = its quality in [0, 1];
+            with ``candidates="paper"`` the paper's 4-DoF grasp.
         rejection: why there is no initial grasp, when there is none.
         info: measurements (object height, extent, key points in the world), JSON-serialisable.
+        candidates: every grasp that passed the check, best first (the paper's grasp alone
+            with ``candidates="paper"``).
     """
 
     object_id: int
@@ -65,6 +87,7 @@ class Detection:
     initial_grasp: Grasp | None
     rejection: str | None
     info: dict[str, Any] = field(default_factory=dict)
+    candidates: tuple[Grasp, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no mask or points)."""
@@ -75,6 +98,7 @@ class Detection:
             "num_points": int(self.points_camera.shape[0]),
             "initial_grasp": None if self.initial_grasp is None else self.initial_grasp.to_dict(),
             "rejection": self.rejection, "info": self.info,
+            "num_candidates": len(self.candidates),
         }
 
 
@@ -112,6 +136,51 @@ def _plane_of(seg: Segmentation, frame: RGBDFrame, cfg: DetectionConfig) -> Plan
         return Plane(np.asarray(seg.info["plane_normal_camera"], float),
                      float(seg.info["plane_offset"]), float(seg.info["plane_inlier_fraction"]))
     return fit_table_plane(frame.depth, frame.intrinsics, cfg.segmenter.plane)
+
+
+def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
+            cfg: DetectionConfig) -> list[Detection]:
+    """The candidate search for every detection, on one model of the frame's observed solid
+    (every detection's points, so a neighbour blocks the fingers as the object itself does)."""
+    T = frame.T_world_camera
+    n_w, off_w = plane_to_world(plane, T)
+    try:
+        table = table_plane_world(n_w, off_w)
+    except InvalidInputError as e:
+        return [replace(d, initial_grasp=None, candidates=(), rejection=str(e))
+                for d in detections]
+    p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 800)] @ T[:3, :3].T
+               + T[:3, 3] for d in detections]
+    model = build_model(np.concatenate(p_world), table, None, cfg.quality)
+    todo = [k for k, (d, pw) in enumerate(zip(detections, p_world))
+            if pw.shape[0] >= cfg.grasp.min_points and "paper_depth" in d.info]
+    items = [SearchItem(detections[k].info, detections[k].initial_grasp,
+                        detections[k].object_id, p_world[k],
+                        np.r_[p_world[k][:, :2].mean(axis=0),
+                              float(detections[k].info["table_z"])
+                              + 0.5 * float(detections[k].info["object_height"])])
+             for k in todo]
+    found_all = dict(zip(todo, search_frame(model, items, cfg.search, cfg.quality,
+                                            cfg.grasp.workspace, cfg.grasp.pregrasp_distance)))
+    out = []
+    for k, d in enumerate(detections):
+        if k not in found_all:
+            out.append(d)  # rejected before any measurement: the paper's reason stands
+            continue
+        found, why = found_all[k]
+        info = dict(d.info)
+        paper = d.initial_grasp
+        if paper is not None:
+            info["paper_grasp"] = {"score": paper.score, "position": paper.position.tolist(),
+                                   "yaw": paper.yaw, "width": paper.width}
+        if d.rejection is not None:
+            info["paper_rejection"] = d.rejection
+        if not found and d.rejection is not None:
+            why = f"{d.rejection}; searched: {why}"
+        out.append(replace(d, initial_grasp=found[0] if found else None,
+                           rejection=None if found else why, info=info,
+                           candidates=tuple(found)))
+    return out
 
 
 def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
@@ -155,11 +224,14 @@ def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
         points = mask_points(frame, mask, box)
         grasp, rejection, info = initial_grasp(frame, mask, box, kp, plane, oid, score, cfg.grasp,
                                                points)
-        tc = time.perf_counter()
         t_kp += tb - ta
-        t_pose += tc - tb
+        t_pose += time.perf_counter() - tb
         detections.append(Detection(oid, mask, box, score, kp.uv, kp.conf, points, grasp,
-                                    rejection, info))
+                                    rejection, info, () if grasp is None else (grasp,)))
+    if cfg.candidates == "search" and detections:
+        ta = time.perf_counter()
+        detections = _search(frame, detections, plane, cfg)
+        t_pose += time.perf_counter() - ta
     timings.update(keypoints=t_kp, pose=t_pose, total=time.perf_counter() - t0)
     reason = None
     if not detections:
