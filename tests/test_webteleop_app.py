@@ -130,10 +130,16 @@ def logged(session, text: str) -> bool:
 
 
 def click(page, name: str) -> None:
+    """Click a panel button once the page shows it enabled (a viewer's buttons are disabled,
+    and the page learns it took control a moment after the server decided it)."""
+    from playwright.sync_api import expect
+
     # A DOM click on the button, not a mouse click: Playwright's mouse click first waits for
     # the element to be visible, stable and hit by a pointer, which takes a rendered frame of
     # the software-GL 3D view each time (20-30 s on a loaded 2-core machine).
-    page.get_by_role("button", name=name, exact=True).dispatch_event("click", timeout=120_000)
+    button = page.get_by_role("button", name=name, exact=True)
+    expect(button).to_be_enabled(timeout=120_000)
+    button.dispatch_event("click", timeout=120_000)
 
 
 @pytest.mark.browser

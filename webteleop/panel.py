@@ -325,11 +325,10 @@ class ClientPanel:
         return f"**{line}**" + (f" · now running: {busy}" if busy else "")
 
     def _result_text(self) -> str:
-        result, what = self.app.session.last_pick
-        if result is None and not what:
+        line = self.app.session.last_execute
+        if not line:
             return "Last Execute: none yet."
-        done = result.describe() if result is not None else "done"
-        return "Last Execute: " + html.escape(drawing.clip_text(f"{what}: {done}", TEXT_LIMIT))
+        return "Last Execute: " + html.escape(drawing.clip_text(line, TEXT_LIMIT))
 
     def _status_text(self, message: str) -> str:
         return "**Status:** " + html.escape(drawing.clip_text(message, TEXT_LIMIT))

@@ -238,6 +238,13 @@ class TeleopSession(SessionActions):
             return self._s.last_pick, self._s.last_pick_what
 
     @property
+    def last_execute(self) -> str:
+        """One line for the operator: what the last Execute ran and how it went (the pick's
+        ``PickResult.describe()`` and its lift), "" before the first."""
+        with self._lock:
+            return self._s.last_execute
+
+    @property
     def target_ok(self) -> bool:
         with self._lock:
             return self._s.target_ok

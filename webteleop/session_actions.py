@@ -217,11 +217,13 @@ class SessionActions:
 
         def run() -> None:
             q0 = np.asarray(self.arm.get_state().q, dtype=np.float64)
+            what = describe_grasp(grasp) if grasp is not None and not wps \
+                else f"your {len(wps)} waypoints"
             with self._lock:
-                self._s.last_pick, self._s.last_pick_what = None, ""
+                self._s.last_pick, self._s.last_pick_what = None, what
+                self._s.last_execute = f"{what}: running"
             try:
                 if wps:
-                    what = f"your {len(wps)} waypoints"
                     self._say(f"executing {what}", source=source)
                     for step in motion.plan_trajectory(wps):
                         self._check_stop("execute")
@@ -229,19 +231,25 @@ class SessionActions:
                         self._emit("arm", source)
                     self._check_stop("execute")
                     with self._lock:
-                        self._s.last_pick_what = what
+                        self._s.last_execute = f"{what}: done"
                     self._say(f"executed {what}", source=source)
                     return
                 assert grasp is not None
                 plan = self.planner.plan_pick(grasp, q0)
-                what = describe_grasp(grasp)
                 self._say(f"executing {what}", source=source)
                 result = execute_pick(self.arm, plan,
                                       check=lambda stage: self._check_stop(f"execute ({stage})"),
                                       on_stage=lambda stage: self._emit("arm", source))
+                line = f"{what}: {result.describe()}"
+                if "lift" in result.stages:  # the pick's own lift, as planned and run
+                    line += f"; lifted {plan.lift_height * 100:.0f} cm"
                 with self._lock:
-                    self._s.last_pick, self._s.last_pick_what = result, what
-                self._say(f"executed {what}: {result.describe()}", source=source)
+                    self._s.last_pick, self._s.last_execute = result, line
+                self._say(f"executed {line}", source=source)
+            except Exception as e:  # Stop, a refused plan, an arm error: said as such
+                with self._lock:
+                    self._s.last_execute = f"{what}: not finished ({e})"
+                raise
             finally:  # the preview and the gizmo show where the arm really is now
                 st = self.arm.get_state()
                 self._set_preview_to(np.asarray(st.q, dtype=np.float64),

@@ -105,5 +105,6 @@ class _State:
     busy: str | None = None
     last_pick: Any = None  # grasping.planning.pick.PickResult of the last Execute
     last_pick_what: str = ""  # what that Execute ran (describe_grasp / "your N waypoints")
+    last_execute: str = ""  # one line: what the last Execute ran and how it went ("": none)
     target_note: str = ""  # why the gizmo target is not where it was dragged (clamped), if so
     status: str = "ready"
