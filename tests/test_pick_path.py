@@ -75,6 +75,11 @@ def test_execute_runs_the_demonstrated_approach_and_lifts(demo_folder: Path) -> 
             assert np.linalg.norm(path - T[:3, 3], axis=1).min() < 0.005
         assert len(plan) >= 2  # the demonstration's shape, not just a pre-grasp
         assert session._s.last_pick is not None and session._s.last_pick.held, session.status
+        # the operator's result line is the pick's own description, with the planned lift
+        line = session.last_execute
+        assert f": {session._s.last_pick.describe()}; lifted " in line, line
+        lifted_cm = float(line.rsplit("; lifted ", 1)[1].removesuffix(" cm"))
+        assert any(abs(lifted_cm - h * 100) < 0.5 for h in session.planner.config.lifts), line
         assert z_max[0] > 0.10  # lifted by contact physics
         assert float(body.xpos[2]) - z0 > 0.10  # and still in the hand after the retreat
     finally:

@@ -223,6 +223,10 @@ def test_viewer_is_refused_and_stop_halts_execute(kin):
     viewer.record_waypoint()
     assert len(arm.commands) == n and len(s.waypoints) == 3
     assert "viewer" in s.status_for("b2") and "viewer" not in s.status  # told to b2 alone
+    refusal = [ln for ln in s.log_lines(20) if "Execute refused" in ln.message][-1]
+    assert refusal.source == "b2" and refusal.private  # the history says who was refused
+    assert refusal in s.log_for("b2") and refusal not in s.log_for("b1")
+    assert "viewer" not in s.status_for("b1")
     arm.step_delay = 5.0
     assert boss.execute()
     time.sleep(0.1)
