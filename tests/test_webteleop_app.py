@@ -130,10 +130,16 @@ def logged(session, text: str) -> bool:
 
 
 def click(page, name: str) -> None:
+    """Click a panel button once the page shows it enabled (a viewer's buttons are disabled,
+    and the page learns it took control a moment after the server decided it)."""
+    from playwright.sync_api import expect
+
     # A DOM click on the button, not a mouse click: Playwright's mouse click first waits for
     # the element to be visible, stable and hit by a pointer, which takes a rendered frame of
     # the software-GL 3D view each time (20-30 s on a loaded 2-core machine).
-    page.get_by_role("button", name=name, exact=True).dispatch_event("click", timeout=120_000)
+    button = page.get_by_role("button", name=name, exact=True)
+    expect(button).to_be_enabled(timeout=120_000)
+    button.dispatch_event("click", timeout=120_000)
 
 
 @pytest.mark.browser
@@ -167,7 +173,11 @@ def test_browser_initialize_search_and_viewer_refused(twin_app, chromium):
 
     wait_for(lambda: len(app.panels) == 2, 60, "the second browser to connect")
     q_before = rig.arm.get_state().q.copy()
-    click(viewer, "Execute")
+    exec_btn = viewer.get_by_role("button", name="Execute", exact=True)
+    exec_btn.wait_for(timeout=120_000)
+    assert exec_btn.is_disabled()  # a viewer's controls are visibly disabled
+    viewer_panel = next(p for p in app.panels.values() if p.me != operator_id)
+    viewer_panel.handle.execute()  # what a click would send is refused all the same
     wait_for(lambda: logged(session, "Execute refused"), 120, "the viewer to be refused")
     assert session.busy is None  # refused before anything was queued
     np.testing.assert_allclose(rig.arm.get_state().q, q_before, atol=1e-3)

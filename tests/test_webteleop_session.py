@@ -147,8 +147,23 @@ def test_gizmo_scripting_record_move_simulate_save(kin, tmp_path, synthetic_fram
     np.testing.assert_allclose(demo.points_camera, s.detections[sel].points_camera)
     assert demo.frame is not None and np.array_equal(demo.frame.rgb, synthetic_frame.rgb)
     assert [e.name for e in s.demo_entries()] == [name]
+    assert s.demo_entries()[0].object_id == sel
+    assert s.waypoints == [] and "recording is cleared" in s.status  # Save ends the recording
+    assert s.next_execute().startswith("Execute: ") and "waypoint" not in s.next_execute()
+    assert s.save_demonstration("Tasse für Kaffee") is None  # nothing recorded any more
+    assert s.record_waypoint() is not None
+    assert s.next_execute().startswith("Execute: your 1 waypoint")
+    unicode_name = s.save_demonstration("Tasse für Kaffee")  # Unicode letters are letters
+    assert unicode_name is not None, s.status
+    assert all(c.isascii() for c in unicode_name)  # the folder name stays a plain id
+    assert s.record_waypoint() is not None
+    assert s.save_demonstration("mug\nrim") is None  # a line break is refused, not hidden
+    assert "letters (any language)" in s.status
+    s.clear_waypoints()
+    s.delete_demonstration(unicode_name)
     s.delete_demonstration(name)
     assert s.demo_entries() == []
+    assert any(ln.source is None for ln in s.log_lines(200))
 
 
 def test_unreachable_target_keeps_preview_and_says_why(kin):
@@ -208,6 +223,10 @@ def test_viewer_is_refused_and_stop_halts_execute(kin):
     viewer.record_waypoint()
     assert len(arm.commands) == n and len(s.waypoints) == 3
     assert "viewer" in s.status_for("b2") and "viewer" not in s.status  # told to b2 alone
+    refusal = [ln for ln in s.log_lines(20) if "Execute refused" in ln.message][-1]
+    assert refusal.source == "b2" and refusal.private  # the history says who was refused
+    assert refusal in s.log_for("b2") and refusal not in s.log_for("b1")
+    assert "viewer" not in s.status_for("b1")
     arm.step_delay = 5.0
     assert boss.execute()
     time.sleep(0.1)

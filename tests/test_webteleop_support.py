@@ -81,3 +81,24 @@ class InstantArm(Arm):
     def stop(self) -> None:
         self.commands.append(("stop", None))
         self.stopped.set()
+
+
+def test_banner_prints_addresses_other_machines_can_open():
+    """A wildcard binding prints the URL at each interface's address, never 0.0.0.0; a
+    headset page that cannot be served is not advertised but explained."""
+    from webteleop.addresses import interface_addresses, other_urls, url_host
+    from webteleop.cli import banner
+
+    addrs = [ip for _, ip in interface_addresses()]
+    assert addrs, "no interface address found"
+    app_url = f"http://{url_host('0.0.0.0')}:8090"
+    lines = banner(app_url, (8090, 8090), host="0.0.0.0",
+                   xr_missing="headset (WebXR) page not served: ...")
+    out = "\n".join(lines)
+    assert "0.0.0.0" not in out
+    for ip in addrs:
+        assert f"http://{ip}:8090" in out
+    assert "not served" in out and "/xr/" not in out
+    assert other_urls("http://localhost:8090", "127.0.0.1") == []
+    assert other_urls("https://10.1.2.3:8443/xr/", "10.1.2.3") == []
+    assert url_host("127.0.0.1") == "localhost" and url_host("10.1.2.3") == "10.1.2.3"

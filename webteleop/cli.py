@@ -15,6 +15,7 @@ the next free one when another program holds it; the banner prints the addresses
 
 from __future__ import annotations
 
+import logging
 import signal
 import sys
 import threading
@@ -91,16 +92,25 @@ def wants_xr(cfg: WebteleopConfig) -> bool:
 
 
 def banner(app_url: str, app_ports: tuple[int, int], xr_url: str | None = None,
-           xr_ports: tuple[int, int] = (XR_PORT, XR_PORT)) -> list[str]:
+           xr_ports: tuple[int, int] = (XR_PORT, XR_PORT), *, host: str = "127.0.0.1",
+           xr_missing: str | None = None) -> list[str]:
     """The start-up lines: one per server, its address, and which port was asked for when a
-    taken one moved. ``*_ports`` = (asked for, in use)."""
+    taken one moved. ``*_ports`` = (asked for, in use). A wildcard ``host`` (``0.0.0.0``) adds
+    the same URL at each other interface's address (never ``0.0.0.0`` itself); ``xr_missing``
+    says why there is no headset page when one was asked for."""
+    from webteleop.addresses import other_urls
+
     def moved(ports: tuple[int, int]) -> str:
         asked, used = ports
         return "" if asked in (0, used) else f"  (port {asked} is taken)"
 
     lines = [f"open {app_url}{moved(app_ports)}"]
+    lines += [f"  also {u}" for u in other_urls(app_url, host)]
     if xr_url is not None:
         lines.append(f"headset (WebXR) page {xr_url}{moved(xr_ports)}")
+        lines += [f"  also {u}" for u in other_urls(xr_url, host)]
+    elif xr_missing:
+        lines.append(xr_missing)
     return lines
 
 
@@ -147,20 +157,28 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
                               max_points=cfg.max_points, allow_origins=cfg.allow_origin))
     xr = None
     xr_port = XR_PORT if cfg.xr_port is None else cfg.xr_port
+    xr_missing = None
     if wants_xr(cfg):
-        from webteleop.xr import start_bridge
+        from webteleop.xr import files, start_bridge
 
-        try:
-            xr = start_bridge(session, cfg.host, xr_port, cloud_camera=cloud_camera,
-                              cert=cfg.xr_cert, key=cfg.xr_key, self_signed=cfg.xr_self_signed,
-                              max_points=min(cfg.max_points, 30_000),
-                              allow_origins=cfg.allow_origin)
-        except BaseException:
-            app.stop()
-            rig.close()
-            raise
+        if not files.vendor_installed():  # never advertise a page that would answer 503
+            xr_missing = (f"headset (WebXR) page not served: its packages are not installed "
+                          f"({files.STATIC_DIR / 'node_modules'} is missing); run "
+                          f"`cd {files.STATIC_DIR} && npm ci` and restart")
+        else:
+            try:
+                xr = start_bridge(session, cfg.host, xr_port, cloud_camera=cloud_camera,
+                                  cert=cfg.xr_cert, key=cfg.xr_key,
+                                  self_signed=cfg.xr_self_signed,
+                                  max_points=min(cfg.max_points, 30_000),
+                                  allow_origins=cfg.allow_origin)
+            except BaseException:
+                app.stop()
+                rig.close()
+                raise
     for line in banner(app.url, (cfg.port, app.port), None if xr is None else xr.url,
-                       (xr_port, 0 if xr is None else xr.port)):
+                       (xr_port, 0 if xr is None else xr.port), host=cfg.host,
+                       xr_missing=xr_missing):
         print(f"webteleop: {line}", flush=True)
     if token is not None:
         print(f"webteleop: access token (enter it in the panel before taking control): {token}",
@@ -188,6 +206,8 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     use_egl_without_display()
     cfg = tyro.cli(WebteleopConfig, args=argv, prog="webteleop")
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
+    logging.getLogger("webteleop").setLevel(logging.INFO)  # every action, who asked, the result
     try:
         run(cfg)
     except TeleograspError as e:  # a bad library folder, a taken port, a bad --allow-origin

@@ -170,8 +170,8 @@ class TeleopSession(SessionActions):
             self._said += 1
             self._status_said = self._said
             self._s.status = message
-            self._log.append(LogLine(time.time(), level, message))
-        log.info("%s: %s", level, message)
+            self._log.append(LogLine(time.time(), level, message, source))
+        log.info("[%s] %s: %s", source or "server", level, message[:500])
         self._emit("status", source, message)
 
     def refuse(self, message: str, source: str | None = None, *, private: bool = False) -> None:
@@ -186,7 +186,7 @@ class TeleopSession(SessionActions):
             self._private_status[source] = (self._said, message)
             if len(self._private_status) > 1000:
                 self._private_status.pop(next(iter(self._private_status)))
-            self._log.append(LogLine(time.time(), "refused", message))
+            self._log.append(LogLine(time.time(), "refused", message, source, private=True))
         log.debug("refused (to %s): %s", source, message)
         self._emit("refused", source, message)
 
@@ -204,8 +204,16 @@ class TeleopSession(SessionActions):
             return self._s.status
 
     def log_lines(self, n: int = 50) -> list[LogLine]:
+        """The last ``n`` lines of the history, private ones included (the server's view)."""
         with self._lock:
             return list(self._log)[-n:]
+
+    def log_for(self, client_id: str, n: int = 50) -> list[LogLine]:
+        """The last ``n`` lines ``client_id`` may see: every shared line and its own private
+        refusals (never another client's)."""
+        with self._lock:
+            lines = [ln for ln in self._log if not ln.private or ln.source == client_id]
+        return lines[-n:]
 
     @property
     def T_target(self) -> NDArray[np.float64]:
@@ -216,6 +224,25 @@ class TeleopSession(SessionActions):
     def q_preview(self) -> NDArray[np.float64]:
         with self._lock:
             return self._s.q_preview.copy()
+
+    @property
+    def target_note(self) -> str:
+        """Why the target is not where it was dragged ("" when it is)."""
+        with self._lock:
+            return self._s.target_note
+
+    @property
+    def last_pick(self) -> tuple[Any, str]:
+        """The last Execute's result (``PickResult`` or None) and what it ran."""
+        with self._lock:
+            return self._s.last_pick, self._s.last_pick_what
+
+    @property
+    def last_execute(self) -> str:
+        """One line for the operator: what the last Execute ran and how it went (the pick's
+        ``PickResult.describe()`` and its lift), "" before the first."""
+        with self._lock:
+            return self._s.last_execute
 
     @property
     def target_ok(self) -> bool:
@@ -315,6 +342,9 @@ class TeleopSession(SessionActions):
                 q_new = q
         with self._lock:
             self._s.T_target = T
+            self._s.target_note = (f"clamped into the workspace at {np.round(p_c, 3).tolist()} m"
+                                   + (" (below the table limit)" if p[2] < p_c[2] else "")
+                                   if clamped else "")
             self._s.target_ok = reason is None
             self._s.q_preview = q_new.copy()
             self._s.preview_gripper_closed = self._s.gripper_closed
@@ -333,6 +363,9 @@ class TeleopSession(SessionActions):
             self._s.gripper_closed = bool(closed)
             self._s.preview_gripper_closed = bool(closed)
         self._emit("gripper", source)
+        self._emit("preview", source)
+        self._say(f"gripper {'closed' if closed else 'open'} (the preview shows it; the next "
+                  "recorded waypoint carries it)", source=source)
 
     # ---------------------------------------------------------------------- waypoints
     def record_waypoint(self, source: str | None = None) -> RecordedWaypoint | None:
@@ -418,7 +451,7 @@ class TeleopSession(SessionActions):
     def save_demonstration(self, label: str, source: str | None = None) -> str | None:
         """Save the recorded trajectory as a demonstration of the selected object, labelled
         ``label``; returns its name (None if refused, with the reason in the status)."""
-        label = str(label).strip()
+        label = str(label).strip(" ")  # a line break is refused by the label rules, not hidden
         with self._lock:
             frame, sel, dets = self._s.frame, self._s.selected, list(self._s.detections)
             wps = tuple(self._s.waypoints)
@@ -445,9 +478,13 @@ class TeleopSession(SessionActions):
         except TeleograspError as e:
             self._say(f"save failed: {e}", "error", source)
             return None
+        with self._lock:  # Save ends the recording
+            self._s.waypoints.clear()
+            self._s.playback_index = 0
         self._emit("demos", source)
-        self._say(f"saved demonstration {name!r} ({len(wps)} waypoints, label {label!r})",
-                  source=source)
+        self._emit("waypoints", source)
+        self._say(f"saved demonstration {name!r} ({len(wps)} waypoints, label {label!r}); "
+                  "the recording is cleared", source=source)
         return name
 
     def delete_demonstration(self, name: str, source: str | None = None) -> None:

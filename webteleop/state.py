@@ -54,7 +54,9 @@ class SessionConfig:
 @dataclass(frozen=True)
 class SessionEvent:
     """A state change. ``kind``: target, preview, gripper, mode, waypoints, detections,
-    selection, demos, busy, status, arm. ``source``: the client that caused it (or None)."""
+    selection, demos, busy, status, arm, executed (an Execute ended, its result in the state),
+    and the app's own wrist (a fresh wrist picture). ``source``: the client that caused it (or
+    None)."""
 
     kind: str
     source: str | None = None
@@ -63,9 +65,15 @@ class SessionEvent:
 
 @dataclass(frozen=True)
 class LogLine:
+    """One line of the session's history: when (wall clock, s), how it went, what, which
+    client caused it (None: the server itself) and whether it was told to that client alone
+    (``private``: a viewer's refused action, a wrong token)."""
+
     stamp: float
     level: Literal["info", "refused", "error"]
     message: str
+    source: str | None = None
+    private: bool = False
 
 
 @dataclass(frozen=True)
@@ -96,4 +104,7 @@ class _State:
     selected: int | None = None
     busy: str | None = None
     last_pick: Any = None  # grasping.planning.pick.PickResult of the last Execute
+    last_pick_what: str = ""  # what that Execute ran (describe_grasp / "your N waypoints")
+    last_execute: str = ""  # one line: what the last Execute ran and how it went ("": none)
+    target_note: str = ""  # why the gizmo target is not where it was dragged (clamped), if so
     status: str = "ready"
