@@ -243,6 +243,7 @@ class RecordingArm:
     def __init__(self) -> None:
         self.moves: list[tuple[str, Any]] = []
         self.is_connected = True
+        self.servo_running = False
 
     def get_state(self):
         from robots.arm import ArmState, GripperState
@@ -270,6 +271,11 @@ class RecordingArm:
         self.moves.append(("gripper", width))
         return GripperState(float(width), 0.0, False)
 
+    def servo_joints(self, q):
+        q = np.asarray(q, dtype=np.float64)
+        check_joint_limits(q)
+        self.moves.append(("servo", (q.copy(), DEFAULT_WORKSPACE.min_joint_speed)))
+
     def stop(self):
         self.moves.append(("stop", None))
 
@@ -289,7 +295,7 @@ number = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-
 
 @fuzz("handlers")
 @given(verb=st.sampled_from(["move_to_joints", "move_cartesian", "set_gripper", "get_state",
-                             "stop"]),
+                             "servo_joints", "stop"]),
        q=st.one_of(st.lists(number, max_size=7), st.lists(st.floats(-3.0, 3.0), min_size=6,
                                                           max_size=6), json_value),
        speed=number, width=number,
@@ -309,7 +315,7 @@ def test_handlers_move_only_for_valid_in_limit_commands(handler_server, verb, q,
         return
     assert codec.unpack(reply)[0]["ok"]
     for kind, what in arm.moves[before:]:
-        if kind == "joints":
+        if kind in ("joints", "servo"):
             qv, v = what
             assert np.all(qv >= C.JOINT_LOWER - 1e-6) and np.all(qv <= C.JOINT_UPPER + 1e-6)
             assert DEFAULT_WORKSPACE.min_joint_speed <= v <= DEFAULT_WORKSPACE.max_joint_speed

@@ -237,6 +237,17 @@ def test_desktop_page_without_xr_is_a_viewer(rig, bridge, page):
         desk.close()
 
 
+def test_live_arm_from_the_headset_panel_and_stop_ends_it(rig, page):
+    _, session = rig
+    page.wait_for_function("teleo.state.control && teleo.state.control.you", timeout=30_000)
+    page.evaluate("teleo.command('live')")
+    page.wait_for_function("teleo.state.control.live === true", timeout=15_000)
+    assert session.live and rig[0].arm.servo_running
+    page.evaluate("teleo.command('stop')")
+    page.wait_for_function("teleo.state.control.live === false", timeout=15_000)
+    assert not session.live and not rig[0].arm.servo_running
+
+
 def test_immersive_ar_session(page):
     page.evaluate("teleo.renderer.xr.getSession().end()")
     page.wait_for_function("!teleo.renderer.xr.isPresenting", timeout=10_000)

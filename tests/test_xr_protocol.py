@@ -28,7 +28,7 @@ def test_parse_accepts_every_documented_type():
         {"type": "auth", "token": "abc"},
         {"type": "take_control"}, {"type": "release_control"},
         {"type": "pose", "seq": 3, "position": [0.3, 0.0, 0.2], "wxyz": [0, 1, 0, 0]},
-        {"type": "gripper", "closed": True},
+        {"type": "gripper", "closed": True}, {"type": "live", "on": False},
         {"type": "follow_mode", "mode": "position"},
         *({"type": "action", "name": n} for n in protocol.ACTIONS),
         {"type": "select", "index": None}, {"type": "select", "index": 2},

@@ -245,6 +245,9 @@ class ClientHandle:
     def set_gripper(self, closed: bool) -> None:
         self._gated("gripper", lambda: self.session.set_gripper(bool(closed), self.client_id))
 
+    def set_live(self, on: bool) -> Any:
+        return self._gated("Live", lambda: self.session.set_live(bool(on), self.client_id))
+
     def initialize(self) -> Any:
         return self._gated("Initialize", lambda: self.session.initialize(self.client_id))
 

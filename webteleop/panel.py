@@ -100,6 +100,10 @@ class ClientPanel:
             self.follow = gui.add_dropdown("Follow mode", FOLLOW_MODES,
                                            initial_value=session.follow_mode)
             self.gripper = gui.add_checkbox("Gripper closed", session.gripper_closed)
+            self.live = gui.add_checkbox(
+                "Live arm", session.live,
+                hint="The arm itself follows the gizmo (speed and acceleration capped; it "
+                     "brakes to rest when the gizmo stops sending). Stop ends it.")
             self.target_md = gui.add_markdown(self._target_text())
             self.init_btn = gui.add_button("Initialize")
             self.search_btn = gui.add_button("Search")
@@ -125,8 +129,8 @@ class ClientPanel:
         with gui.add_folder("Wrist camera"):
             self.image = gui.add_image(np.zeros((60, 80, 3), np.uint8),
                                        label="wrist camera: no capture yet")
-        self._actions = [self.follow, self.gripper, self.init_btn, self.search_btn, self.object,
-                         self.exec_btn, self.record_btn, self.back_btn, self.clear_btn,
+        self._actions = [self.follow, self.gripper, self.live, self.init_btn, self.search_btn,
+                         self.object, self.exec_btn, self.record_btn, self.back_btn, self.clear_btn,
                          self.move_btn, self.sim_btn, self.wrist_cloud, self.label,
                          self.save_btn, self.demo, self.delete_btn]
         self._bind()
@@ -159,6 +163,7 @@ class ClientPanel:
         self.release_btn.on_click(user("Release control", h.release_control))
         self.follow.on_update(user("Follow mode", self._follow_changed))
         self.gripper.on_update(user("Gripper", self._gripper_changed))
+        self.live.on_update(user("Live arm", self._live_changed))
         self.init_btn.on_click(user("Initialize", h.initialize))
         self.search_btn.on_click(user("Search", h.search))
         self.exec_btn.on_click(user("Execute", h.execute))
@@ -182,6 +187,10 @@ class ClientPanel:
     def _gripper_changed(self) -> None:
         self.handle.set_gripper(bool(self.gripper.value))
         self.gripper.value = self.app.session.gripper_closed
+
+    def _live_changed(self) -> None:
+        self.handle.set_live(bool(self.live.value))
+        self.live.value = self.app.session.live
 
     def _object_changed(self) -> None:
         v = str(self.object.value)
@@ -300,6 +309,8 @@ class ClientPanel:
                 self.gizmo.disable_rotations = s.follow_mode == "position"
             elif ev.kind == "gripper":
                 self.gripper.value = s.gripper_closed
+            elif ev.kind == "live":
+                self.live.value = s.live
             elif ev.kind in ("detections", "selection"):
                 self._refresh_objects()
                 self._refresh_duplicate()

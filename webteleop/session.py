@@ -135,6 +135,7 @@ class TeleopSession(SessionActions):
         self._stop = threading.Event()
         self._worker: threading.Thread | None = None
         self._motion_owner: str | None = None
+        self._live_owner: str | None = None  # the client whose gizmo the arm follows (Live)
         self._said = 0  # counts status lines; a client's private refusal remembers its number
         self._status_said = 0
         self._private_status: dict[str, tuple[int, str]] = {}
@@ -355,7 +356,68 @@ class TeleopSession(SessionActions):
                         f"{np.round(p_c, 3).tolist()} m", source)
         if reason is not None:
             self.refuse(reason, source)
+        elif self.live and self.busy is None:
+            self._stream(q_new, source)
         return PreviewUpdate(reason is None, T.copy(), q_new.copy(), clamped, reason)
+
+    # ------------------------------------------------------------------ live teleoperation
+    @property
+    def live(self) -> bool:
+        """Whether the arm follows the gizmo (:meth:`set_live`)."""
+        with self._lock:
+            return self._live_owner is not None
+
+    def set_live(self, on: bool, source: str | None = None) -> bool:
+        """Live teleoperation: the arm itself follows the gizmo, streamed at a steady rate under
+        the arm's speed and acceleration caps (:mod:`robots.servo`), each target checked
+        against the joint limits and the workspace first; a watchdog brakes the arm to rest
+        when targets stop. The preview jumps to the arm first, so turning Live on moves
+        nothing. Live ends with Live off, Stop, any other motion (Initialize, Search, Execute,
+        Move) or the controlling client's disconnection.
+
+        Returns:
+            whether Live is now as asked.
+        """
+        if not on:
+            self._end_live(source, "live off: the arm holds where it is")
+            return True
+        if self.live:
+            return True
+        busy = self.busy
+        if busy is not None:
+            self.refuse(f"Live refused: busy with {busy} (press Stop to halt it)", source)
+            return False
+        try:
+            self.arm.start_servo()
+            q = self.arm.get_state().q
+        except TeleograspError as e:
+            self.refuse(f"Live refused: {e}", source)
+            return False
+        self._set_preview_to(q, source=source)
+        with self._lock:
+            self._live_owner = source or "local"
+        self._emit("live", source)
+        self._say("live: the arm follows the gizmo (speed and acceleration capped; Stop halts "
+                  "it)", source=source)
+        return True
+
+    def _stream(self, q: NDArray, source: str | None) -> None:
+        try:
+            self.arm.servo_joints(q)
+        except TeleograspError as e:
+            self._end_live(source, f"live ended: {e}", level="error")
+
+    def _end_live(self, source: str | None, why: str, level: str = "info") -> None:
+        with self._lock:
+            was, self._live_owner = self._live_owner, None
+        if was is None:
+            return
+        try:
+            self.arm.stop_servo()
+        except TeleograspError as e:
+            self._say(f"live: the arm reported {e}", "error", source)
+        self._emit("live", source)
+        self._say(why, level, source)  # pyright: ignore[reportArgumentType]
 
     def set_gripper(self, closed: bool, source: str | None = None) -> None:
         """Gripper state the next recorded waypoint carries (and the preview shows)."""
@@ -364,6 +426,13 @@ class TeleopSession(SessionActions):
             self._s.preview_gripper_closed = bool(closed)
         self._emit("gripper", source)
         self._emit("preview", source)
+        if self.live:  # the arm's gripper follows too; the stream resumes after it
+            def run() -> None:
+                self.arm.set_gripper(0.0 if closed else 1.0)
+                if self.live:
+                    self.arm.start_servo()
+            self._start("gripper", run, source, wait=False, moves_arm=True)
+            return
         self._say(f"gripper {'closed' if closed else 'open'} (the preview shows it; the next "
                   "recorded waypoint carries it)", source=source)
 
@@ -505,7 +574,8 @@ class TeleopSession(SessionActions):
         was_holder = self.control.unregister(client_id)
         with self._lock:
             owner = self._motion_owner
-        if owner is not None and owner == client_id:
+            live_owner = self._live_owner
+        if client_id in (owner, live_owner):
             self.stop(source=client_id, why=f"client {client_id} disconnected")
         if was_holder:
             self._emit("control", client_id)

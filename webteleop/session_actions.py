@@ -49,11 +49,13 @@ class SessionActions:
         _stop: threading.Event
         _worker: threading.Thread | None
         _motion_owner: str | None
+        _live_owner: str | None
         _s: _State
 
         def _emit(self, kind: str, source: str | None = None, message: str = "") -> None: ...
         def _say(self, message: str, level: Any = "info", source: str | None = None) -> None: ...
         def refuse(self, message: str, source: str | None = None) -> None: ...
+        def _end_live(self, source: str | None, why: str, level: str = "info") -> None: ...
         def _set_preview_to(self, q: NDArray, gripper_closed: bool | None = None,
                             source: str | None = None) -> None: ...
 
@@ -71,6 +73,8 @@ class SessionActions:
         if busy is not None:
             self.refuse(f"{name} refused: busy with {busy} (press Stop to halt it)", source)
             return False
+        if moves_arm and name != "gripper":
+            self._end_live(source, f"live ended: {name} moves the arm")
         self._emit("busy", source)
 
         def run() -> None:
@@ -115,10 +119,14 @@ class SessionActions:
     def stop(self, source: str | None = None, why: str = "stop pressed") -> None:
         """Halt the arm at once and abandon the running action (any thread, any client)."""
         self._stop.set()
+        with self._lock:
+            was_live, self._live_owner = self._live_owner is not None, None
         try:
-            self.arm.stop()
+            self.arm.stop()  # ends a live stream too
         except TeleograspError as e:
             self._say(f"stop: the arm reported {e}", "error", source)
+        if was_live:
+            self._emit("live", source)
         self._say(f"stopped ({why})", "info", source)
 
     # ---------------------------------------------------------------------- actions

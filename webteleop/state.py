@@ -54,7 +54,8 @@ class SessionConfig:
 @dataclass(frozen=True)
 class SessionEvent:
     """A state change. ``kind``: target, preview, gripper, mode, waypoints, detections,
-    selection, demos, busy, status, arm, executed (an Execute ended, its result in the state),
+    selection, demos, busy, status, arm, live (live teleoperation started or ended), executed
+    (an Execute ended, its result in the state),
     and the app's own wrist (a fresh wrist picture). ``source``: the client that caused it (or
     None)."""
 

@@ -136,6 +136,7 @@ export class App {
     if (name === 'take_control' || name === 'release_control') this.conn.send({ type: name });
     else if (ACTIONS.includes(name)) this.conn.send({ type: 'action', name });
     else if (name === 'gripper') this.conn.send({ type: 'gripper', closed: !(s.preview && s.preview.gripper_closed) });
+    else if (name === 'live') this.conn.send({ type: 'live', on: !(s.control && s.control.live) });
     else if (name === 'follow') {
       const mode = s.preview && s.preview.follow_mode === 'pose' ? 'position' : 'pose';
       this.conn.send({ type: 'follow_mode', mode });

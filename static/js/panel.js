@@ -7,7 +7,8 @@ export const PANEL_BUTTONS = [
   ['execute', 'Execute'], ['back', 'Back'], ['move', 'Move'],
   ['simulate_all', 'Simulate all'], ['record_waypoint', 'Record'], ['save', 'Save demo'],
   ['next_object', 'Next object'], ['follow', 'Follow mode'], ['gripper', 'Gripper'],
-  ['recentre', 'Recentre'], ['clear_waypoints', 'Clear'], ['stop', 'STOP'],
+  ['recentre', 'Recentre'], ['clear_waypoints', 'Clear'], ['live', 'Live arm'],
+  ['stop', 'STOP'],
 ];
 const COLS = 3;
 const W = 512;

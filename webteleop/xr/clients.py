@@ -66,6 +66,8 @@ def act(c: Client, msg: protocol.ClientMessage) -> None:
     h = c.handle
     if msg.type == "gripper":
         h.set_gripper(msg.get("closed"))
+    elif msg.type == "live":
+        h.set_live(msg.get("on"))
     elif msg.type == "follow_mode":
         h.set_follow_mode(msg.get("mode"))
     elif msg.type == "select":

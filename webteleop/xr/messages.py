@@ -24,6 +24,7 @@ SESSION_KIND_TO_MESSAGE: dict[str, str] = {
     "target": "preview", "preview": "preview", "gripper": "preview", "mode": "preview",
     "waypoints": "waypoints", "detections": "grasps", "selection": "grasps",
     "status": "status", "busy": "state", "control": "state", "demos": "state", "arm": "arm",
+    "live": "state",
 }
 
 
@@ -85,7 +86,7 @@ def state(session: TeleopSession, client_id: str) -> dict[str, Any]:
             "needs_token": ctl.token is not None and not ctl.is_authenticated(client_id),
             "authenticated": ctl.is_authenticated(client_id),
             "follow_mode": session.follow_mode, "waypoints": len(session.waypoints),
-            "demos": len(session.demo_entries())}
+            "demos": len(session.demo_entries()), "live": session.live}
 
 
 def cloud_frame(points: NDArray[np.float32], colours: NDArray[np.uint8]) -> bytes:

@@ -115,13 +115,15 @@ CLIENT_SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
     "pose": {"seq": (_sequence, True), "position": (_vector(3), True),
              "wxyz": (_quaternion, True)},
     "gripper": {"closed": (_boolean, True)},
+    "live": {"on": (_boolean, True)},
     "follow_mode": {"mode": (_choice(FOLLOW_MODES), True)},
     "action": {"name": (_choice(ACTIONS), True)},
     "select": {"index": (_index_or_null, True)},
     "save": {"label": (_text(80), True)},
     "ping": {"t": (_number, True)},
 }
-GATED: frozenset[str] = frozenset({"pose", "gripper", "follow_mode", "action", "select", "save"})
+GATED: frozenset[str] = frozenset({"pose", "gripper", "live", "follow_mode", "action", "select",
+                                   "save"})
 """Message types that need control (``action`` ``stop`` is the exception: anyone may stop)."""
 
 
