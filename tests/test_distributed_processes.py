@@ -273,3 +273,57 @@ def test_remote_arm_streams_live_targets_and_stop_ends_the_stream(procs):
             arm.servo_joints(q0)
     finally:
         arm.disconnect()
+
+
+@pytest.mark.slow
+def test_a_new_cell_end_to_end_calibrate_teach_and_execute(procs, tmp_path):
+    """A new cell on the twin, every part its own process: teleograsp-calibrate writes the cell
+    file; the robot server and the grasp service load it; the operator's session (over both)
+    records a demonstration, the service uses it, and Execute holds the object after the lift."""
+    import subprocess
+    import sys
+
+    from grasping.planning.pick import PickOutcome
+    from robots.cell_calibration import CellCalibration
+    from webteleop.remote import build_remote_rig
+    from webteleop.session import SessionConfig
+    from webteleop.wiring import session_for
+
+    cell = tmp_path / "cell.json"
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    r = subprocess.run([sys.executable, "-m", "robots.calibrate", "--out", str(cell), "--poses",
+                        "6"], env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr
+    cal = CellCalibration.load(cell)
+    ep, gep = endpoint(free_port()), endpoint(free_port())
+    procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0",
+                "--scene-objects", "1", "--seed", "5", "--calibration", str(cell))
+    procs.start("grasping.service", "--listen", gep, "--handler", "engine", "--calibration",
+                str(cell))
+    rig = build_remote_rig(ep, gep, timeout=20.0)
+    try:
+        assert rig.grasp_service is not None
+        rig.grasp_service.connect(timeout=30.0)
+        s = session_for(rig, config=SessionConfig(simulate_rate_hz=0.0, second_looks=0,
+                                                  workspace=cal.workspace()))
+        assert s.initialize(wait=True) and s.search(wait=True), s.status
+        assert s.selected is not None, s.status
+        g0 = s.grasps_for(s.selected)[0]
+        for dz, closed in ((0.12, False), (0.0, False), (0.0, True)):  # the operator's grasp
+            T = g0.T_world_tcp.copy()
+            T[2, 3] += dz
+            assert s.set_target(T).accepted
+            s.set_gripper(closed)
+            assert s.record_waypoint() is not None, s.status
+        name = s.save_demonstration("box")
+        assert name is not None and rig.grasp_service.demo_ids() == [name], s.status
+        s.clear_waypoints()
+        assert s.initialize(wait=True) and s.search(wait=True), s.status
+        g1 = s.grasps_for(s.selected)[0]
+        assert g1.info.get("demo_id") == name and g1.waypoints is not None
+        assert s.execute(wait=True), s.status
+        pick, what = s.last_pick
+        assert "grasp" in what and pick is not None, s.last_execute
+        assert pick.outcome == PickOutcome.HELD, s.last_execute
+    finally:
+        rig.close()
