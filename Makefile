@@ -50,7 +50,8 @@ run: setup
 	$(BIN)/webteleop
 
 lint: setup
-	$(BIN)/ruff check grasping robots scenes webteleop tests scripts examples
+	$(BIN)/ruff check teleograsp grasping robots scenes webteleop tests scripts examples
+	$(BIN)/lint-imports
 
 typecheck: setup
 	$(BIN)/pyright

@@ -4,9 +4,9 @@ the 6-DoF adjustment, planning and the benchmark.
 Importing this package is cheap: heavy parts (torch, MuJoCo) load from their own modules.
 """
 
-from grasping.errors import TeleograspError as TeleograspError
-from grasping.frame import CameraIntrinsics as CameraIntrinsics
-from grasping.frame import RGBDFrame as RGBDFrame
-from grasping.grasp import Grasp as Grasp
+from teleograsp.core.errors import TeleograspError as TeleograspError
+from teleograsp.core.frame import CameraIntrinsics as CameraIntrinsics
+from teleograsp.core.frame import RGBDFrame as RGBDFrame
+from teleograsp.core.grasp import Grasp as Grasp
 
 __all__ = ["CameraIntrinsics", "Grasp", "RGBDFrame", "TeleograspError"]

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,7 @@ def look_targets(result: SearchResult, frame: RGBDFrame, table_z: float = 0.0
             continue
         v, u = np.nonzero(m)
         K = frame.intrinsics
-        ray = np.array([(u.mean() - K.cx) / K.fx, (v.mean() - K.cy) / K.fy, 1.0])
+        ray = K.rays(u.mean(), v.mean())
         R, o = frame.T_world_camera[:3, :3], frame.T_world_camera[:3, 3]
         r = R @ ray
         if abs(r[2]) < 1e-6:

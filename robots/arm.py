@@ -41,8 +41,8 @@ class Arm(abc.ABC):
     """A 6-DoF arm with a parallel gripper.
 
     Every motion command validates its target first (finite, within joint limits, reachable,
-    inside the safety workspace) and raises a :class:`~grasping.errors.TeleograspError` subclass
-    *before* any motion starts. ``stop()`` always works, from any thread.
+    inside the safety workspace) and raises a :class:`~teleograsp.core.errors.TeleograspError`
+    subclass *before* any motion starts. ``stop()`` always works, from any thread.
     """
 
     @abc.abstractmethod

@@ -19,8 +19,14 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.transforms import check_transform, inv_T, make_T, orthonormalize, rotation_angle
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.transforms import (
+    check_transform,
+    inv_T,
+    make_T,
+    orthonormalize,
+    rotation_angle,
+)
 
 METHODS = {
     "tsai": cv2.CALIB_HAND_EYE_TSAI,

@@ -2,15 +2,15 @@
 
 Implemented by :class:`robots.realsense.RealSenseCamera` (the wrist D435i) and by the remote
 camera of the robot server (:class:`robots.server.client.RemoteCamera`); the MuJoCo wrist camera
-may subclass it too. ``capture()`` returns an aligned :class:`~grasping.frame.RGBDFrame` whose
-``T_world_camera`` is the camera's pose at capture.
+may subclass it too. ``capture()`` returns an aligned :class:`~teleograsp.core.frame.RGBDFrame`
+whose ``T_world_camera`` is the camera's pose at capture.
 """
 
 from __future__ import annotations
 
 import abc
 
-from grasping.frame import RGBDFrame
+from teleograsp.core.frame import RGBDFrame
 
 
 class Camera(abc.ABC):

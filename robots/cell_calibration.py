@@ -33,11 +33,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.frame import CameraIntrinsics, D435I_640x480
-from grasping.transforms import check_transform
-from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.xarm6 import constants as C
+from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import CameraIntrinsics, D435I_640x480
+from teleograsp.core.transforms import check_transform
 
 CALIBRATION_FORMAT = "teleograsp-calibration"
 CALIBRATION_VERSION = 1
@@ -107,7 +107,7 @@ class CellCalibration:
 
     def save(self, path: str | Path) -> Path:
         """Write atomically (temp file, fsync, rename) and return the path."""
-        from grasping.demos.storage import write_atomic
+        from teleograsp.core.files import write_atomic
 
         out = Path(path).expanduser()
         out.parent.mkdir(parents=True, exist_ok=True)

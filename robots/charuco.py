@@ -20,9 +20,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.frame import CameraIntrinsics
-from grasping.transforms import make_T
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import CameraIntrinsics
+from teleograsp.core.transforms import make_T
 
 MIN_CORNERS = 6  # inner corners needed for a pose (solvePnP needs >= 4 non-collinear)
 

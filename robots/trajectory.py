@@ -22,7 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 Array = NDArray[np.float64]
 RAMP_TIME = 0.25  # s, longest smooth ramp up/down of a piece

@@ -21,13 +21,12 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.transforms import R_to_quat_wxyz, check_transform
 from robots.charuco import BoardSpec
 from robots.xarm6 import constants as C
 from robots.xarm6.model import WRIST_CAMERA, load_scene_spec
 from scenes.stage import USER_CAMERA, look_at_quat
+from teleograsp.core.transforms import R_MJCAM_CV, R_to_quat_wxyz, check_transform
 
-R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])  # MuJoCo camera frame <-> OpenCV optical frame
 BOARD_LIFT = 0.0005  # m above the table top (visual only)
 USER_CAMERA_POS = (0.78, 0.42, 0.50)  # beside the arm, looking down at the board
 

@@ -5,7 +5,7 @@
 - :class:`UserCamera`: the fixed ZED-like camera viewing the workspace (``user_camera``,
   640 x 360 by default) for the operator's point cloud.
 
-Each ``.capture()`` returns a :class:`grasping.frame.RGBDFrame` (RGB, float32 depth in metres
+Each ``.capture()`` returns a :class:`teleograsp.core.frame.RGBDFrame` (RGB, float32 depth in metres
 with the noise model of :mod:`scenes.depth_noise`, intrinsics, ``T_world_camera``); ``noise=False``
 gives exact depth. ``.segmentation()`` renders ground-truth per-pixel object ids: it is for
 scoring only and kept out of the frame on purpose. One ``mujoco.Renderer`` is kept per camera.
@@ -20,12 +20,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
-from grasping.transforms import make_T
 from scenes.depth_noise import D435I_NOISE, ZED2_NOISE, DepthNoiseConfig, apply_depth_noise
-
-R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
+from teleograsp.core.transforms import R_MJCAM_CV, make_T
 
 
 class SimCamera:

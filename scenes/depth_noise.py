@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.frame import CameraIntrinsics
+from teleograsp.core.frame import CameraIntrinsics
 
 
 @dataclass(frozen=True)

@@ -10,24 +10,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.transforms import quat_wxyz_to_R
 from scenes.library import ObjectLibrary, ObjectSpec
 from scenes.objects.parts import quat_axis_angle, quat_mul
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.transforms import quat_wxyz_to_R
 
 if TYPE_CHECKING:
-    from scenes.tabletop import TabletopConfig
+    from scenes.config import TabletopConfig
 
 
-ARM_PATH_XY: tuple[float, float, float, float] = (0.19, 0.42, -0.13, 0.13)
-"""(x_min, x_max, y_min, y_max), world metres: the table area the xArm6 (gripper and wrist camera
-included) passes over on its joint-space path from the home pose to the detection pose."""
-ARM_PATH_CLEARANCE = 0.192
-"""How tall (m above the table) an object whose footprint reaches into :data:`ARM_PATH_XY` may
-be: the arm's lowest collision geometry on that path is 0.197 m up (at home, the fingertips;
-measured on the geoms' bounding boxes, which already err high), less 5 mm. The 19 cm mustard
-bottle of the hard set still stands anywhere; the 20-25 cm boxes, cans and bottles keep away.
-``tests/test_scenes_tabletop.py`` re-measures both from the model, so they cannot go stale."""
 
 
 @dataclass

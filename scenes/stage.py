@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from scenes.tabletop import TabletopConfig
+    from scenes.config import TabletopConfig
 
 USER_CAMERA = "user_camera"
 TABLE_GEOM = "table"
@@ -97,7 +97,7 @@ def _add_lights_and_user_camera(spec: mujoco.MjSpec, cfg: TabletopConfig) -> Non
 def look_at_quat(eye: NDArray[np.float64], target: NDArray[np.float64]) -> NDArray[np.float64]:
     """``wxyz`` orientation of a MuJoCo camera (looks along -z, y up) at ``eye`` facing
     ``target`` with the image upright (world z up)."""
-    from grasping.transforms import R_to_quat_wxyz
+    from teleograsp.core.transforms import R_to_quat_wxyz
 
     f = target - eye
     f = f / np.linalg.norm(f)

@@ -23,11 +23,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 import tyro
 
-from grasping.transforms import make_T, quat_wxyz_to_R, rotation_angle
-from robots.calibrate import CalibrateConfig, mount_error_T, run
 from robots.xarm6 import constants as C
 from scenes.calibration_board import R_MJCAM_CV, USER_CAMERA_POS
 from scenes.stage import look_at_quat
+from teleograsp.cli.calibrate import CalibrateConfig, mount_error_T, run
+from teleograsp.core.transforms import make_T, quat_wxyz_to_R, rotation_angle
 
 
 @dataclass(frozen=True)

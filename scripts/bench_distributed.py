@@ -95,8 +95,9 @@ def bench_publish(procs: Procs, frame_path: Path, seconds: float) -> None:
     print("\n== robot server publishing to two subscribers (640x480 frames)")
     for compress in ("none", "zlib"):
         ep = endpoint(free_port())
-        proc = procs.start("robots.server", "--twin", "--frames", str(frame_path), "--listen", ep,
-                           "--frame-hz", "1000", "--state-hz", "20", "--compress", compress)
+        proc = procs.start("teleograsp.cli.robot_server", "--twin", "--frames", str(frame_path),
+                           "--listen", ep, "--frame-hz", "1000", "--state-hz", "20",
+                           "--compress", compress)
         cams = [RemoteCamera(ep), RemoteCamera(ep)]
         counts = [0, 0]
         lock = threading.Lock()

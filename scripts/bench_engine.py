@@ -26,12 +26,12 @@ import torch
 import tyro
 
 from grasping.demos import DemoLibrary, Demonstration, GraspEngine
-from grasping.errors import TeleograspError
-from grasping.frame import RGBDFrame
 from grasping.perception.detect import detect
 from grasping.perception.synthetic import make_scene
 from grasping.planning.planner import GraspPlanner
-from grasping.transforms import make_T, rot_y, rot_z, topdown_R
+from teleograsp.core.errors import TeleograspError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.transforms import make_T, rot_y, rot_z, topdown_R
 
 
 @dataclass(frozen=True)

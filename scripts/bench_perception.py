@@ -42,14 +42,14 @@ import tyro  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from grasping.errors import InvalidInputError  # noqa: E402
-from grasping.frame import RGBDFrame  # noqa: E402
 from grasping.perception import (  # noqa: E402
     DetectionConfig,
     GeometricSegmenterConfig,
     detect,
 )
 from robots.xarm6 import constants as C  # noqa: E402
+from teleograsp.core.errors import InvalidInputError  # noqa: E402
+from teleograsp.core.frame import RGBDFrame  # noqa: E402
 
 STAGES = ("segmentation", "keypoints", "pose", "total")
 
@@ -111,8 +111,8 @@ CATEGORIES = ("hardware", "ragdoll", "toy", "food", "household")
 
 def grasp_trials(args: BenchArgs) -> int:
     """Attempt-centric success of the initial grasps per category, one object at a time."""
-    from grasping.errors import TeleograspError
     from grasping.perception.scene_capture import capture_at_detection_pose, execute_topdown
+    from teleograsp.core.errors import TeleograspError
 
     n = 2 if args.size == "smoke" else 10
     print(f"\ninitial grasps on the twin, one object at a time, {n} trials per category")
@@ -151,10 +151,10 @@ def grasp_trials(args: BenchArgs) -> int:
 def clutter_trials(args: BenchArgs, n_scenes: int) -> None:
     """Clear cluttered scenes: detect, grasp the best object, lift, drop it off to the side,
     back to the detection pose, detect again; at most 2 attempts per object."""
-    from grasping.errors import TeleograspError
     from grasping.perception.scene_capture import capture_at_detection_pose, execute_topdown
-    from grasping.transforms import make_T, topdown_R
     from robots.xarm6.twin import detection_pose_joints
+    from teleograsp.core.errors import TeleograspError
+    from teleograsp.core.transforms import make_T, topdown_R
 
     attempts = successes = objects = cleared = 0
     for k in range(n_scenes):

@@ -113,7 +113,7 @@ def main(cfg: BenchConfig) -> None:
     ep = endpoint(port)
     procs = Procs()
     try:
-        procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0",
+        procs.start("teleograsp.cli.robot_server", "--twin", "--listen", ep, "--frame-hz", "0",
                     "--state-hz", "0", "--no-realtime", ready="ready", timeout=120)
         arm = RemoteArm(ep, timeout=5.0)
         arm.connect()

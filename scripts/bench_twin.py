@@ -21,13 +21,13 @@ from typing import Literal
 import numpy as np
 import tyro
 
-from grasping.grasp import Grasp
 from grasping.planning.pick import execute_pick
 from grasping.planning.planner import GraspPlanner
-from grasping.transforms import make_T, topdown_R
 from robots.xarm6 import constants as C
 from robots.xarm6.kinematics import XArm6Kinematics
 from robots.xarm6.twin import MujocoArm, detection_pose_joints
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import make_T, topdown_R
 
 
 @dataclass

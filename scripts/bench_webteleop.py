@@ -34,7 +34,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from grasping.transforms import R_to_quat_wxyz, make_T, rot_x, rot_z  # noqa: E402
+from teleograsp.core.transforms import R_to_quat_wxyz, make_T, rot_x, rot_z  # noqa: E402
 from webteleop.app import AppConfig, TeleopApp  # noqa: E402
 from webteleop.drawing import cloud_from_frame  # noqa: E402
 from webteleop.wiring import build_twin_rig, session_for  # noqa: E402

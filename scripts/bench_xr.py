@@ -32,8 +32,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from grasping.transforms import R_to_quat_wxyz  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
+from teleograsp.core.transforms import R_to_quat_wxyz  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
 from tests.xr_browser_helpers import CHROMIUM_ARGS, chromium_path, ensure_node_modules  # noqa: E402
 from webteleop.session import SessionConfig, TeleopSession  # noqa: E402

@@ -5,7 +5,7 @@
 
 Everything between ``<!-- bench:begin -->`` and ``<!-- bench:end -->`` is replaced by the
 headline tables (Table I, Table II with counts and 95% Wilson intervals, Table III), the
-commands and seeds of the run, computed by :func:`grasping.bench.report.readme_block`; the rest
+commands and seeds of the run, computed by :func:`teleograsp.bench.report.readme_block`; the rest
 of the file is left as it is. The file is replaced atomically.
 """
 
@@ -19,8 +19,8 @@ from pathlib import Path
 
 import tyro
 
-from grasping.bench.report import readme_block
-from grasping.errors import TeleograspError
+from teleograsp.bench.report import readme_block
+from teleograsp.core.errors import TeleograspError
 
 BEGIN = "<!-- bench:begin -->"
 END = "<!-- bench:end -->"

@@ -6,9 +6,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from grasping.demos import Demonstration
-from grasping.demos.trajectory import interp_pose
-from grasping.grasp import Grasp
-from grasping.transforms import inv_T, make_T, rot_y, rot_z, topdown_R, transform_points
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import (
+    interp_pose,
+    inv_T,
+    make_T,
+    rot_y,
+    rot_z,
+    topdown_R,
+    transform_points,
+)
 
 # Camera straight down 0.45 m above the table at (0.35, 0): OpenCV optical frame, z down.
 T_WORLD_CAMERA = make_T(np.diag([1.0, -1.0, -1.0]), [0.35, 0.0, 0.45])

@@ -22,11 +22,11 @@ from websockets.exceptions import InvalidStatus  # noqa: E402
 from websockets.sync.client import connect  # noqa: E402
 from websockets.typing import Origin  # noqa: E402
 
-from grasping.errors import InvalidInputError  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
+from teleograsp.core.errors import InvalidInputError  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
 from webteleop.access import OriginPolicy, WarningLimiter, normalize_origin  # noqa: E402
-from webteleop.control import ClientHandle  # noqa: E402
+from webteleop.client import ClientHandle  # noqa: E402
 from webteleop.session import TeleopSession  # noqa: E402
 from webteleop.xr import start_bridge  # noqa: E402
 

@@ -8,20 +8,20 @@ import os
 import numpy as np
 import pytest
 
-from grasping.bench.execute import execute_and_score
-from grasping.bench.oracle import best_topdown, centre_grasp, rim_grasp
-from grasping.bench.scoring import on_table, surface_world
-from grasping.bench.world import library_for
-from grasping.grasp import Grasp
-from grasping.transforms import make_T, topdown_R
+from teleograsp.bench.execute import execute_and_score
+from teleograsp.bench.oracle import best_topdown, centre_grasp, rim_grasp
+from teleograsp.bench.scoring import on_table, surface_world
+from teleograsp.bench.world import library_for
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import make_T, topdown_R
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 @pytest.fixture(scope="module")
 def cube_world():
-    from grasping.bench.world import HARD_AREA, World
     from scenes.tabletop import TabletopConfig
+    from teleograsp.bench.world import HARD_AREA, World
 
     cfg = TabletopConfig(objects=("steel_cube_15mm",), seed=4, x_range=HARD_AREA[0],
                          y_range=HARD_AREA[1])
@@ -64,8 +64,8 @@ def test_oracle_grasp_lifts_the_cube_by_contact(cube_world) -> None:
 
 
 def test_grasp_beside_the_object_misses_and_far_grasp_is_unreachable() -> None:
-    from grasping.bench.world import HARD_AREA, World
     from scenes.tabletop import TabletopConfig
+    from teleograsp.bench.world import HARD_AREA, World
 
     cfg = TabletopConfig(objects=("jenga_block",), seed=5, x_range=HARD_AREA[0],
                          y_range=HARD_AREA[1])

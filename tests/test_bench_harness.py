@@ -9,15 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grasping.bench.config import BenchConfig
-from grasping.bench.metrics import OVERALL, dominant_failure, summarize, timing_summary
-from grasping.bench.plots import plot_categories, plot_demos
-from grasping.bench.pool import TrialTask, run_tasks
-from grasping.bench.records import AttemptRecord, TrialRecord, failure_group
-from grasping.bench.seeding import trial_seed
-from grasping.bench.store import ResultsStore
-from grasping.bench.tables import table_demos, table_failures, table_normal, table_timing
-from grasping.errors import InvalidInputError
+from teleograsp.bench.config import BenchConfig
+from teleograsp.bench.metrics import OVERALL, dominant_failure, summarize, timing_summary
+from teleograsp.bench.plots import plot_categories, plot_demos
+from teleograsp.bench.pool import TrialTask, run_tasks
+from teleograsp.bench.records import AttemptRecord, TrialRecord, failure_group
+from teleograsp.bench.seeding import trial_seed
+from teleograsp.bench.store import ResultsStore
+from teleograsp.bench.tables import table_demos, table_failures, table_normal, table_timing
+from teleograsp.core.errors import InvalidInputError
 
 
 def _attempt(name: str, cat: str, ok: bool, attempt: int = 1, failure: str | None = None,
@@ -155,7 +155,7 @@ def test_pool_results_do_not_depend_on_workers(tmp_path: Path) -> None:
 def test_cli_refuses_demos_without_hard_objects(tmp_path: Path, capsys) -> None:
     import trimesh
 
-    from grasping.bench.cli import main
+    from teleograsp.bench.cli import main
 
     (tmp_path / "objs" / "toy").mkdir(parents=True)
     trimesh.creation.box((0.03, 0.05, 0.04)).export(tmp_path / "objs" / "toy" / "block.obj")

@@ -15,8 +15,8 @@ from types import ModuleType
 
 import pytest
 
-from grasping.bench.cli import main as bench_main
-from grasping.bench.metrics import (
+from teleograsp.bench.cli import main as bench_main
+from teleograsp.bench.metrics import (
     NO_OBJECT,
     OVERALL,
     DemosMethod,
@@ -26,18 +26,18 @@ from grasping.bench.metrics import (
     summarize,
     wilson_interval,
 )
-from grasping.bench.plots import plot_categories, plot_demos
-from grasping.bench.records import AttemptRecord, TrialRecord
-from grasping.bench.report import (
+from teleograsp.bench.plots import plot_categories, plot_demos
+from teleograsp.bench.records import AttemptRecord, TrialRecord
+from teleograsp.bench.report import (
     TUNING_SEEDS,
     headline_tables,
     readme_block,
     seed_sentence,
     write_reports_from,
 )
-from grasping.bench.seeding import trial_seed
-from grasping.bench.store import ResultsStore
-from grasping.bench.tables import (
+from teleograsp.bench.seeding import trial_seed
+from teleograsp.bench.store import ResultsStore
+from teleograsp.bench.tables import (
     PAPER_RULES_HEADING,
     PAPER_TABLE1,
     PAPER_TABLE2,
@@ -45,7 +45,7 @@ from grasping.bench.tables import (
     table_failure_codes,
     table_normal,
 )
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 REPO = Path(__file__).resolve().parent.parent
 

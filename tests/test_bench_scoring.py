@@ -8,25 +8,25 @@ import os
 
 import numpy as np
 
-from grasping.bench.execute import execute_and_score
-from grasping.bench.oracle import PAD_CENTRE_ABOVE_TCP, centre_grasp
-from grasping.bench.scoring import (
+from teleograsp.bench.execute import execute_and_score
+from teleograsp.bench.oracle import PAD_CENTRE_ABOVE_TCP, centre_grasp
+from teleograsp.bench.scoring import (
     LIFT_SUCCESS,
     gripper_geoms,
     lowest_points,
     surface_world,
     touching,
 )
-from grasping.bench.world import library_for
-from grasping.grasp import Grasp
-from grasping.transforms import make_T, topdown_R
+from teleograsp.bench.world import library_for
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import make_T, topdown_R
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def _world(objects: tuple[str, ...], seed: int):
-    from grasping.bench.world import HARD_AREA, SCENE_AREA, World
     from scenes.tabletop import TabletopConfig
+    from teleograsp.bench.world import HARD_AREA, SCENE_AREA, World
 
     area = HARD_AREA if len(objects) == 1 else SCENE_AREA
     cfg = TabletopConfig(objects=objects, seed=seed, x_range=area[0], y_range=area[1])

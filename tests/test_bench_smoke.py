@@ -9,15 +9,15 @@ from pathlib import Path
 
 import pytest
 
-from grasping.bench.cli import main
-from grasping.bench.config import BenchConfig
-from grasping.bench.experiments import (
+from teleograsp.bench.cli import main
+from teleograsp.bench.config import BenchConfig
+from teleograsp.bench.experiments import (
     ablation_tasks,
     demonstration_tasks,
     demos_tasks,
     normal_tasks,
 )
-from grasping.bench.store import ResultsStore
+from teleograsp.bench.store import ResultsStore
 
 pytestmark = pytest.mark.slow
 

@@ -11,8 +11,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import pytest  # noqa: E402
 import trimesh  # noqa: E402
 
-from grasping.bench.cli import main  # noqa: E402
-from grasping.bench.store import ResultsStore  # noqa: E402
+from teleograsp.bench.cli import main  # noqa: E402
+from teleograsp.bench.store import ResultsStore  # noqa: E402
 
 pytestmark = pytest.mark.slow
 

@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grasping.errors import InvalidInputError, WorkspaceViolationError
-from grasping.frame import D435I_640x480, RGBDFrame
-from grasping.transforms import inv_T, make_T, quat_wxyz_to_R, rotation_angle
-from robots.calibrate import mount_error_T
 from robots.cell_calibration import CellCalibration, UserCameraCalibration, load_calibration
 from robots.charuco import BoardSpec, detect_board
 from robots.xarm6 import constants as C
+from teleograsp.cli.calibrate import mount_error_T
+from teleograsp.core.errors import InvalidInputError, WorkspaceViolationError
+from teleograsp.core.frame import D435I_640x480, RGBDFrame
+from teleograsp.core.transforms import inv_T, make_T, quat_wxyz_to_R, rotation_angle
 
 REPO = Path(__file__).resolve().parents[1]
 MOUNT_ERROR = (0.004, -0.003, 0.002, 1.0, -0.8, 1.5)  # m, m, m, deg, deg, deg
@@ -27,8 +27,8 @@ TABLE_Z = -0.012
 
 def _run_cli(args: list[str]) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(REPO), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    return subprocess.run([sys.executable, "-m", "robots.calibrate", *args], check=False, env=env,
-                          capture_output=True, text=True, timeout=300, cwd=REPO)
+    return subprocess.run([sys.executable, "-m", "teleograsp.cli.calibrate", *args], check=False,
+                          env=env, capture_output=True, text=True, timeout=300, cwd=REPO)
 
 
 @pytest.mark.slow
@@ -76,7 +76,7 @@ def test_cli_writes_the_board_to_print(tmp_path):
     import cv2
 
     out = tmp_path / "board.png"
-    from robots.calibrate import main
+    from teleograsp.cli.calibrate import main
 
     assert main(["--write-board", str(out), "--board.square", "0.03", "--board.marker",
                  "0.022"]) == 0
@@ -178,7 +178,7 @@ def test_board_detection_needs_the_board():
 
 
 def test_robot_server_refuses_a_bad_calibration_file(tmp_path, capsys):
-    from robots.server.cli import main
+    from teleograsp.cli.robot_server import main
 
     bad = tmp_path / "cell.json"
     bad.write_text(json.dumps({"format": "teleograsp-calibration", "version": 1}))

@@ -7,10 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grasping.errors import InvalidInputError, TeleograspError, WorkspaceViolationError
-from grasping.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
-from grasping.grasp import Grasp
-from grasping.transforms import (
+from robots.xarm6.safety import Workspace
+from teleograsp.core.errors import InvalidInputError, TeleograspError, WorkspaceViolationError
+from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import (
     R_to_quat_wxyz,
     check_transform,
     inv_T,
@@ -21,7 +22,6 @@ from grasping.transforms import (
     topdown_R,
     transform_points,
 )
-from robots.safety import Workspace
 
 quats = st.tuples(*[st.floats(-1, 1, allow_nan=False) for _ in range(4)]).filter(
     lambda q: np.linalg.norm(q) > 0.1)
@@ -85,6 +85,32 @@ def test_rgbd_frame_deprojection_matches_pinhole():
     f = _frame(d)
     p = f.deproject(np.array([320.0 + 61.5]), np.array([240.0]), np.array([0.45]))
     assert np.allclose(p, [[0.045, 0.0, 0.45]])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-0.4, 0.4), st.floats(-0.3, 0.3), st.floats(0.05, 3.0))
+def test_intrinsics_project_deproject_and_rays_agree(x, y, z):
+    k = CameraIntrinsics(640, 480, 615.3, 612.1, 321.7, 238.4)
+    uv = k.project(np.array([x, y, z]))
+    np.testing.assert_allclose(k.deproject(uv[0], uv[1], z), [x, y, z], atol=1e-9)
+    np.testing.assert_allclose(z * k.rays(uv[0], uv[1]), [x, y, z], atol=1e-9)
+    pts = np.array([[x, y, z], [y, x, 2 * z]])
+    assert k.project(pts).shape == (2, 2) and k.rays(uv[None, 0], uv[None, 1]).shape == (1, 3)
+    assert np.all(np.isfinite(k.project(np.array([[0.1, 0.1, 0.0]]), z_min=1e-6)))
+
+
+def test_intrinsics_scaled_keeps_pixel_centres():
+    k = CameraIntrinsics(640, 480, 615.0, 615.0, 320.0, 240.0)
+    half = k.scaled(0.5)
+    assert (half.width, half.height, half.fx, half.fy) == (320, 240, 307.5, 307.5)
+    # the 2x2 block of pixels 0 and 1 becomes pixel 0: centre 0.5 -> 0, so cx 320 -> 159.75
+    assert (half.cx, half.cy) == (159.75, 119.75)
+    p = np.array([0.03, -0.02, 0.7])
+    np.testing.assert_allclose(half.project(p) + 0.5, 0.5 * (k.project(p) + 0.5))
+    assert k.scaled(1.0) == k
+    assert k.scaled(1.5, 960).width == 960 and k.scaled(1.5, 960).height == 720
+    with pytest.raises(InvalidInputError, match="scale factor"):
+        k.scaled(0.0)
 
 
 def test_rgbd_frame_rejects_bad_input():

@@ -14,8 +14,8 @@ from grasping.demos.analysis import (
 )
 from grasping.demos.geometry import PlanarMotion, object_shape
 from grasping.demos.registration import estimate_planar_motion
-from grasping.errors import InvalidInputError
-from grasping.transforms import make_T, rot_z, rotation_angle, topdown_R
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.transforms import make_T, rot_z, rotation_angle, topdown_R
 from tests.demos_fixtures import demo_for, disc_cloud, initial_for, l_shape_cloud, rim_grasp
 
 T_START = make_T(topdown_R(0.0), [0.30, 0.0, 0.35])
@@ -171,21 +171,20 @@ def _mask_of(points_world, frame_shape=(480, 640)):
     """The object's mask in the fixture camera: its points projected, gaps closed."""
     import cv2
 
-    from grasping.frame import D435I_640x480
-    from grasping.transforms import inv_T, transform_points
+    from teleograsp.core.frame import D435I_640x480
+    from teleograsp.core.transforms import inv_T, transform_points
     from tests.demos_fixtures import T_WORLD_CAMERA
 
     k = D435I_640x480
     p = transform_points(inv_T(T_WORLD_CAMERA), points_world)
-    u = np.round(k.fx * p[:, 0] / p[:, 2] + k.cx).astype(int)
-    v = np.round(k.fy * p[:, 1] / p[:, 2] + k.cy).astype(int)
+    u, v = np.round(k.project(p)).astype(int).T
     m = np.zeros(frame_shape, np.uint8)
     m[v, u] = 1
     return cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)).astype(bool)
 
 
 def test_pseudo_choice_prefers_a_pose_on_the_object_mask(l_demo):
-    from grasping.frame import D435I_640x480, RGBDFrame
+    from teleograsp.core.frame import D435I_640x480, RGBDFrame
     from tests.demos_fixtures import T_WORLD_CAMERA
 
     # the L turned by 90 degrees: only the pseudo grasp turned with it (k = 1) lands on it

@@ -15,10 +15,10 @@ from grasping.demos import DemoLibrary, Demonstration, GraspEngine
 from grasping.demos.engine import EngineConfig
 from grasping.encoder.api import PointCloudEncoder
 from grasping.encoder.model import ContrastiveModel, ModelConfig
-from grasping.frame import RGBDFrame
-from grasping.grasp import PROVENANCES
 from grasping.perception.synthetic import make_scene
-from grasping.transforms import make_T, rot_z
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import PROVENANCES
+from teleograsp.core.transforms import make_T, rot_z
 from tests.demos_fixtures import rim_grasp
 
 

@@ -16,8 +16,8 @@ from scipy.spatial.transform import Rotation
 from grasping.demos import DemoLibrary
 from grasping.demos.cli import main as demos_main
 from grasping.demos.export import ACTION_NAMES, STATE_NAMES, export_lerobot
-from grasping.errors import InvalidInputError
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
 from tests.demos_fixtures import demo_for, disc_cloud, rim_grasp
 
 pq = pytest.importorskip("pyarrow.parquet")

@@ -20,8 +20,8 @@ import pytest
 
 from grasping.demos import DemoLibrary, storage
 from grasping.demos.cli import main as demos_main
-from grasping.errors import DemoFormatError, InvalidInputError, StorageError
-from grasping.text import printable
+from teleograsp.core.errors import DemoFormatError, InvalidInputError, StorageError
+from teleograsp.core.text import printable
 from tests.test_demos_library import _demo
 
 REPO = Path(__file__).resolve().parent.parent

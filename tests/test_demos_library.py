@@ -20,9 +20,9 @@ from scipy.spatial.transform import Rotation
 
 from grasping.demos import DemoLibrary, Demonstration
 from grasping.demos.geometry import fine_tune_grasp
-from grasping.errors import DemoFormatError, InvalidInputError
-from grasping.frame import D435I_640x480, RGBDFrame
-from grasping.transforms import inv_T, make_T, topdown_R, transform_points
+from teleograsp.core.errors import DemoFormatError, InvalidInputError
+from teleograsp.core.frame import D435I_640x480, RGBDFrame
+from teleograsp.core.transforms import inv_T, make_T, topdown_R, transform_points
 from tests.demos_fixtures import T_WORLD_CAMERA, demo_for, disc_cloud, initial_for, rim_grasp
 
 REPO = Path(__file__).resolve().parent.parent

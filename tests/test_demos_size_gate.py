@@ -14,8 +14,8 @@ from grasping.demos.analysis import (
     size_mismatch,
 )
 from grasping.demos.geometry import object_shape
-from grasping.errors import InvalidInputError
-from grasping.transforms import make_T, topdown_R
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.transforms import make_T, topdown_R
 from tests.demos_fixtures import demo_for, disc_cloud, initial_for, rim_grasp
 
 T_START = make_T(topdown_R(0.0), [0.30, 0.0, 0.35])

@@ -20,12 +20,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from grasping.bench.execute import execute_and_score  # noqa: E402
-from grasping.bench.world import World, library_for  # noqa: E402
 from grasping.demos import DemoLibrary, Demonstration, GraspEngine  # noqa: E402
-from grasping.errors import ModelWeightsError  # noqa: E402
-from grasping.transforms import make_T, rot_z, topdown_R  # noqa: E402
 from scenes.tabletop import TabletopConfig  # noqa: E402
+from teleograsp.bench.execute import execute_and_score  # noqa: E402
+from teleograsp.bench.world import World, library_for  # noqa: E402
+from teleograsp.core.errors import ModelWeightsError  # noqa: E402
+from teleograsp.core.transforms import make_T, rot_z, topdown_R  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -133,7 +133,7 @@ def test_the_rim_rule_lifts_a_plate_of_another_size_given_its_similarity(tmp_pat
     """The rules and the physics without the encoder: the similarity index is the rules' input,
     so it is given here (0.8: same kind, between t_r and t_l); the rest is the real pipeline."""
     from grasping.demos.analysis import ObjectView, adjust, similarity_index
-    from grasping.transforms import transform_points
+    from teleograsp.core.transforms import transform_points
 
     big = _world("plate_large", (0.42, 0.03), seed=1)
     frame, res, obj = _propose(big, GraspEngine(DemoLibrary()))

@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from grasping.cli import main as grasping_main
-from grasping.frame import RGBDFrame
 from grasping.perception.frame_io import save_frame_png
 from grasping.perception.synthetic import make_scene
+from teleograsp.cli.grasping import main as grasping_main
+from teleograsp.core.frame import RGBDFrame
 
 
 @pytest.fixture(scope="module")

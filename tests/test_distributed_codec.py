@@ -9,21 +9,21 @@ from hypothesis import strategies as st
 
 pytest.importorskip("zenoh", reason="needs the 'distributed' extra (eclipse-zenoh)")
 
-from grasping.errors import (
+from grasping.service import GraspService, GraspServiceConfig, RemoteGraspService
+from grasping.service.handlers import load_handler, normalize_result
+from robots.arm import ArmState, GripperState
+from robots.server import codec
+from robots.server.transport import check_endpoint
+from teleograsp.core.errors import (
     InvalidInputError,
     ServiceUnavailableError,
     TeleograspError,
     UnreachableError,
     WorkspaceViolationError,
 )
-from grasping.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
-from grasping.grasp import Grasp
-from grasping.service import GraspService, GraspServiceConfig, RemoteGraspService
-from grasping.service.handlers import load_handler, normalize_result
-from grasping.transforms import make_T, topdown_R
-from robots.arm import ArmState, GripperState
-from robots.server import codec
-from robots.server.transport import check_endpoint
+from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import make_T, topdown_R
 from tests.distributed_helpers import endpoint, free_port
 
 

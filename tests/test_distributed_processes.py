@@ -14,10 +14,10 @@ import pytest
 
 pytest.importorskip("zenoh", reason="needs the 'distributed' extra (eclipse-zenoh)")
 
-from grasping.errors import ServiceUnavailableError, WorkspaceViolationError
 from grasping.service import RemoteGraspService
-from robots.safety import DEFAULT_WORKSPACE
 from robots.server import RemoteArm, RemoteCamera
+from robots.xarm6.safety import DEFAULT_WORKSPACE
+from teleograsp.core.errors import ServiceUnavailableError, WorkspaceViolationError
 from tests.distributed_helpers import Procs, endpoint, free_port
 
 
@@ -40,8 +40,8 @@ def procs():
 @pytest.fixture(scope="module")
 def robot(procs, frame_path):
     ep = endpoint(free_port())
-    proc = procs.start("robots.server", "--twin", "--frames", str(frame_path), "--listen", ep,
-                       "--frame-hz", "10")
+    proc = procs.start("teleograsp.cli.robot_server", "--twin", "--frames", str(frame_path),
+                       "--listen", ep, "--frame-hz", "10")
     arm, cam = RemoteArm(ep, timeout=5.0), RemoteCamera(ep, timeout=5.0)
     arm.connect()
     cam.connect()
@@ -184,7 +184,7 @@ def test_twin_server_renders_its_wrist_camera_at_the_arm_pose(procs):
     from robots.realsense.convert import T_world_camera_from_tcp
 
     ep = endpoint(free_port())
-    procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0")
+    procs.start("teleograsp.cli.robot_server", "--twin", "--listen", ep, "--frame-hz", "0")
     arm, cam = RemoteArm(ep, timeout=5.0), RemoteCamera(ep, timeout=20.0)
     arm.connect()
     cam.connect()

@@ -20,7 +20,7 @@ from grasping.encoder.api import DEFAULT_WEIGHTS, load_encoder
 from grasping.encoder.evaluate import encoder_raw_sim, retrieval_sets, top1_accuracy
 from grasping.encoder.shapeset import ShapeSetConfig, build_shapeset
 from grasping.encoder.sources import all_types
-from grasping.errors import InvalidInputError, ModelWeightsError
+from teleograsp.core.errors import InvalidInputError, ModelWeightsError
 
 
 @pytest.fixture(scope="module")

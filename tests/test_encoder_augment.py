@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from grasping.encoder.augment import AugmentConfig, augment, normalize_cloud, prepare
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 
 @settings(max_examples=40, deadline=None)

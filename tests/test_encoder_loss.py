@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from grasping.encoder.loss import nt_xent
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 
 def reference_nt_xent(z_a: np.ndarray, z_b: np.ndarray, t: float) -> float:

@@ -14,7 +14,7 @@ import torch
 from grasping.encoder.model import ContrastiveModel, ModelConfig
 from grasping.encoder.shapeset import ShapeSetConfig, build_shapeset
 from grasping.encoder.train import TrainConfig, train
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 
 @pytest.fixture(scope="module")

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from grasping import entrypoints
-from grasping.display import use_egl_without_display
+from teleograsp.cli import entrypoints
+from teleograsp.core.display import use_egl_without_display
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -24,7 +24,7 @@ def test_every_console_script_goes_through_the_shared_entry_point():
     assert set(scripts) == set(entrypoints.COMMANDS)
     for name, target in scripts.items():
         module, func = target.split(":")
-        assert module == "grasping.entrypoints", name
+        assert module == "teleograsp.cli.entrypoints", name
         assert callable(getattr(entrypoints, func)), name
         assert func == name.replace("-", "_")
         assert callable(importlib.import_module(entrypoints.COMMANDS[name]).main), name
@@ -50,7 +50,7 @@ def test_grasping_detect_renders_headless_without_mujoco_gl(tmp_path):
     env["PYTHONPATH"] = os.pathsep.join(x for x in (str(REPO), env.get("PYTHONPATH")) if x)
     out = tmp_path / "grasps.json"
     res = subprocess.run(
-        [sys.executable, "-c", "from grasping.entrypoints import grasping; "
+        [sys.executable, "-c", "from teleograsp.cli.entrypoints import grasping; "
          "raise SystemExit(grasping())", "detect", "--scene-seed", "0", "--num-objects", "2",
          "--output", str(out), "--overlay", str(tmp_path / "overlay.png")],
         env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300, check=False)

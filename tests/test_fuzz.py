@@ -19,14 +19,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from grasping.errors import DemoFormatError, InvalidInputError, TeleograspError
-from grasping.frame import D435I_640x480, RGBDFrame
 from grasping.perception.frame_io import load_camera_json
-from robots.safety import DEFAULT_WORKSPACE
 from robots.server import codec
 from robots.xarm6 import constants as C
 from robots.xarm6.kinematics import check_joint_limits
-from webteleop.control import ClientHandle, ControlArbiter
+from robots.xarm6.safety import DEFAULT_WORKSPACE
+from teleograsp.core.errors import DemoFormatError, InvalidInputError, TeleograspError
+from teleograsp.core.frame import D435I_640x480, RGBDFrame
+from webteleop.client import ClientHandle
+from webteleop.control import ControlArbiter
 from webteleop.xr import protocol
 
 CASES = {"camera_json": 800, "npz": 600, "demo_meta": 300, "demo_arrays": 250,

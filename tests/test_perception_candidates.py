@@ -15,8 +15,8 @@ from grasping.perception.initial_grasp import initial_grasp, mask_points
 from grasping.perception.keypoints import compute_keypoints
 from grasping.perception.quality import build_model, evaluate, learned_grasp_score
 from grasping.perception.synthetic import make_scene
-from grasping.transforms import inv_T, make_T, rot_y, topdown_R
 from robots.xarm6 import constants as C
+from teleograsp.core.transforms import inv_T, make_T, rot_y, topdown_R
 
 TABLE = np.array([0.0, 0.0, 1.0, 0.0])
 

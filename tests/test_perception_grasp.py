@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasping.frame import RGBDFrame
 from grasping.perception import DetectionConfig, InitialGraspConfig, detect
 from grasping.perception.synthetic import SyntheticScene, make_scene
-from grasping.transforms import make_T, rot_z
-from robots.safety import Workspace
 from robots.xarm6 import constants as C
+from robots.xarm6.safety import Workspace
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.transforms import make_T, rot_z
 
 
 def matched(scene: SyntheticScene, result):

@@ -8,11 +8,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grasping.errors import InvalidInputError
 from grasping.perception import compute_keypoints, keypoint_confidences
 from grasping.perception.initial_grasp import fold_yaw
 from grasping.perception.keypoints import min_area_rect_axes
 from grasping.perception.segmentation import boxes_from_masks
+from teleograsp.core.errors import InvalidInputError
 
 
 def rotated_rect_mask(cx: float, cy: float, long_: float, short: float, angle: float,

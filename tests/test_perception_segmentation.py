@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasping.frame import D435I_640x480, RGBDFrame
 from grasping.perception import GeometricSegmenter, Segmentation, detect, fit_table_plane
 from grasping.perception.segmentation import boxes_from_masks
 from grasping.perception.synthetic import make_scene
-from grasping.transforms import make_T
+from teleograsp.core.frame import D435I_640x480, RGBDFrame
+from teleograsp.core.transforms import make_T
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -110,7 +110,7 @@ def test_depth_holes_are_tolerated() -> None:
 
 
 def test_segmentation_validates_its_arrays() -> None:
-    from grasping.errors import InvalidInputError
+    from teleograsp.core.errors import InvalidInputError
 
     m = np.zeros((2, 4, 4), bool)
     m[0, 1:3, 1:3] = True

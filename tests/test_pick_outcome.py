@@ -9,13 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasping.grasp import Grasp
 from grasping.planning.pick import PickOutcome, execute_pick
 from grasping.planning.planner import GraspPlanner, PickConfig
-from grasping.transforms import make_T, topdown_R
 from robots.xarm6 import constants as C
 from robots.xarm6.kinematics import XArm6Kinematics
 from robots.xarm6.real import XArm6Real, XArm6RealConfig
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import make_T, topdown_R
 from tests.fakes.fake_xarm_api import FakeXArmAPI
 
 KIN = XArm6Kinematics()

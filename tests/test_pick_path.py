@@ -13,9 +13,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from grasping.bench.pool import TrialTask  # noqa: E402
-from grasping.bench.world import HARD_AREA, World, library_for  # noqa: E402
 from scenes.tabletop import TabletopConfig, TabletopScene  # noqa: E402
+from teleograsp.bench.pool import TrialTask  # noqa: E402
+from teleograsp.bench.world import HARD_AREA, World, library_for  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -23,8 +23,8 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def demo_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One screwdriver demonstration given through TeleopSession by the scripted operator."""
-    from grasping.bench.demonstrator import demo_dir, run_demonstration
     from grasping.encoder.api import DEFAULT_WEIGHTS
+    from teleograsp.bench.demonstrator import demo_dir, run_demonstration
 
     if not DEFAULT_WEIGHTS.is_file():
         pytest.skip("the shipped encoder weights are needed")
@@ -83,14 +83,14 @@ def test_execute_runs_the_demonstrated_approach_and_lifts(demo_folder: Path) -> 
 
 GT_METHODS = [(TabletopScene, "object_poses"), (TabletopScene, "object_positions"),
               (TabletopScene, "object_aabbs")]
-ALLOWED = {"grasping.bench.scoring", "grasping.bench.oracle", "grasping.bench.demonstrator"}
+ALLOWED = {"teleograsp.bench.scoring", "teleograsp.bench.oracle", "teleograsp.bench.demonstrator"}
 
 
 def test_the_pick_loop_reads_ground_truth_only_to_score(monkeypatch) -> None:
     """Every read of the simulator's object poses or segmentation during a trial comes from
     the scoring module (or the oracle), never from the loop, the methods or the pick."""
-    from grasping.bench import runners
     from scenes.cameras import WristCamera
+    from teleograsp.bench import runners
 
     callers: list[str] = []
 
@@ -112,13 +112,13 @@ def test_the_pick_loop_reads_ground_truth_only_to_score(monkeypatch) -> None:
         assert any(a.attempted for a in rec.attempts)
     outside = sorted({c for c in callers if c not in ALLOWED and not c.startswith("scenes.")})
     assert outside == [], f"ground truth read by {outside}"
-    assert "grasping.bench.scoring" in callers
+    assert "teleograsp.bench.scoring" in callers
 
 
 def test_no_bench_module_but_scoring_names_the_simulators_truth() -> None:
     """A static check beside the dynamic one: the loop, methods, execution and runners do not
     name the simulator's ground-truth accessors."""
-    import grasping.bench as pkg
+    import teleograsp.bench as pkg
 
     names = ("object_poses", "object_positions", "object_aabbs", "segmentation(",
              "geom_object", "match_masks", "surface_world", "on_table")

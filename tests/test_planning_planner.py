@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasping.errors import InvalidInputError, UnreachableError, WorkspaceViolationError
-from grasping.grasp import Grasp
 from grasping.planning.clearance import clears_table, gripper_points_world
 from grasping.planning.planner import GraspPlanner, PickConfig
-from grasping.transforms import make_T, rot_y, topdown_R
 from robots.trajectory import JointTrajectory, time_parameterize
 from robots.xarm6 import constants as C
 from robots.xarm6 import model as M
+from teleograsp.core.errors import InvalidInputError, UnreachableError, WorkspaceViolationError
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import make_T, rot_y, topdown_R
 
 
 @pytest.fixture(scope="module")

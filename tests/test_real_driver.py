@@ -10,16 +10,16 @@ import time
 import numpy as np
 import pytest
 
-from grasping.errors import (
+from robots.xarm6 import constants as C
+from robots.xarm6.real import XArm6Real, XArm6RealConfig, XArmError
+from teleograsp.core.errors import (
     ArmError,
     InvalidInputError,
     NotConnectedError,
     UnreachableError,
     WorkspaceViolationError,
 )
-from grasping.transforms import make_T, topdown_R
-from robots.xarm6 import constants as C
-from robots.xarm6.real import XArm6Real, XArm6RealConfig, XArmError
+from teleograsp.core.transforms import make_T, topdown_R
 from tests.fakes.fake_xarm_api import MOTION_CALLS, FakeXArmAPI
 
 Q_SAFE = np.array([0.0, -0.3, -0.6, 0.0, 0.9, 0.0])

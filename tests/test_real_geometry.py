@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grasping.transforms import R_to_quat_wxyz, quat_wxyz_to_R, rotation_angle
 from robots.xarm6 import constants as C
 from robots.xarm6.real.geometry import T_base_flange, T_to_xarm_pose, xarm_pose_to_T
+from teleograsp.core.transforms import R_to_quat_wxyz, quat_wxyz_to_R, rotation_angle
 
 
 def test_flange_fk_matches_the_urdf_in_pybullet():

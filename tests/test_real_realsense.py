@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grasping.errors import InvalidInputError, TeleograspError
-from grasping.transforms import make_T, topdown_R
 from robots.realsense import RealSenseCamera, frame_from_raw
 from robots.realsense.convert import T_world_camera_from_tcp, intrinsics_from_realsense
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError, TeleograspError
+from teleograsp.core.transforms import make_T, topdown_R
 
 H, W = 48, 64  # the D435i layout at a small size (640x480 in use)
 SCALE = 0.001  # D400 default: 1 mm per z16 unit

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grasping.errors import InvalidInputError
-from grasping.frame import CameraIntrinsics, D435I_640x480
-from grasping.transforms import make_T, rot_x, rot_z
 from robots.cell_calibration import CellCalibration, UserCameraCalibration
 from robots.realsense import RealSenseConfig, UserRealSenseCamera
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import CameraIntrinsics, D435I_640x480
+from teleograsp.core.transforms import make_T, rot_x, rot_z
 from tests.fakes.fake_pyrealsense2 import FakeRealSense
 
 WRIST, USER = "111111111111", "222222222222"
@@ -84,7 +84,7 @@ def test_user_camera_needs_a_serial_and_a_calibration():
 
 
 def test_robot_server_serves_the_second_realsense_as_its_user_camera(rs, tmp_path, capsys):
-    from robots.server.cli import RobotServerCli, _real, main
+    from teleograsp.cli.robot_server import RobotServerCli, _real, main
 
     cal = CellCalibration(T_link6_camera=make_T(np.eye(3), [0.07, 0.0, 0.03]), table_z=-0.01,
                           camera=D435I_640x480, user_camera=_user_cal())

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasping.errors import InvalidInputError
-from grasping.transforms import inv_T, make_T, rot_x, rot_y, rot_z, rotation_angle
 from robots.calibration import calibrate_hand_eye, hand_eye_residuals, simulate_captures
 from robots.xarm6 import constants as C
 from robots.xarm6.kinematics import XArm6Kinematics
 from robots.xarm6.twin import detection_pose_joints
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.transforms import inv_T, make_T, rot_x, rot_y, rot_z, rotation_angle
 
 KIN = XArm6Kinematics()
 

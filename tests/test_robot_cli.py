@@ -12,7 +12,7 @@ from pathlib import Path  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from robots.xarm6.cli import TwinCliConfig, main  # noqa: E402
+from teleograsp.cli.twin import TwinCliConfig, main  # noqa: E402
 
 
 def test_cli_renders_pngs_and_reports_speed(tmp_path: Path, capsys) -> None:

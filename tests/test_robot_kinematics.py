@@ -9,10 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grasping.errors import InvalidInputError, UnreachableError
-from grasping.transforms import make_T, rot_x, rotation_angle, topdown_R
 from robots.xarm6 import constants as C
 from robots.xarm6.kinematics import XArm6Kinematics, check_joint_limits
+from teleograsp.core.errors import InvalidInputError, UnreachableError
+from teleograsp.core.transforms import make_T, rot_x, rotation_angle, topdown_R
 
 KIN = XArm6Kinematics()
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import yourdfpy
 
-from grasping.transforms import inv_T, make_T, rot_x, rotation_angle
 from robots.xarm6 import constants as C
 from robots.xarm6 import model as M
+from teleograsp.core.transforms import inv_T, make_T, rot_x, rotation_angle
 
 
 @pytest.fixture(scope="module")

@@ -10,17 +10,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from grasping.errors import (
+from robots.xarm6 import constants as C
+from robots.xarm6 import model as M
+from robots.xarm6.kinematics import XArm6Kinematics
+from robots.xarm6.twin import MujocoArm, detection_pose_joints
+from teleograsp.core.errors import (
     InvalidInputError,
     NotConnectedError,
     UnreachableError,
     WorkspaceViolationError,
 )
-from grasping.transforms import make_T, topdown_R
-from robots.xarm6 import constants as C
-from robots.xarm6 import model as M
-from robots.xarm6.kinematics import XArm6Kinematics
-from robots.xarm6.twin import MujocoArm, detection_pose_joints
+from teleograsp.core.transforms import make_T, topdown_R
 
 KIN = XArm6Kinematics()
 Q_DETECT = detection_pose_joints(KIN)
@@ -81,9 +81,9 @@ def _warnings(arm: MujocoArm) -> list[int]:
 
 def _grasp(arm: MujocoArm, z: float, yaw: float = 0.0, width: float = 0.06) -> None:
     """The product's pick (pre-grasp, descend, close, lift 10 cm, hold 2 s), ending in the air."""
-    from grasping.grasp import Grasp
     from grasping.planning.pick import execute_pick
     from grasping.planning.planner import GraspPlanner, PickConfig
+    from teleograsp.core.grasp import Grasp
 
     planner = GraspPlanner(KIN, PickConfig(lifts=(0.10,), retreat=False))
     g = Grasp(make_T(topdown_R(yaw), [*OBJ_XY, z]), width)
@@ -225,7 +225,7 @@ def test_realtime_pacing_and_sim_time_accounting() -> None:
 
 
 def test_unstable_simulation_aborts_with_arm_error() -> None:
-    from grasping.errors import ArmError
+    from teleograsp.core.errors import ArmError
 
     arm, _ = _scene(None)
     arm.data.qfrc_applied[arm.model.jnt_dofadr[arm.model.joint("joint1").id]] = np.nan

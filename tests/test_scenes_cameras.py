@@ -12,8 +12,6 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from grasping.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
-from grasping.transforms import inv_T, transform_points
 from robots.xarm6 import model as M
 from robots.xarm6.constants import DETECTION_HEIGHT
 from robots.xarm6.twin import detection_pose_joints
@@ -21,6 +19,8 @@ from scenes.cameras import UserCamera, WristCamera
 from scenes.library import ObjectLibrary
 from scenes.stage import base_spec
 from scenes.tabletop import TabletopConfig, TabletopScene
+from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
+from teleograsp.core.transforms import inv_T, transform_points
 
 VISIBLE_GROUPS = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
 
@@ -70,7 +70,7 @@ def test_projection_matches_intrinsics() -> None:
             r.disable_segmentation_rendering()
             assert seg.shape == (480, 640)
             p_cam = transform_points(inv_T(cam.T_world_camera), pts)
-            uv = p_cam[:, :2] / p_cam[:, 2:] * [K.fx, K.fy] + [K.cx, K.cy]
+            uv = K.project(p_cam)
             for i in range(len(pts)):
                 v, u = np.nonzero(ids == m.geom(f"marker{i}").id)
                 assert len(u) > 20

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from grasping.errors import InvalidInputError, MeshLoadError, UnknownObjectError
 from scenes.library import CATEGORIES, ObjectLibrary
+from teleograsp.core.errors import InvalidInputError, MeshLoadError, UnknownObjectError
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,7 @@
 
 The grasp is chosen from each object's true geometry (the benchmark's scripted
 ``oracle-topdown``, the way a person's eyes would choose it) and executed by
-``grasping.bench.execute.execute_and_score`` (the product's pick): pre-grasp, descend, close,
+``teleograsp.bench.execute.execute_and_score`` (the product's pick): pre-grasp, descend, close,
 lift, hold 2 s.
 Success is scored from ground truth: the object's lowest point at least 10 cm above the table
 after the 2 s hold, with the fingers still on it. Release is tested on primitives in
@@ -17,11 +17,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 
-from grasping.bench.execute import execute_and_score  # noqa: E402
-from grasping.bench.oracle import best_topdown  # noqa: E402
-from grasping.bench.scoring import surface_world  # noqa: E402
-from grasping.bench.world import HARD_AREA, World, library_for  # noqa: E402
 from scenes.tabletop import TabletopConfig  # noqa: E402
+from teleograsp.bench.execute import execute_and_score  # noqa: E402
+from teleograsp.bench.oracle import best_topdown  # noqa: E402
+from teleograsp.bench.scoring import surface_world  # noqa: E402
+from teleograsp.bench.world import HARD_AREA, World, library_for  # noqa: E402
 
 # At least 10 objects that fit the gripper, from every category, small screws included.
 OBJECTS = ("screw_m3_15mm", "screw_m4_25mm", "hex_nut_m10", "screwdriver_small", "battery_aa",

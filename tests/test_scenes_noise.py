@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasping.frame import D435I_640x480
 from scenes.depth_noise import D435I_NOISE, DepthNoiseConfig, apply_depth_noise, depth_sigma
+from teleograsp.core.frame import D435I_640x480
 
 K = D435I_640x480
 H, W = K.height, K.width

@@ -7,10 +7,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from grasping.errors import InvalidInputError, UnknownObjectError
-from grasping.transforms import quat_wxyz_to_R
 from scenes.library import ObjectLibrary
 from scenes.tabletop import TabletopConfig, TabletopScene
+from teleograsp.core.errors import InvalidInputError, UnknownObjectError
+from teleograsp.core.transforms import quat_wxyz_to_R
 
 BATCH = 8
 
@@ -146,7 +146,7 @@ def test_hard_set_objects_still_fit_the_benchmarks_hard_area(lib: ObjectLibrary)
     # the keep-out must not make any of them (upright mustard bottle included) unplaceable.
     from scenes.placement import place_objects
 
-    hard_area = ((0.33, 0.47), (-0.12, 0.12))  # grasping.bench.world.HARD_AREA
+    hard_area = ((0.33, 0.47), (-0.12, 0.12))  # teleograsp.bench.world.HARD_AREA
     for name in ("mustard_bottle", "plate_large", "bowl_large", "screw_m4_25mm"):
         for seed in range(6):
             cfg = TabletopConfig(objects=(name,), seed=seed, x_range=hard_area[0],
@@ -155,7 +155,8 @@ def test_hard_set_objects_still_fit_the_benchmarks_hard_area(lib: ObjectLibrary)
 
 
 def test_tall_objects_stay_off_the_arms_path_to_the_detection_pose(lib: ObjectLibrary) -> None:
-    from scenes.placement import ARM_PATH_XY, choose_objects, place_objects
+    from scenes.config import ARM_PATH_XY
+    from scenes.placement import choose_objects, place_objects
 
     x0, x1, y0, y1 = ARM_PATH_XY
     tall_seen = 0
@@ -180,7 +181,7 @@ def test_arm_path_keep_out_matches_the_model(lib: ObjectLibrary) -> None:
     object area lies inside ``ARM_PATH_XY`` and above ``ARM_PATH_CLEARANCE`` + 4 mm."""
     from robots.xarm6 import model as M
     from robots.xarm6.twin import MujocoArm, detection_pose_joints
-    from scenes.placement import ARM_PATH_CLEARANCE, ARM_PATH_XY
+    from scenes.config import ARM_PATH_CLEARANCE, ARM_PATH_XY
 
     scene = TabletopScene.build(TabletopConfig(n_objects=0), lib)
     m, d = scene.model, scene.data

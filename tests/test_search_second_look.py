@@ -10,10 +10,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from grasping.bench.execute import execute_and_score  # noqa: E402
-from grasping.bench.world import World, library_for  # noqa: E402
 from grasping.search import detect_searcher, look_targets, search_with_second_looks  # noqa: E402
 from scenes.tabletop import TabletopConfig  # noqa: E402
+from teleograsp.bench.execute import execute_and_score  # noqa: E402
+from teleograsp.bench.world import World, library_for  # noqa: E402
 
 pytestmark = pytest.mark.slow
 

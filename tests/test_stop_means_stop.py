@@ -14,18 +14,18 @@ import pytest
 
 pytest.importorskip("zenoh", reason="needs the 'distributed' extra (eclipse-zenoh)")
 
-from grasping.errors import (  # noqa: E402
+from robots.arm import Arm, ArmState, GripperState  # noqa: E402
+from robots.server import codec  # noqa: E402
+from robots.server.client import RemoteArm  # noqa: E402
+from robots.server.server import RobotServer, RobotServerConfig  # noqa: E402
+from robots.server.transport import open_session, robot_key  # noqa: E402
+from robots.xarm6.safety import DEFAULT_WORKSPACE  # noqa: E402
+from teleograsp.core.errors import (  # noqa: E402
     ArmError,
     InvalidInputError,
     NotConnectedError,
     ServiceUnavailableError,
 )
-from robots.arm import Arm, ArmState, GripperState  # noqa: E402
-from robots.safety import DEFAULT_WORKSPACE  # noqa: E402
-from robots.server import codec  # noqa: E402
-from robots.server.client import RemoteArm  # noqa: E402
-from robots.server.server import RobotServer, RobotServerConfig  # noqa: E402
-from robots.server.transport import open_session, robot_key  # noqa: E402
 from tests.distributed_helpers import endpoint, free_port  # noqa: E402
 
 Q0 = np.zeros(6)

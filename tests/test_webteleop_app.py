@@ -17,7 +17,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from robots.xarm6 import constants as C  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
-from webteleop import motion  # noqa: E402
 from webteleop.app import AppConfig, TeleopApp  # noqa: E402
 from webteleop.session import TeleopSession  # noqa: E402
 
@@ -150,7 +149,7 @@ def test_browser_initialize_search_and_viewer_refused(twin_app, chromium):
     click(op, "Initialize")
     wait_for(lambda: logged(session, "at the detection pose") and session.busy is None, 90,
              "Initialize to finish")
-    T_cam = motion.camera_from_tcp(rig.arm.get_state().T_world_tcp)
+    T_cam = C.T_world_camera_from_tcp(rig.arm.get_state().T_world_tcp)
     assert abs(T_cam[2, 3] - (C.TABLE_Z + C.DETECTION_HEIGHT)) < 0.01
     assert T_cam[:3, 2] @ np.array([0.0, 0.0, -1.0]) > np.cos(np.deg2rad(3.0))
     assert app.cloud_updates > 0  # the live cloud reached the scene

@@ -11,13 +11,12 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from grasping.errors import InvalidInputError  # noqa: E402
-from grasping.transforms import make_T, rot_x, rot_z, rotation_angle  # noqa: E402
 from robots.xarm6 import constants as C  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
+from teleograsp.core.errors import InvalidInputError  # noqa: E402
+from teleograsp.core.transforms import make_T, rot_x, rot_z, rotation_angle  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
-from webteleop import motion  # noqa: E402
-from webteleop.control import ClientHandle  # noqa: E402
+from webteleop.client import ClientHandle  # noqa: E402
 from webteleop.session import SessionConfig, TeleopSession  # noqa: E402
 
 
@@ -65,7 +64,7 @@ def within_limits(q) -> bool:
 def test_initialize_reaches_detection_pose(kin):
     s, arm = make_session(kin)
     assert s.initialize(wait=True)
-    T_cam = motion.camera_from_tcp(kin.fk(arm.q))
+    T_cam = C.T_world_camera_from_tcp(kin.fk(arm.q))
     assert abs(T_cam[2, 3] - (C.TABLE_Z + C.DETECTION_HEIGHT)) < 2e-3
     assert T_cam[:3, 2] @ np.array([0, 0, -1.0]) > np.cos(np.deg2rad(1.0))  # looking down
     assert np.allclose(s.q_preview, arm.q)

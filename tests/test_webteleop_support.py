@@ -10,10 +10,10 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import NotConnectedError
 from robots.arm import Arm, ArmState, GripperState
 from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import NotConnectedError
 
 
 class InstantArm(Arm):

@@ -21,11 +21,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from websockets.exceptions import ConnectionClosed  # noqa: E402
 from websockets.sync.client import connect  # noqa: E402
 
-from grasping.errors import InvalidInputError, ServiceUnavailableError  # noqa: E402
-from grasping.transforms import R_to_quat_wxyz  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
+from teleograsp.core.errors import InvalidInputError, ServiceUnavailableError  # noqa: E402
+from teleograsp.core.transforms import R_to_quat_wxyz  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
-from webteleop.control import ClientHandle  # noqa: E402
+from webteleop.client import ClientHandle  # noqa: E402
 from webteleop.session import SessionConfig, TeleopSession  # noqa: E402
 from webteleop.xr import protocol, start_bridge  # noqa: E402
 

@@ -14,8 +14,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from websockets.sync.client import connect  # noqa: E402
 
-from grasping.errors import InvalidInputError  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
+from teleograsp.core.errors import InvalidInputError  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
 from webteleop.session import TeleopSession  # noqa: E402
 from webteleop.xr import protocol, start_bridge  # noqa: E402

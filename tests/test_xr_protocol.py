@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from grasping.errors import InvalidInputError  # noqa: E402
-from grasping.transforms import R_to_quat_wxyz  # noqa: E402
+from teleograsp.core.errors import InvalidInputError  # noqa: E402
+from teleograsp.core.transforms import R_to_quat_wxyz  # noqa: E402
 from webteleop.xr import files, messages, protocol  # noqa: E402
 
 
@@ -133,7 +133,7 @@ def test_arm_geometry_matches_kinematics():
 
 
 def test_messages_pose_and_cloud_frame():
-    from grasping.transforms import make_T, rot_z
+    from teleograsp.core.transforms import make_T, rot_z
 
     T = make_T(rot_z(0.4), [0.1, -0.2, 0.3])
     d = messages.pose_dict(T)
@@ -151,7 +151,7 @@ def test_messages_pose_and_cloud_frame():
 
 @pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl CLI")
 def test_self_signed_certificate(tmp_path):
-    from webteleop.xr import certs
+    from webteleop import certs
 
     cert, key = certs.generate_self_signed(tmp_path / "c", ["localhost", "127.0.0.1"])
     ctx = certs.server_context(cert, key)

@@ -6,7 +6,7 @@ call it through a per-client :class:`ClientHandle` and follow it with ``session.
 Importing this package does not import viser or MuJoCo.
 """
 
-from webteleop.control import ClientHandle as ClientHandle
+from webteleop.client import ClientHandle as ClientHandle
 from webteleop.control import ControlArbiter as ControlArbiter
 from webteleop.session import SessionConfig as SessionConfig
 from webteleop.session import SessionEvent as SessionEvent

@@ -47,7 +47,7 @@ def host_names(bind_host: str) -> list[str]:
     """The names a browser may use to reach a server bound to ``bind_host``."""
     names: list[str] = list(LOOPBACK_NAMES)
     if bind_host in WILDCARD_HOSTS:
-        from webteleop.xr.certs import default_hosts
+        from webteleop.certs import default_hosts
 
         names += default_hosts()
     elif bind_host not in ("127.0.0.1", "localhost", "::1"):
@@ -76,7 +76,7 @@ class OriginPolicy:
         for e in extra:
             o = normalize_origin(e)
             if o is None:
-                from grasping.errors import InvalidInputError
+                from teleograsp.core.errors import InvalidInputError
 
                 raise InvalidInputError(f"--allow-origin {e!r} is not an origin "
                                         "(scheme://host[:port], e.g. https://quest.local:8443)")

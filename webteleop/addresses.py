@@ -14,7 +14,7 @@ def url_host(host: str) -> str:
     if host in LOOPBACK:
         return "localhost"
     if host in WILDCARD:
-        from webteleop.xr.certs import default_hosts
+        from webteleop.certs import default_hosts
 
         return default_hosts()[-1]
     return host

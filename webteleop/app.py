@@ -29,8 +29,8 @@ import viser
 import yourdfpy
 from viser.extras import ViserUrdf
 
-from grasping.transforms import R_to_quat_wxyz
 from robots.xarm6 import constants as C
+from teleograsp.core.transforms import R_to_quat_wxyz
 from webteleop import drawing
 from webteleop.access import OriginPolicy, WarningLimiter
 from webteleop.panel import ClientPanel

@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 import tyro
 
-from grasping.errors import TeleograspError
+from teleograsp.core.errors import TeleograspError
 from webteleop.control import needs_token, new_token
 
 
@@ -183,8 +183,8 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    from grasping.display import use_egl_without_display
-    from grasping.text import printable
+    from teleograsp.core.display import use_egl_without_display
+    from teleograsp.core.text import printable
 
     use_egl_without_display()
     cfg = tyro.cli(WebteleopConfig, args=argv, prog="webteleop")

@@ -9,9 +9,9 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
-from grasping.frame import RGBDFrame
-from grasping.transforms import make_T
 from robots.xarm6 import constants as C
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.transforms import make_T
 
 # Initial grasps orange, demonstration-adjusted ones green (pseudo) / blue (demonstrated), as
 # the paper's figure tells them apart; baselines grey.

@@ -11,9 +11,9 @@ from typing import Literal, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import UnreachableError
-from grasping.transforms import inv_T, make_T, topdown_R
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import UnreachableError
+from teleograsp.core.transforms import make_T, topdown_R
 from webteleop.ports import Kinematics, RecordedWaypoint
 
 StepKind = Literal["joints", "gripper"]
@@ -30,23 +30,13 @@ class Step:
     closed: bool = False
 
 
-def tcp_from_camera(T_world_camera: NDArray) -> NDArray[np.float64]:
-    """TCP pose (4, 4) that puts the wrist camera at ``T_world_camera`` (4, 4)."""
-    return np.asarray(T_world_camera, dtype=np.float64) @ inv_T(C.T_LINK6_CAMERA) @ C.T_LINK6_TCP
-
-
-def camera_from_tcp(T_world_tcp: NDArray) -> NDArray[np.float64]:
-    """Wrist camera optical frame (4, 4) when the TCP is at ``T_world_tcp`` (4, 4)."""
-    return np.asarray(T_world_tcp, dtype=np.float64) @ inv_T(C.T_LINK6_TCP) @ C.T_LINK6_CAMERA
-
-
 def detection_tcp_pose(xy: Sequence[float], height: float = C.DETECTION_HEIGHT,
                        yaw: float = 0.0) -> NDArray[np.float64]:
     """TCP pose of the detection pose: the wrist camera ``height`` m above the table top, looking
     straight down, its optical centre above ``xy`` (2,) (world, m)."""
     R_world_camera = topdown_R(yaw)  # optical z straight down, like a top-down TCP
     T_world_camera = make_T(R_world_camera, [float(xy[0]), float(xy[1]), C.TABLE_Z + height])
-    return tcp_from_camera(T_world_camera)
+    return C.T_world_tcp_from_camera(T_world_camera)
 
 
 def solve(kin: Kinematics, T_world_tcp: NDArray, q_init: NDArray, what: str,

@@ -1,23 +1,21 @@
 """One browser's panel and gizmo. Every widget calls the browser's
-:class:`~webteleop.control.ClientHandle`, so a viewer's clicks change nothing but the status
+:class:`~webteleop.client.ClientHandle`, so a viewer's clicks change nothing but the status
 line; session events refresh the widgets of every browser, so they all show one state."""
 
 from __future__ import annotations
 
 import logging
 import threading
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import viser
 
-from grasping.transforms import R_to_quat_wxyz
+from teleograsp.core.transforms import R_to_quat_wxyz
 from webteleop import drawing
-from webteleop.control import ClientHandle
-from webteleop.session import FOLLOW_MODES, SessionEvent
-
-if TYPE_CHECKING:
-    from webteleop.app import TeleopApp
+from webteleop.client import ClientHandle
+from webteleop.ports import Camera
+from webteleop.session import FOLLOW_MODES, SessionEvent, TeleopSession
 
 log = logging.getLogger(__name__)
 NO_OBJECT = "(none)"
@@ -26,10 +24,20 @@ NO_CHOICE: list[str] = [NO_OBJECT]
 NO_DEMO_CHOICE: list[str] = [NO_DEMO]
 
 
+class PanelHost(Protocol):
+    """What a panel uses of the app that hosts it (:class:`webteleop.app.TeleopApp`)."""
+
+    session: TeleopSession
+    wrist_camera: Camera | None
+    cloud_source: str
+
+    def client_id_for(self, viser_id: int) -> str: ...
+
+
 class ClientPanel:
     """The GUI and gizmo of one connected browser."""
 
-    def __init__(self, app: TeleopApp, client: viser.ClientHandle, *, vouched: bool = True,
+    def __init__(self, app: PanelHost, client: viser.ClientHandle, *, vouched: bool = True,
                  address: str | None = None) -> None:
         self.app = app
         self.client = client

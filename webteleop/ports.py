@@ -14,9 +14,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.search import Searcher, SearchResult  # noqa: F401 - re-exported here
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 
 
 @runtime_checkable

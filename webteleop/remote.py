@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.service import RemoteGraspService
 from robots.server import RemoteArm, RemoteCamera
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 from webteleop.demo_store import LibraryDemoStore
 from webteleop.ports import Searcher, SearchResult
 

@@ -13,14 +13,14 @@ from typing import TYPE_CHECKING, Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import ArmError, TeleograspError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.planning.pick import execute_pick
 from grasping.search import search_with_second_looks
 from robots.arm import Arm, ArmState, GripperState
 from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import ArmError, TeleograspError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 from webteleop import motion
 
 if TYPE_CHECKING:
@@ -34,8 +34,8 @@ class SessionActions:
 
     if TYPE_CHECKING:
         from grasping.planning.planner import GraspPlanner
+        from webteleop.locked_kinematics import LockedKinematics
         from webteleop.ports import Camera, Searcher
-        from webteleop.session import LockedKinematics
         from webteleop.state import SessionConfig
 
         arm: Arm

@@ -15,7 +15,7 @@ from typing import Any, Callable, TypeVar
 
 import mujoco
 
-from grasping.frame import RGBDFrame
+from teleograsp.core.frame import RGBDFrame
 
 T = TypeVar("T")
 

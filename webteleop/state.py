@@ -9,11 +9,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.planning.planner import PickConfig
-from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.xarm6 import constants as C
+from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 from webteleop.ports import RecordedWaypoint
 
 FollowMode = Literal["position", "pose"]

@@ -46,13 +46,13 @@ from grasping.demos.geometry import ObjectShape, PlanarMotion, check_cloud, obje
 from grasping.demos.registration import PlanarModel, estimate_planar_motion, planar_model
 from grasping.demos.trajectory import initial_waypoints, shaped_waypoints
 from grasping.demos.transfer import size_mismatch
-from grasping.errors import InvalidInputError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.perception.quality import learned_grasp_score
 from grasping.planning.clearance import clears_table
-from grasping.transforms import inv_T
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import inv_T
 
 Array = NDArray[np.float64]
 Reachability = Callable[[NDArray], bool]
@@ -205,9 +205,8 @@ def on_mask(p_world: NDArray, mask: NDArray[np.bool_], frame: RGBDFrame, tol_px:
     p = inv_T(frame.T_world_camera) @ np.append(np.asarray(p_world, dtype=np.float64), 1.0)
     if p[2] <= 1e-6:
         return False
-    k = frame.intrinsics
-    u = int(round(k.fx * p[0] / p[2] + k.cx))
-    v = int(round(k.fy * p[1] / p[2] + k.cy))
+    uv = frame.intrinsics.project(p[:3])
+    u, v = int(round(uv[0])), int(round(uv[1]))
     h, w = mask.shape
     u0, u1, v0, v1 = max(u - tol_px, 0), min(u + tol_px + 1, w), max(v - tol_px, 0), min(
         v + tol_px + 1, h)

@@ -16,8 +16,8 @@ from typing import Annotated, Literal
 import tyro
 
 from grasping.demos.library import DemoLibrary
-from grasping.errors import TeleograspError
-from grasping.text import printable
+from teleograsp.core.errors import TeleograspError
+from teleograsp.core.text import printable
 
 
 @dataclass(frozen=True)

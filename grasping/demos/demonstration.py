@@ -21,11 +21,11 @@ from numpy.typing import NDArray
 
 from grasping.demos.geometry import check_cloud, fine_tune_grasp, normalize_cloud
 from grasping.demos.registration import PlanarModel, planar_model
-from grasping.errors import InvalidInputError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
-from grasping.transforms import check_transform, transform_points
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import check_transform, transform_points
 
 Array = NDArray[np.float64]
 

@@ -31,11 +31,11 @@ from grasping.demos.analysis import (
 )
 from grasping.demos.geometry import MIN_POINTS
 from grasping.demos.library import DemoLibrary
-from grasping.errors import InvalidInputError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
-from grasping.transforms import inv_T, transform_points
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import transform_points
 
 if TYPE_CHECKING:
     from robots.cell_calibration import CellCalibration
@@ -121,8 +121,7 @@ def start_pose_from_frame(frame: RGBDFrame, T_link6_camera: NDArray | None = Non
     """``T_world_tcp`` when the wrist camera took ``frame``, through the eye-in-hand pose
     ``T_link6_camera`` (4, 4; default: the twin's ``C.T_LINK6_CAMERA``, or a cell's
     :attr:`robots.cell_calibration.CellCalibration.T_link6_camera`)."""
-    X = C.T_LINK6_CAMERA if T_link6_camera is None else np.asarray(T_link6_camera, np.float64)
-    return frame.T_world_camera @ inv_T(X) @ C.T_LINK6_TCP
+    return C.T_world_tcp_from_camera(frame.T_world_camera, T_link6_camera)
 
 
 class GraspEngine:

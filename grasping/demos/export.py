@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from grasping.demos.library import DemoLibrary
-from grasping.errors import InvalidInputError
-from grasping.transforms import R_to_quat_wxyz
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.transforms import R_to_quat_wxyz
 
 
 def _axis_angle(R: np.ndarray) -> np.ndarray:

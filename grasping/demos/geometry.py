@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 Array = NDArray[np.float64]
 

@@ -41,18 +41,16 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from grasping.demos.demonstration import Demonstration, validate_label
-from grasping.demos.storage import (
+from grasping.demos.storage import META_NAME, read_demo_folder, write_demo_folder
+from teleograsp.core.errors import DemoFormatError, InvalidInputError, StorageError
+from teleograsp.core.files import (
     MAX_META_BYTES,
-    META_NAME,
     fsync_dir,
-    read_demo_folder,
     read_regular_file,
     read_versioned_json,
     storage_error,
     write_atomic,
-    write_demo_folder,
 )
-from grasping.errors import DemoFormatError, InvalidInputError, StorageError
 
 log = logging.getLogger(__name__)
 

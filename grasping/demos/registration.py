@@ -31,7 +31,7 @@ from grasping.demos.geometry import (
     object_shape,
     subsample,
 )
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 Array = NDArray[np.float64]
 

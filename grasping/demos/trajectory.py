@@ -20,34 +20,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.transforms import R_to_quat_wxyz, inv_T, quat_wxyz_to_R
+from teleograsp.core.transforms import interp_pose, inv_T
 
 Array = NDArray[np.float64]
-
-
-def slerp_wxyz(q0: NDArray, q1: NDArray, a: float) -> Array:
-    """Spherical interpolation between unit quaternions (shortest arc)."""
-    q0 = np.asarray(q0, dtype=np.float64)
-    q1 = np.asarray(q1, dtype=np.float64)
-    d = float(q0 @ q1)
-    if d < 0:
-        q1, d = -q1, -d
-    if d > 0.9995:
-        q = q0 + a * (q1 - q0)
-        return q / np.linalg.norm(q)
-    th = np.arccos(np.clip(d, -1.0, 1.0))
-    return (np.sin((1 - a) * th) * q0 + np.sin(a * th) * q1) / np.sin(th)
-
-
-def interp_pose(T0: NDArray, T1: NDArray, a: float) -> Array:
-    """Pose a fraction ``a`` in [0, 1] of the way from ``T0`` to ``T1`` (4, 4)."""
-    T0 = np.asarray(T0, dtype=np.float64)
-    T1 = np.asarray(T1, dtype=np.float64)
-    out = np.eye(4)
-    out[:3, 3] = (1 - a) * T0[:3, 3] + a * T1[:3, 3]
-    q = slerp_wxyz(R_to_quat_wxyz(T0[:3, :3]), R_to_quat_wxyz(T1[:3, :3]), a)
-    out[:3, :3] = quat_wxyz_to_R(q)
-    return out
 
 
 def split_evenly(T_start: NDArray, T_final: NDArray, M: int) -> Array:

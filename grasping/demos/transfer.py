@@ -37,7 +37,7 @@ from __future__ import annotations
 
 from grasping.demos.demonstration import Demonstration
 from grasping.demos.geometry import ObjectShape
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 
 def size_mismatch(demo: Demonstration, shape: ObjectShape, max_ratio: float | None,

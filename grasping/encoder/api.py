@@ -26,7 +26,7 @@ from grasping.encoder.augment import prepare
 from grasping.encoder.calibration import Calibration
 from grasping.encoder.config import DEFAULT_WEIGHTS  # re-exported here too
 from grasping.encoder.model import ContrastiveModel, ModelConfig
-from grasping.errors import InvalidInputError, ModelWeightsError
+from teleograsp.core.errors import InvalidInputError, ModelWeightsError
 
 
 @dataclass

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from grasping.encoder.render import resample
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 MIN_POINTS = 8
 MAX_ABS_COORD = 1e4  # metres; beyond this a cloud is garbage, not an object

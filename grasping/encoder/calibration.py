@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 T_ROTATION = 0.7
 T_TRANSLATION = 0.9

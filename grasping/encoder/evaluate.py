@@ -34,7 +34,7 @@ from grasping.encoder.shapeset import (
     ensure_shapeset,
 )
 from grasping.encoder.sources import all_types
-from grasping.errors import InvalidInputError, TeleograspError
+from teleograsp.core.errors import InvalidInputError, TeleograspError
 
 if TYPE_CHECKING:  # torch loads when an evaluation starts (a fast --help)
     from grasping.encoder.api import PointCloudEncoder

@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 import trimesh
 
-from grasping.errors import MeshLoadError
+from teleograsp.core.errors import MeshLoadError
 
 Generator = Callable[[np.random.Generator], trimesh.Trimesh]
 

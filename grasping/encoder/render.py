@@ -15,8 +15,8 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
-from grasping.frame import CameraIntrinsics, D435I_640x480
-from grasping.transforms import inv_T, make_T, transform_points
+from teleograsp.core.frame import CameraIntrinsics, D435I_640x480
+from teleograsp.core.transforms import inv_T, make_T, transform_points
 
 
 @dataclass(frozen=True)
@@ -80,8 +80,8 @@ def render_view(mesh: trimesh.Trimesh, T_world_camera: NDArray, rng: np.random.G
     corners = transform_points(T_camera_world, trimesh.bounds.corners(mesh.bounds))
     if np.any(corners[:, 2] <= 1e-3):
         return np.zeros((0, 3), np.float32)
-    u = K.fx * corners[:, 0] / corners[:, 2] + K.cx
-    v = K.fy * corners[:, 1] / corners[:, 2] + K.cy
+    uv = K.project(corners)
+    u, v = uv[:, 0], uv[:, 1]
     u0, u1 = np.clip([np.floor(u.min()), np.ceil(u.max())], 0, K.width - 1)
     v0, v1 = np.clip([np.floor(v.min()), np.ceil(v.max())], 0, K.height - 1)
     area = max((u1 - u0 + 1) * (v1 - v0 + 1), 1.0)
@@ -91,8 +91,7 @@ def render_view(mesh: trimesh.Trimesh, T_world_camera: NDArray, rng: np.random.G
     if len(uu) == 0 or len(vv) == 0:
         return np.zeros((0, 3), np.float32)
     gu, gv = np.meshgrid(uu, vv)
-    dirs_cam = np.stack([(gu.ravel() - K.cx) / K.fx, (gv.ravel() - K.cy) / K.fy,
-                         np.ones(gu.size)], axis=1)
+    dirs_cam = K.rays(gu.ravel(), gv.ravel())
     R = T_world_camera[:3, :3]
     dirs_world = dirs_cam @ R.T
     dirs_world /= np.linalg.norm(dirs_world, axis=1, keepdims=True)

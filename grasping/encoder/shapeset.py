@@ -35,8 +35,8 @@ from tqdm import tqdm
 
 from grasping.encoder.render import ViewConfig, random_camera, render_view, resample
 from grasping.encoder.sources import ObjectType, all_types
-from grasping.errors import DemoFormatError, InvalidInputError
-from grasping.transforms import inv_T, transform_points
+from teleograsp.core.errors import DemoFormatError, InvalidInputError
+from teleograsp.core.transforms import inv_T, transform_points
 
 DEFAULT_CACHE = Path.home() / ".cache" / "teleograsp" / "shapeset"
 FORMAT_VERSION = 2

@@ -16,7 +16,7 @@ import numpy as np
 import trimesh
 
 from grasping.encoder import procedural
-from grasping.errors import MeshLoadError
+from teleograsp.core.errors import MeshLoadError
 
 # name: (path relative to pybullet_data, category, rotation about x in rad to stand it up,
 #        (min, max) of its largest extent in metres)
@@ -189,7 +189,7 @@ def library_types() -> list[ObjectType]:
             continue
 
         def make(rng: np.random.Generator, spec=spec) -> trimesh.Trimesh:
-            from grasping.transforms import quat_wxyz_to_R
+            from teleograsp.core.transforms import quat_wxyz_to_R
 
             mesh = spec.trimesh()
             quats = list(getattr(spec, "rest_quats", [(1.0, 0.0, 0.0, 0.0)]))

@@ -28,7 +28,7 @@ from tqdm import tqdm
 from grasping.encoder.augment import AugmentConfig, augment
 from grasping.encoder.config import ModelConfig
 from grasping.encoder.shapeset import DEFAULT_CACHE, ShapeSet, config_for, ensure_shapeset
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 if TYPE_CHECKING:  # torch loads when training starts (a fast --help)
     import torch

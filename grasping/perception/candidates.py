@@ -20,12 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import WorkspaceViolationError
-from grasping.grasp import Grasp
 from grasping.perception.quality import Array, CloudModel, Evaluation, QualityConfig, evaluate
-from grasping.transforms import rot_y, topdown_R
-from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.xarm6 import constants as C
+from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
+from teleograsp.core.errors import WorkspaceViolationError
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import rot_y, topdown_R
 
 
 @dataclass(frozen=True)

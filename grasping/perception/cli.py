@@ -20,13 +20,13 @@ from pathlib import Path
 import numpy as np
 import tyro
 
-from grasping.errors import InvalidInputError, TeleograspError
-from grasping.frame import RGBDFrame
 from grasping.perception.detect import DetectionConfig, detect
 from grasping.perception.frame_io import load_frame
 from grasping.perception.overlay import check_image_path, save_overlay
 from grasping.perception.segmentation import Segmenter
-from grasping.text import printable
+from teleograsp.core.errors import InvalidInputError, TeleograspError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.text import printable
 
 MAX_DEPTH_M = 10.0
 """A median valid depth beyond this (m) is taken for millimetres (a tabletop camera sees

@@ -9,9 +9,6 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.perception.candidates import CandidateConfig, SearchItem, search_frame
 from grasping.perception.geometric import GeometricSegmenter, GeometricSegmenterConfig
 from grasping.perception.initial_grasp import (
@@ -25,6 +22,9 @@ from grasping.perception.keypoints import compute_keypoints
 from grasping.perception.plane import Plane, fit_table_plane
 from grasping.perception.quality import QualityConfig, build_model, table_plane_world
 from grasping.perception.segmentation import Segmentation, Segmenter
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from grasping.errors import ModelWeightsError
-from grasping.frame import RGBDFrame
 from grasping.perception.segmentation import Segmentation, Segmenter, boxes_from_masks
+from teleograsp.core.errors import ModelWeightsError
+from teleograsp.core.frame import RGBDFrame
 
 HOW_TO_GET_WEIGHTS = (
     "download FastSAM-s.pt (or FastSAM-x.pt) from the FastSAM releases "

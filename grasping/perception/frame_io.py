@@ -7,7 +7,8 @@ millimetres (0 = no return, as RealSense tools write it) and a JSON camera file:
      "depth_scale": 0.001,            # metres per depth unit (optional, default 1 mm)
      "stamp": 0.0}                    # optional
 
-``.npz`` frames (:meth:`grasping.frame.RGBDFrame.save_npz`) are read by :func:`load_frame` too.
+``.npz`` frames (:meth:`teleograsp.core.frame.RGBDFrame.save_npz`) are read by
+:func:`load_frame` too.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from grasping.errors import InvalidInputError
-from grasping.frame import CameraIntrinsics, RGBDFrame
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import CameraIntrinsics, RGBDFrame
 
 
 def load_camera_json(path: str | Path) -> tuple[CameraIntrinsics, np.ndarray, float, float]:

@@ -29,7 +29,6 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from grasping.frame import CameraIntrinsics, RGBDFrame
 from grasping.perception.plane import PlaneFitConfig, fit_table_plane, height_map
 from grasping.perception.regions import (
     FragmentParams,
@@ -39,6 +38,7 @@ from grasping.perception.regions import (
     merge_regions,
 )
 from grasping.perception.segmentation import Segmentation, Segmenter
+from teleograsp.core.frame import CameraIntrinsics, RGBDFrame
 
 
 @dataclass(frozen=True)
@@ -279,8 +279,7 @@ def _downsample(frame: RGBDFrame, s: int) -> tuple[NDArray[np.float32], NDArray[
     valid neighbours. Returns depth (H/s, W/s), rgb and the matching intrinsics."""
     k = frame.intrinsics
     h, w = (k.height // s) * s, (k.width // s) * s
-    k_s = CameraIntrinsics(w // s, h // s, k.fx / s, k.fy / s, (k.cx - (s - 1) / 2) / s,
-                           (k.cy - (s - 1) / 2) / s)
+    k_s = k.scaled(1.0 / s, w // s, h // s)
     if s == 1:
         return frame.depth, frame.rgb, k_s
     d = frame.depth[:h, :w]

@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.transforms import inv_T, make_T, rot_x
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.transforms import inv_T, make_T, rot_x
 
 MJCF_PATH = Path(C.HERE) / "xarm6.xml"
 GRIPPER_ROOT = "xarm_gripper_base_link"

@@ -28,14 +28,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import WorkspaceViolationError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.perception.keypoints import KeyPoints, min_area_rect_axes
 from grasping.perception.plane import Plane
-from grasping.transforms import make_T, topdown_R
-from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.xarm6 import constants as C
+from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
+from teleograsp.core.errors import WorkspaceViolationError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import make_T, topdown_R
 
 
 @dataclass(frozen=True)

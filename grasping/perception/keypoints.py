@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 
 @dataclass(frozen=True)

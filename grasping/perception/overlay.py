@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.frame import RGBDFrame
 from grasping.perception.detect import DetectionResult
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import RGBDFrame
 
 _PALETTE = np.array([
     [230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48],
@@ -22,9 +22,7 @@ def _project(frame: RGBDFrame, p_world: NDArray) -> NDArray[np.float64]:
     """World points (N, 3) -> pixels (N, 2)."""
     T_camera_world = np.linalg.inv(frame.T_world_camera)
     p = np.asarray(p_world, float) @ T_camera_world[:3, :3].T + T_camera_world[:3, 3]
-    k = frame.intrinsics
-    z = np.maximum(p[:, 2], 1e-6)
-    return np.stack([k.fx * p[:, 0] / z + k.cx, k.fy * p[:, 1] / z + k.cy], axis=1)
+    return frame.intrinsics.project(p, z_min=1e-6)
 
 
 def render_overlay(frame: RGBDFrame, result: DetectionResult, alpha: float = 0.45

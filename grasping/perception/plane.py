@@ -11,7 +11,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.frame import CameraIntrinsics
+from teleograsp.core.frame import CameraIntrinsics
 
 
 @dataclass(frozen=True)

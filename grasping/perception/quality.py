@@ -44,9 +44,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
 from grasping.perception.gripper_geometry import GripperGeometry, gripper_geometry
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
 
 Array = NDArray[np.float64]
 

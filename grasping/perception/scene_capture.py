@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import ArmError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
+from teleograsp.core.errors import ArmError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 
 # Where objects must lie to be fully seen from the detection pose (camera 0.45 m above
 # (0.40, 0), D435i 640x480: the view is about 0.35 m x 0.47 m on the table), less ~5 cm for the

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.transforms import inv_T, transform_points
+from teleograsp.core.transforms import inv_T, transform_points
 
 
 def mask_iou(a: NDArray[np.bool_], b: NDArray[np.bool_]) -> float:
@@ -50,9 +50,8 @@ def visible_fraction(capture: Any, index: int, gt_labels: NDArray[np.integer],
     frame = capture.frame
     p_cam = transform_points(inv_T(frame.T_world_camera), p_world)
     k = frame.intrinsics
-    z = np.maximum(p_cam[:, 2], 1e-6)
-    u = np.round(k.fx * p_cam[:, 0] / z + k.cx).astype(int)
-    v = np.round(k.fy * p_cam[:, 1] / z + k.cy).astype(int)
+    uv = np.round(k.project(p_cam, z_min=1e-6)).astype(int)
+    u, v = uv[:, 0], uv[:, 1]
     inside = (u >= 0) & (u < k.width) & (v >= 0) & (v < k.height) & (p_cam[:, 2] > 0)
     if p_world.shape[0] == 0 or not inside.any():
         return 0.0

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.frame import RGBDFrame
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import RGBDFrame
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 A MuJoCo scene built with ``MjSpec``: a grey table plane at z = 0, coloured boxes, cylinders,
 spheres and thin discs at random poses, and a pinhole camera looking straight down from
-``height`` metres, rendered offscreen. It returns the :class:`~grasping.frame.RGBDFrame` a
+``height`` metres, rendered offscreen. It returns the :class:`~teleograsp.core.frame.RGBDFrame` a
 camera would deliver plus the ground truth (instance masks, object poses and sizes).
 
 The ground truth is for *scoring only*: nothing in :mod:`grasping.perception` reads it.
@@ -18,11 +18,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
-from grasping.transforms import make_T, rot_x
-
-# OpenCV optical frame in an MJCF camera frame (MuJoCo cameras look along -z with y up).
-R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])
+from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
+from teleograsp.core.transforms import R_MJCAM_CV, make_T, rot_x
 
 _COLOURS = np.array([
     [0.85, 0.15, 0.12], [0.15, 0.55, 0.85], [0.20, 0.70, 0.25], [0.95, 0.80, 0.10],

@@ -16,8 +16,8 @@ Every pose is checked against the safety workspace and the gripper's table clear
 (:mod:`grasping.planning.clearance`); joint-space segments that dip towards the table are split
 at their Cartesian midpoint. All trajectories are timed by the one timing function,
 :func:`robots.trajectory.time_parameterize`, within the xArm6's joint speed limit (and the TCP
-speed on the straight lines). Nothing moves if any part fails: :class:`~grasping.errors.
-UnreachableError` / :class:`~grasping.errors.WorkspaceViolationError` name the part.
+speed on the straight lines). Nothing moves if any part fails: :class:`~teleograsp.core.errors.
+UnreachableError` / :class:`~teleograsp.core.errors.WorkspaceViolationError` name the part.
 """
 
 from __future__ import annotations
@@ -29,15 +29,14 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grasping.demos.trajectory import interp_pose
-from grasping.errors import InvalidInputError, UnreachableError, WorkspaceViolationError
-from grasping.grasp import Grasp
 from grasping.planning.clearance import table_margin
-from grasping.transforms import check_transform
-from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.trajectory import JointTrajectory, time_parameterize
 from robots.xarm6 import constants as C
 from robots.xarm6.cartesian import plan_cartesian_path
+from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
+from teleograsp.core.errors import InvalidInputError, UnreachableError, WorkspaceViolationError
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import check_transform, interp_pose
 
 Array = NDArray[np.float64]
 

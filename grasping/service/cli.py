@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import tyro
 
-from grasping.errors import TeleograspError
 from grasping.service.handlers import load_handler
 from grasping.service.service import GraspService, GraspServiceConfig
+from teleograsp.core.errors import TeleograspError
 
 
 @dataclass

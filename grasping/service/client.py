@@ -3,8 +3,8 @@
     grasp_fn = RemoteGraspService("tcp/10.0.0.5:7448")
     grasps = grasp_fn(frame)            # same shape as an in-process handler
 
-No answer within ``timeout`` raises :class:`~grasping.errors.ServiceUnavailableError` with the
-endpoint in the message; nothing else happens (the caller's arm is never touched here).
+No answer within ``timeout`` raises :class:`~teleograsp.core.errors.ServiceUnavailableError` with
+the endpoint in the message; nothing else happens (the caller's arm is never touched here).
 """
 
 from __future__ import annotations
@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from grasping.errors import ServiceUnavailableError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.perception.detect import Detection
 from grasping.service.detections import decode_detections
 from robots.server import codec
 from robots.server.transport import check_endpoint, grasp_key, open_session, request
+from teleograsp.core.errors import ServiceUnavailableError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 
 
 @dataclass(frozen=True)

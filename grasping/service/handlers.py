@@ -18,9 +18,9 @@ from __future__ import annotations
 import importlib
 from typing import Any, Callable
 
-from grasping.errors import InvalidInputError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 
 GraspHandler = Callable[[RGBDFrame], Any]
 

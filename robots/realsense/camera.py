@@ -13,8 +13,6 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import NotConnectedError, TeleograspError
-from grasping.frame import CameraIntrinsics, RGBDFrame
 from robots.camera import Camera
 from robots.realsense.config_realsense import RealSenseConfig
 from robots.realsense.convert import (
@@ -23,6 +21,8 @@ from robots.realsense.convert import (
     intrinsics_from_realsense,
 )
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import NotConnectedError, TeleograspError
+from teleograsp.core.frame import CameraIntrinsics, RGBDFrame
 
 
 def load_pyrealsense2() -> Any:

@@ -1,4 +1,4 @@
-"""Pure conversion from the RealSense's raw buffers to an :class:`~grasping.frame.RGBDFrame`.
+"""Pure conversion from the RealSense's raw buffers to an :class:`~teleograsp.core.frame.RGBDFrame`.
 
 Layout as the device delivers it (after ``rs.align(rs.stream.color)``): colour (H, W, 3) uint8 in
 ``rgb8`` or ``bgr8``; depth (H, W) uint16 ``z16`` in device units, metres = units x
@@ -14,10 +14,10 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.frame import CameraIntrinsics, RGBDFrame
-from grasping.transforms import check_transform, inv_T
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import CameraIntrinsics, RGBDFrame
+from teleograsp.core.transforms import check_transform
 
 INTRINSICS_FIELDS = ("width", "height", "fx", "fy", "ppx", "ppy")
 
@@ -76,8 +76,8 @@ def color_to_rgb(color: NDArray, color_format: str) -> NDArray[np.uint8]:
 def T_world_camera_from_tcp(T_world_tcp: NDArray,
                             T_link6_camera: NDArray = C.T_LINK6_CAMERA) -> NDArray[np.float64]:
     """Camera pose from the arm's TCP pose at capture: world <- link6 <- camera."""
-    T_world_link6 = check_transform(T_world_tcp, "T_world_tcp") @ inv_T(C.T_LINK6_TCP)
-    return T_world_link6 @ check_transform(T_link6_camera, "T_link6_camera")
+    return C.T_world_camera_from_tcp(check_transform(T_world_tcp, "T_world_tcp"),
+                                     check_transform(T_link6_camera, "T_link6_camera"))
 
 
 def frame_from_raw(color: NDArray, depth_z16: NDArray, depth_scale: float, intrinsics: Any,

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from grasping.errors import InvalidInputError
 from robots.cell_calibration import UserCameraCalibration
 from robots.realsense.camera import RealSenseCamera
 from robots.realsense.config_realsense import RealSenseConfig
+from teleograsp.core.errors import InvalidInputError
 
 
 class UserRealSenseCamera(RealSenseCamera):

@@ -4,9 +4,9 @@
     arm = RemoteArm("tcp/192.168.1.20:7447"); arm.connect()
     camera = RemoteCamera("tcp/192.168.1.20:7447"); camera.connect()
 
-A command that gets no answer in time raises :class:`~grasping.errors.ServiceUnavailableError`
-naming the server and the endpoint; errors raised by the arm on the server (workspace, limits)
-arrive as the same project error classes.
+A command that gets no answer in time raises
+:class:`~teleograsp.core.errors.ServiceUnavailableError` naming the server and the endpoint;
+errors raised by the arm on the server (workspace, limits) arrive as the same project error classes.
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError, NotConnectedError, ServiceUnavailableError
-from grasping.frame import RGBDFrame
 from robots.arm import Arm, ArmState, GripperState
 from robots.camera import Camera
 from robots.server import codec
 from robots.server.transport import check_endpoint, open_session, request, robot_key
 from robots.trajectory import JointTrajectory
+from teleograsp.core.errors import InvalidInputError, NotConnectedError, ServiceUnavailableError
+from teleograsp.core.frame import RGBDFrame
 
 
 class _RobotLink:

@@ -9,7 +9,7 @@ as a whole). Frames travel as rgb uint8 + depth uint16 in units of ``depth_scale
 held to ``max_bytes`` (decompression stops at the limit, so a zlib bomb costs at most that much
 memory and time), the array table is checked entry by entry (plain numeric dtypes, shapes that
 match the sizes, arrays inside the body), and every failure is an
-:class:`~grasping.errors.InvalidInputError` naming the field.
+:class:`~teleograsp.core.errors.InvalidInputError` naming the field.
 """
 
 from __future__ import annotations
@@ -22,11 +22,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping import errors
-from grasping.errors import InvalidInputError, TeleograspError
-from grasping.frame import CameraIntrinsics, RGBDFrame
-from grasping.grasp import Grasp
 from robots.arm import ArmState, GripperState
+from teleograsp.core import errors
+from teleograsp.core.errors import InvalidInputError, TeleograspError
+from teleograsp.core.frame import CameraIntrinsics, RGBDFrame
+from teleograsp.core.grasp import Grasp
 
 MAGIC = b"TGM1"
 DEPTH_CODECS = ("u16", "f16", "f32")

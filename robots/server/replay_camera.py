@@ -11,9 +11,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Sequence
 
-from grasping.errors import InvalidInputError, NotConnectedError
-from grasping.frame import RGBDFrame
 from robots.camera import Camera
+from teleograsp.core.errors import InvalidInputError, NotConnectedError
+from teleograsp.core.frame import RGBDFrame
 
 
 class ReplayCamera(Camera):

@@ -12,7 +12,7 @@ nothing sent to the motion lane (however large, or a zlib bomb) delays a stop. S
 it drops every motion still waiting (they answer "cancelled by Stop"), then halts the running
 one; a motion whose caller has given up (its ``_timeout`` passed while it waited) is dropped
 unrun, and one still running when its caller gives up is stopped. The arm's own checks (limits,
-workspace, the speed floor of :mod:`robots.safety`) run here, and their errors go back to the
+workspace, the speed floor of :mod:`robots.xarm6.safety`) run here, and their errors go back to the
 caller as the same project error classes.
 
 A new command: write ``_<verb>(header, arrays) -> bytes`` and add it to :meth:`RobotServer.start`
@@ -30,8 +30,6 @@ from typing import Any, Mapping, Protocol
 
 import numpy as np
 
-from grasping.errors import InvalidInputError, ServiceUnavailableError
-from grasping.frame import RGBDFrame
 from robots.arm import Arm
 from robots.server import codec
 from robots.server.transport import (
@@ -43,6 +41,8 @@ from robots.server.transport import (
     robot_key,
 )
 from robots.trajectory import JointTrajectory
+from teleograsp.core.errors import InvalidInputError, ServiceUnavailableError
+from teleograsp.core.frame import RGBDFrame
 
 log = logging.getLogger(__name__)
 

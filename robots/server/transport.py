@@ -34,8 +34,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from grasping.errors import ArmError, InvalidInputError, ServiceUnavailableError, TeleograspError
 from robots.server import codec
+from teleograsp.core.errors import (
+    ArmError,
+    InvalidInputError,
+    ServiceUnavailableError,
+    TeleograspError,
+)
 
 log = logging.getLogger(__name__)
 

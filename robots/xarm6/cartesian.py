@@ -1,8 +1,8 @@
 """Cartesian paths for the xArm6: straight TCP lines (slerped orientation) between poses,
 solved densely with mink IK before anything moves.
 
-Raises :class:`~grasping.errors.UnreachableError` for any point out of reach, any point IK cannot
-solve within the joint limits, and any step that would need a joint jump (a reconfiguration
+Raises :class:`~teleograsp.core.errors.UnreachableError` for any point out of reach, any point IK
+cannot solve within the joint limits, and any step that would need a joint jump (a reconfiguration
 through a singularity), naming the waypoint.
 """
 
@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from grasping.errors import UnreachableError
-from grasping.transforms import make_T, rotation_angle
+from teleograsp.core.errors import UnreachableError
+from teleograsp.core.transforms import make_T, rotation_angle
 
 
 class PathKinematics(Protocol):

@@ -10,8 +10,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
-from grasping.transforms import make_T
+from teleograsp.core.transforms import inv_T, make_T
 
 JOINT_NAMES: tuple[str, ...] = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 # Joint limits (rad) as in pybullet_data/xarm/xarm6_with_gripper.urdf and the xArm6 manual.
@@ -38,6 +39,23 @@ T_LINK6_TCP = make_T(R_LINK6_TCP, [0.0, 0.0, TCP_OFFSET_Z])
 # the closing axis (link6 y), image y (down) along link6 -x, optical z along link6 z.
 T_LINK6_CAMERA = make_T(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
                         [0.075, 0.0, 0.03])
+
+
+def T_world_camera_from_tcp(T_world_tcp: NDArray, T_link6_camera: NDArray | None = None
+                            ) -> NDArray[np.float64]:
+    """The wrist camera's optical frame (4, 4) when the TCP is at ``T_world_tcp`` (4, 4):
+    world <- link6 <- camera, through the eye-in-hand pose ``T_link6_camera`` (4, 4; default
+    the nominal :data:`T_LINK6_CAMERA`, or a cell's calibrated one)."""
+    X = T_LINK6_CAMERA if T_link6_camera is None else np.asarray(T_link6_camera, np.float64)
+    return np.asarray(T_world_tcp, dtype=np.float64) @ inv_T(T_LINK6_TCP) @ X
+
+
+def T_world_tcp_from_camera(T_world_camera: NDArray, T_link6_camera: NDArray | None = None
+                            ) -> NDArray[np.float64]:
+    """The TCP pose (4, 4) that puts the wrist camera at ``T_world_camera`` (4, 4); the inverse
+    of :func:`T_world_camera_from_tcp`."""
+    X = T_LINK6_CAMERA if T_link6_camera is None else np.asarray(T_link6_camera, np.float64)
+    return np.asarray(T_world_camera, dtype=np.float64) @ inv_T(X) @ T_LINK6_TCP
 
 # Detection pose: camera looking straight down, 0.45 m above the table (table top is z = 0).
 DETECTION_HEIGHT = 0.45

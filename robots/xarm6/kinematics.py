@@ -20,10 +20,10 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grasping.errors import InvalidInputError, UnreachableError
-from grasping.transforms import check_transform, inv_T, make_T, rotation_angle
 from robots.xarm6 import constants as C
 from robots.xarm6 import model as M
+from teleograsp.core.errors import InvalidInputError, UnreachableError
+from teleograsp.core.transforms import check_transform, inv_T, make_T, rotation_angle
 
 # Largest distance the link6 origin can have from the shoulder (joint2 axis point):
 # upper arm |(0.0535, 0.2845)| + forearm |(0.0775, 0.3425)| + wrist |(0.076, 0.097)|.

@@ -20,8 +20,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from grasping.errors import InvalidInputError, MeshLoadError
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError, MeshLoadError
 
 HERE = Path(__file__).resolve().parent
 XARM6_XML = HERE / "xarm6.xml"

@@ -25,15 +25,15 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import ArmError, InvalidInputError, NotConnectedError
-from grasping.transforms import check_transform, inv_T, make_T, topdown_R
 from robots.arm import Arm, ArmState, GripperState
-from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.trajectory import JointTrajectory, time_parameterize
 from robots.xarm6 import constants as C
 from robots.xarm6 import model as M
 from robots.xarm6.cartesian import plan_cartesian_path
 from robots.xarm6.kinematics import XArm6Kinematics, check_joint_limits
+from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
+from teleograsp.core.errors import ArmError, InvalidInputError, NotConnectedError
+from teleograsp.core.transforms import check_transform, inv_T, make_T, topdown_R
 
 START_TOLERANCE = 0.03  # rad, largest gap between the arm and a trajectory's first knot
 StepCallback = Callable[[mujoco.MjModel, mujoco.MjData], None]
@@ -79,8 +79,7 @@ def detection_pose_joints(kinematics: XArm6Kinematics | None = None,
     (m) above the table at ``camera_xy``, gripper closing axis along world y."""
     kin = kinematics or XArm6Kinematics()
     T_world_tcp = make_T(topdown_R(-np.pi / 2), [0.0, 0.0, 0.0])
-    T_world_link6 = T_world_tcp @ inv_T(C.T_LINK6_TCP)
-    T_world_camera = T_world_link6 @ C.T_LINK6_CAMERA
+    T_world_camera = C.T_world_camera_from_tcp(T_world_tcp)
     # Shift so the camera lands on the requested point.
     shift = np.array([camera_xy[0], camera_xy[1], C.TABLE_Z + height]) - T_world_camera[:3, 3]
     T_world_tcp[:3, 3] += shift

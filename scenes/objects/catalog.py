@@ -16,8 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from grasping.transforms import rot_x
-from scenes.library import ObjectSpec
 from scenes.objects import shapes as sh
 from scenes.objects.meshes import (
     convex_pieces,
@@ -27,6 +25,8 @@ from scenes.objects.meshes import (
     pybullet_data_path,
 )
 from scenes.objects.parts import IDENTITY_QUAT, RGBA, Part, Quat, box, cylinder, quat_axis_angle
+from scenes.objects.spec import ObjectSpec
+from teleograsp.core.transforms import rot_x
 
 UP: Quat = IDENTITY_QUAT
 ON_SIDE_X: Quat = quat_axis_angle((1, 0, 0), np.pi / 2)  # object z axis -> world -y

@@ -19,8 +19,8 @@ from typing import Literal
 import numpy as np
 import trimesh
 
-from grasping.errors import MeshLoadError
 from scenes.objects.parts import RGBA, Part, mesh
+from teleograsp.core.errors import MeshLoadError
 
 Decompose = Literal["split", "coacd", "hull"]
 _MAX_PIECES = 24

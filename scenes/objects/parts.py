@@ -22,7 +22,7 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
-from grasping.transforms import make_T, quat_wxyz_to_R
+from teleograsp.core.transforms import make_T, quat_wxyz_to_R
 
 Kind = Literal["box", "cylinder", "capsule", "ellipsoid", "sphere", "mesh"]
 Role = Literal["both", "visual", "collision"]

@@ -15,8 +15,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
 
 MESH_MAGIC = b"XRM1"
 VISUAL_GROUP = 2

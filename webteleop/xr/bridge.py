@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from grasping.errors import InvalidInputError, ServiceUnavailableError
+from teleograsp.core.errors import InvalidInputError, ServiceUnavailableError
 from webteleop.access import OriginPolicy, WarningLimiter
 from webteleop.control import needs_token
 from webteleop.ports import Camera
@@ -125,7 +125,7 @@ class XRBridge:
                                           f"{self._error}")
 
     def _ssl_context(self) -> Any:
-        from webteleop.xr import certs
+        from webteleop import certs
 
         cfg = self.config
         cert, key = cfg.cert, cfg.key

@@ -8,7 +8,7 @@ import asyncio
 import threading
 from typing import Any
 
-from webteleop.control import ClientHandle
+from webteleop.client import ClientHandle
 from webteleop.session import TeleopSession
 from webteleop.xr import messages, protocol
 from webteleop.xr.armview import ArmGeometry

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.transforms import R_to_quat_wxyz
+from teleograsp.core.transforms import R_to_quat_wxyz
 from webteleop.xr.armview import ArmGeometry
 
 if TYPE_CHECKING:
@@ -93,7 +93,7 @@ def cloud_frame(points: NDArray[np.float32], colours: NDArray[np.uint8]) -> byte
     p = np.ascontiguousarray(points, dtype="<f4").reshape(-1, 3)
     c = np.ascontiguousarray(colours, dtype=np.uint8).reshape(-1, 3)
     if len(p) != len(c):
-        from grasping.errors import InvalidInputError
+        from teleograsp.core.errors import InvalidInputError
 
         raise InvalidInputError(f"cloud has {len(p)} points but {len(c)} colours")
     return CLOUD_MAGIC + struct.pack("<I", len(p)) + p.tobytes() + c.tobytes()

@@ -3,8 +3,8 @@
 Every client message is one JSON object in a websocket text frame with a ``type`` and only the
 fields listed in :data:`CLIENT_SCHEMA` (see ``docs/webxr.md``). Units: metres, radians, seconds;
 orientations are unit quaternions ``wxyz`` in the world (robot base) frame. :func:`parse`
-rejects anything else with an :class:`~grasping.errors.InvalidInputError` naming what was wrong;
-the bridge logs it, answers ``{"type": "error"}`` and goes on serving.
+rejects anything else with an :class:`~teleograsp.core.errors.InvalidInputError` naming what
+was wrong; the bridge logs it, answers ``{"type": "error"}`` and goes on serving.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 PROTOCOL_VERSION = 1
 MAX_MESSAGE_BYTES = 8192

@@ -7,8 +7,8 @@ from __future__ import annotations
 import threading
 import time
 
-from grasping.errors import InvalidInputError
-from grasping.frame import RGBDFrame
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import RGBDFrame
 from webteleop.ports import Camera
 
 

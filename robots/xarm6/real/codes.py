@@ -13,7 +13,7 @@ Three families (from the SDK's ``xarm/x3/code.py`` ``APIState`` and
 
 from __future__ import annotations
 
-from grasping.errors import ArmError
+from teleograsp.core.errors import ArmError
 
 API_SUCCESS = 0
 API_HAS_ERROR = 1

@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from grasping.errors import InvalidInputError
-from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.xarm6 import constants as C
+from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
+from teleograsp.core.errors import InvalidInputError
 
 # The SDK's gripper units: 0 (closed) .. 850 (open) = 0 .. 85 mm.
 GRIPPER_UNITS_OPEN = 850

@@ -1,10 +1,10 @@
 """``XArm6Real``: the :class:`~robots.arm.Arm` interface over UFACTORY's xArm Python SDK.
 
 Every command is validated first (finite, joint limits, the shared
-:class:`~robots.safety.Workspace` on every sampled point of the path) and refused with a project
-error *before* any SDK motion call. SDK return codes and controller error/warning codes become
-:class:`~robots.xarm6.real.codes.XArmError` (an ``ArmError``) carrying the code's meaning. Any
-exception during a motion, a controller error reported by the SDK's callback, or a lost
+:class:`~robots.xarm6.safety.Workspace` on every sampled point of the path) and refused with a
+project error *before* any SDK motion call. SDK return codes and controller error/warning codes
+become :class:`~robots.xarm6.real.codes.XArmError` (an ``ArmError``) carrying the code's meaning.
+Any exception during a motion, a controller error reported by the SDK's callback, or a lost
 connection stops the arm (``emergency_stop``: state 4).
 
 The SDK is an optional extra (``pip install 'teleograsp[xarm]'``) imported only at ``connect``.
@@ -20,8 +20,6 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import ArmError, InvalidInputError, NotConnectedError, UnreachableError
-from grasping.transforms import check_transform, inv_T
 from robots.arm import Arm, ArmState, GripperState
 from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
@@ -29,6 +27,8 @@ from robots.xarm6.real import codes
 from robots.xarm6.real.config_real import G2_STROKE_MM, GRIPPER_UNITS_OPEN, XArm6RealConfig
 from robots.xarm6.real.geometry import T_base_flange, T_to_xarm_pose, xarm_pose_to_T
 from robots.xarm6.real.servo import ServoStreamer
+from teleograsp.core.errors import ArmError, InvalidInputError, NotConnectedError, UnreachableError
+from teleograsp.core.transforms import check_transform, inv_T
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]

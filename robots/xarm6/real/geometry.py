@@ -18,8 +18,8 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grasping.errors import InvalidInputError
-from grasping.transforms import make_T, rot_x, rot_y, rot_z
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.transforms import make_T, rot_x, rot_y, rot_z
 
 Array = NDArray[np.float64]
 _H = np.pi / 2

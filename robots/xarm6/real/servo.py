@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError
 
 Array = NDArray[np.float64]
 
