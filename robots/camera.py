@@ -1,9 +1,11 @@
 """The ``Camera`` interface (LeRobot style): every RGB-D source, simulated or real, is one.
 
-Implemented by :class:`robots.realsense.RealSenseCamera` (the wrist D435i) and by the remote
-camera of the robot server (:class:`robots.server.client.RemoteCamera`); the MuJoCo wrist camera
-may subclass it too. ``capture()`` returns an aligned :class:`~teleograsp.core.frame.RGBDFrame`
-whose ``T_world_camera`` is the camera's pose at capture.
+Implemented by :class:`robots.realsense.RealSenseCamera` (the wrist D435i), the remote camera of
+the robot server (:class:`robots.server.client.RemoteCamera`), the twin's MuJoCo cameras
+(:class:`scenes.cameras.SimCamera`, connected from construction) and the app's thread-safe
+views of them (``webteleop.sim_cameras.SnapshotCamera``, ``webteleop.xr.shared_camera``).
+``capture()`` returns an aligned :class:`~teleograsp.core.frame.RGBDFrame` whose
+``T_world_camera`` is the camera's pose at capture. ``close()`` releases everything.
 """
 
 from __future__ import annotations
@@ -36,6 +38,11 @@ class Camera(abc.ABC):
         Raises:
             NotConnectedError: before ``connect()`` or after ``disconnect()``.
         """
+
+    def close(self) -> None:
+        """Release everything the camera holds (device, stream, renderer); idempotent. The
+        base disconnects; a camera holding more extends it."""
+        self.disconnect()
 
     def __enter__(self) -> Camera:
         self.connect()

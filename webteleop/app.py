@@ -29,12 +29,12 @@ import viser
 import yourdfpy
 from viser.extras import ViserUrdf
 
+from robots.camera import Camera
 from robots.xarm6 import constants as C
 from teleograsp.core.transforms import R_to_quat_wxyz
 from webteleop import drawing
 from webteleop.access import OriginPolicy, WarningLimiter
 from webteleop.panel import ClientPanel
-from webteleop.ports import Camera
 from webteleop.session import SessionEvent, TeleopSession
 
 log = logging.getLogger(__name__)

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import threading
-from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from robots.kinematics import IKResultLike, Kinematics
 from robots.xarm6 import constants as C
 from webteleop import motion
-from webteleop.ports import Kinematics
 
 
 class LockedKinematics:
@@ -24,17 +23,20 @@ class LockedKinematics:
         self._shoulder = np.asarray(shoulder)
         self._reach = reach
 
-    def fk(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    def fk(self, q: ArrayLike) -> NDArray[np.float64]:
         with self._lock:
             return np.asarray(self.inner.fk(q), dtype=np.float64)
 
-    def ik(self, T_world_tcp_target: NDArray[np.float64], q_init: NDArray[np.float64],
-           position_only: bool = False) -> Any:
+    def ik(self, T_world_tcp_target: ArrayLike, q_init: ArrayLike | None = None,
+           position_only: bool = False, max_iters: int | None = None) -> IKResultLike:
         with self._lock:
-            return self.inner.ik(T_world_tcp_target, q_init, position_only=position_only)
+            if max_iters is None:
+                return self.inner.ik(T_world_tcp_target, q_init, position_only=position_only)
+            return self.inner.ik(T_world_tcp_target, q_init, position_only=position_only,
+                                 max_iters=max_iters)
 
-    def solve_or_raise(self, T_world_tcp_target: NDArray[np.float64],
-                       q_init: NDArray[np.float64] | None = None, position_only: bool = False,
+    def solve_or_raise(self, T_world_tcp_target: ArrayLike,
+                       q_init: ArrayLike | None = None, position_only: bool = False,
                        what: str = "target") -> NDArray[np.float64]:
         """Joints (6,) for the target or :class:`UnreachableError` naming ``what`` (the
         kinematics' own solver with its retries when it has one)."""
@@ -44,7 +46,7 @@ class LockedKinematics:
                 return np.asarray(own(T_world_tcp_target, q_init, position_only, what=what),
                                   dtype=np.float64)
         q0 = np.zeros(6) if q_init is None else np.asarray(q_init, dtype=np.float64)
-        return motion.solve(self, T_world_tcp_target, q0, what)
+        return motion.solve(self, np.asarray(T_world_tcp_target, dtype=np.float64), q0, what)
 
     def reach_error(self, T_world_tcp: NDArray[np.float64]) -> str | None:
         """Why the target is geometrically out of reach (the kinematics' own test if it has

@@ -11,10 +11,11 @@ from typing import Literal, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from robots.kinematics import Kinematics
 from robots.xarm6 import constants as C
 from teleograsp.core.errors import UnreachableError
 from teleograsp.core.transforms import make_T, topdown_R
-from webteleop.ports import Kinematics, RecordedWaypoint
+from webteleop.ports import RecordedWaypoint
 
 StepKind = Literal["joints", "gripper"]
 

@@ -11,10 +11,10 @@ from typing import Any, Protocol
 import numpy as np
 import viser
 
+from robots.camera import Camera
 from teleograsp.core.transforms import R_to_quat_wxyz
 from webteleop import drawing
 from webteleop.client import ClientHandle
-from webteleop.ports import Camera
 from webteleop.session import FOLLOW_MODES, SessionEvent, TeleopSession
 
 log = logging.getLogger(__name__)

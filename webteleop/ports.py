@@ -9,7 +9,7 @@ small fakes where a real part is not the point of the test.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,40 +17,6 @@ from numpy.typing import NDArray
 from grasping.search import Searcher, SearchResult  # noqa: F401 - re-exported here
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.grasp import Grasp
-
-
-@runtime_checkable
-class IKResultLike(Protocol):
-    """What ``XArm6Kinematics.ik`` returns (``robots.xarm6.kinematics.IKResult``)."""
-
-    @property
-    def q(self) -> NDArray[np.float64]: ...
-    @property
-    def converged(self) -> bool: ...
-    @property
-    def pos_err(self) -> float: ...
-    @property
-    def rot_err(self) -> float: ...
-
-
-class Kinematics(Protocol):
-    """Forward and inverse kinematics of the arm (``robots.xarm6.kinematics.XArm6Kinematics``)."""
-
-    def fk(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``T_world_tcp`` (4, 4) at joint configuration ``q`` (6,)."""
-        ...
-
-    def ik(self, T_world_tcp_target: NDArray[np.float64], q_init: NDArray[np.float64],
-           position_only: bool = False) -> Any:
-        """Joint configuration reaching ``T_world_tcp_target`` (4, 4), warm-started at
-        ``q_init`` (6,); returns an :class:`IKResultLike`."""
-        ...
-
-
-class Camera(Protocol):
-    """A camera of aligned RGB-D frames (``scenes.cameras.WristCamera`` / ``UserCamera``)."""
-
-    def capture(self) -> RGBDFrame: ...
 
 
 class DetectionLike(Protocol):

@@ -20,6 +20,8 @@ from numpy.typing import NDArray
 
 from grasping.planning.planner import GraspPlanner
 from robots.arm import Arm
+from robots.camera import Camera
+from robots.kinematics import Kinematics
 from teleograsp.core.errors import InvalidInputError, TeleograspError
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.grasp import Grasp
@@ -27,15 +29,7 @@ from teleograsp.core.transforms import check_transform, make_T
 from webteleop import motion
 from webteleop.control import ControlArbiter
 from webteleop.locked_kinematics import LockedKinematics
-from webteleop.ports import (
-    Camera,
-    DemoDraft,
-    DemoEntry,
-    DemoStore,
-    Kinematics,
-    RecordedWaypoint,
-    Searcher,
-)
+from webteleop.ports import DemoDraft, DemoEntry, DemoStore, RecordedWaypoint, Searcher
 from webteleop.session_actions import SessionActions
 from webteleop.state import (
     FOLLOW_MODES,

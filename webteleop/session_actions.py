@@ -34,8 +34,9 @@ class SessionActions:
 
     if TYPE_CHECKING:
         from grasping.planning.planner import GraspPlanner
+        from robots.camera import Camera
         from webteleop.locked_kinematics import LockedKinematics
-        from webteleop.ports import Camera, Searcher
+        from webteleop.ports import Searcher
         from webteleop.state import SessionConfig
 
         arm: Arm

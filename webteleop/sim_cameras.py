@@ -15,6 +15,7 @@ from typing import Any, Callable, TypeVar
 
 import mujoco
 
+from robots.camera import Camera
 from teleograsp.core.frame import RGBDFrame
 
 T = TypeVar("T")
@@ -37,7 +38,7 @@ class RenderThread:
             self._ex.shutdown(wait=True)
 
 
-class SnapshotCamera:
+class SnapshotCamera(Camera):
     """A ``scenes.cameras`` camera built over a snapshot of the live scene.
 
     Args:
@@ -56,6 +57,7 @@ class SnapshotCamera:
         self._lock = lock if lock is not None else threading.RLock()
         self.snapshot = mujoco.MjData(model)
         self.camera = render.call(factory, model, self.snapshot)
+        self._closed = False
 
     def _capture(self) -> RGBDFrame:
         with self._lock:
@@ -66,5 +68,18 @@ class SnapshotCamera:
         """An RGB-D frame of the scene as it is now."""
         return self._render.call(self._capture)
 
+    def connect(self) -> None:
+        """Nothing to open: the camera renders from construction until :meth:`close`."""
+
+    def disconnect(self) -> None:
+        self.close()
+
+    @property
+    def is_connected(self) -> bool:
+        return not self._closed
+
     def close(self) -> None:
-        self._render.call(self.camera.close)
+        """Free the camera's renderer (on the render thread, which owns its GL context)."""
+        if not self._closed:
+            self._closed = True
+            self._render.call(self.camera.close)

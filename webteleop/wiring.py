@@ -9,8 +9,9 @@ from pathlib import Path
 from typing import Any
 
 from robots.arm import Arm
+from robots.camera import Camera
 from webteleop.demo_store import LibraryDemoStore
-from webteleop.ports import Camera, Searcher
+from webteleop.ports import Searcher
 from webteleop.session import SessionConfig, TeleopSession
 from webteleop.sim_cameras import RenderThread, SnapshotCamera
 
@@ -45,9 +46,7 @@ class TwinRig:
             self.arm.disconnect()
         finally:
             for cam in (self.wrist_camera, self.user_camera):
-                close = getattr(cam, "close", None)
-                if callable(close):
-                    close()
+                cam.close()
             self.render.close()
 
 

@@ -31,6 +31,7 @@ from grasping.demos.analysis import (
 )
 from grasping.demos.geometry import MIN_POINTS
 from grasping.demos.library import DemoLibrary
+from robots.kinematics import Kinematics
 from robots.xarm6 import constants as C
 from teleograsp.core.errors import InvalidInputError
 from teleograsp.core.frame import RGBDFrame
@@ -50,15 +51,6 @@ class Encoder(Protocol):
     def embed(self, clouds: Sequence[ArrayLike], invalid: Any = ...) -> NDArray: ...
 
     def similarity_matrix(self, query: Any, library: Any) -> NDArray: ...
-
-
-class Kinematics(Protocol):
-    """What the engine needs of IK (:class:`robots.xarm6.kinematics.XArm6Kinematics`)."""
-
-    def reach_error(self, T_world_tcp: NDArray, position_only: bool = False) -> str | None: ...
-
-    def ik(self, T_world_tcp_target: ArrayLike, q_init: ArrayLike | None = None,
-           position_only: bool = False, max_iters: int | None = None) -> Any: ...
 
 
 @dataclass(frozen=True)

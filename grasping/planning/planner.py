@@ -24,12 +24,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from grasping.planning.clearance import table_margin
+from robots.kinematics import Kinematics
 from robots.trajectory import JointTrajectory, time_parameterize
 from robots.xarm6 import constants as C
 from robots.xarm6.cartesian import plan_cartesian_path
@@ -39,19 +40,6 @@ from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import check_transform, interp_pose
 
 Array = NDArray[np.float64]
-
-
-class PlannerKinematics(Protocol):
-    """What the planner needs of IK/FK (:class:`robots.xarm6.kinematics.XArm6Kinematics`)."""
-
-    def fk(self, q: Array) -> Array: ...
-
-    def ik(self, T_world_tcp_target: Array, q_init: Array, position_only: bool = False) -> Any: ...
-
-    def reach_error(self, T_world_tcp: Array) -> str | None: ...
-
-    def solve_or_raise(self, T_world_tcp_target: Array, q_init: Array | None = None,
-                       position_only: bool = False, what: str = "target") -> Array: ...
 
 
 @dataclass(frozen=True)
@@ -177,14 +165,14 @@ class GraspPlanner:
         workspace: the safety box and table plane every pose is checked against.
     """
 
-    def __init__(self, kinematics: PlannerKinematics | None = None,
+    def __init__(self, kinematics: Kinematics | None = None,
                  config: PickConfig | None = None,
                  workspace: Workspace = DEFAULT_WORKSPACE) -> None:
         if kinematics is None:
             from robots.xarm6.kinematics import XArm6Kinematics
 
             kinematics = XArm6Kinematics()
-        self.kin: PlannerKinematics = kinematics
+        self.kin: Kinematics = kinematics
         self.config = config or PickConfig()
         self.workspace = workspace
 

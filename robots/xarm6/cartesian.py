@@ -8,26 +8,15 @@ through a singularity), naming the waypoint.
 
 from __future__ import annotations
 
-from typing import Any, Protocol, Sequence
+from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
+from robots.kinematics import Kinematics
 from teleograsp.core.errors import UnreachableError
 from teleograsp.core.transforms import make_T, rotation_angle
-
-
-class PathKinematics(Protocol):
-    """What the path solver needs (:class:`robots.xarm6.kinematics.XArm6Kinematics`)."""
-
-    def fk(self, q: NDArray) -> NDArray: ...
-
-    def ik(self, T_world_tcp_target: NDArray, q_init: NDArray, position_only: bool = False
-           ) -> Any: ...
-
-    def reach_error(self, T_world_tcp: NDArray) -> str | None: ...
-
 
 STEP_LENGTH = 0.005  # m between IK points
 STEP_ANGLE = np.deg2rad(2.0)  # rad between IK points
@@ -45,7 +34,7 @@ def interpolate_poses(T_a: NDArray, T_b: NDArray, n: int) -> list[NDArray[np.flo
     return out
 
 
-def plan_cartesian_path(kin: PathKinematics, q0: NDArray, targets_base: Sequence[NDArray],
+def plan_cartesian_path(kin: Kinematics, q0: NDArray, targets_base: Sequence[NDArray],
                         tcp_speed: float, turn_rate: float
                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Joint knots along the straight TCP path from ``kin.fk(q0)`` through ``targets_base``.

@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Protocol, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import tyro
@@ -34,18 +34,14 @@ from scipy.spatial.transform import Rotation
 
 from robots.arm import Arm
 from robots.calibration import calibrate_hand_eye, hand_eye_residuals
+from robots.camera import Camera
 from robots.cell_calibration import CellCalibration, UserCameraCalibration
 from robots.charuco import BoardObservation, BoardSpec, detect_board
 from robots.xarm6 import constants as C
 from teleograsp.core.errors import InvalidInputError, TeleograspError
-from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.transforms import inv_T, make_T, rotation_angle
 
 MIN_CAPTURES = 5
-
-
-class FrameSource(Protocol):
-    def capture(self) -> RGBDFrame: ...
 
 
 @dataclass(frozen=True)
@@ -150,8 +146,8 @@ def fit_table(points_world: NDArray, centre_xy: Sequence[float], thickness: floa
     return float(z - thickness), nrm, rms
 
 
-def calibrate_cell(arm: Arm, wrist: FrameSource, cfg: CalibrateConfig,
-                   kinematics: Any = None, user: FrameSource | None = None,
+def calibrate_cell(arm: Arm, wrist: Camera, cfg: CalibrateConfig,
+                   kinematics: Any = None, user: Camera | None = None,
                    log: Any = print) -> CellCalibration:
     """Run the capture poses and solve. The arm must be connected and clear to move.
 
@@ -237,7 +233,7 @@ def _user_camera(T_world_board: NDArray, seen: Sequence[BoardObservation], intr:
     return UserCameraCalibration(make_T(R, t), intr, "user"), spread
 
 
-def _twin(cfg: CalibrateConfig) -> tuple[Arm, FrameSource, FrameSource | None, Any]:
+def _twin(cfg: CalibrateConfig) -> tuple[Arm, Camera, Camera | None, Any]:
     from robots.xarm6.twin import MujocoArm, TwinConfig
     from scenes.calibration_board import build_calibration_scene
     from scenes.cameras import UserCamera, WristCamera
@@ -253,7 +249,7 @@ def _twin(cfg: CalibrateConfig) -> tuple[Arm, FrameSource, FrameSource | None, A
     return arm, wrist, user, lambda: [c.close() for c in (wrist, user) if c is not None]
 
 
-def _real(cfg: CalibrateConfig) -> tuple[Arm, FrameSource, FrameSource | None, Any]:
+def _real(cfg: CalibrateConfig) -> tuple[Arm, Camera, Camera | None, Any]:
     from robots.realsense import RealSenseCamera, RealSenseConfig
     from robots.xarm6.real import XArm6Real, XArm6RealConfig
 

@@ -33,10 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from robots.camera import Camera
 from teleograsp.core.errors import InvalidInputError, ServiceUnavailableError
 from webteleop.access import OriginPolicy, WarningLimiter
 from webteleop.control import needs_token
-from webteleop.ports import Camera
 from webteleop.session import SessionEvent, TeleopSession
 from webteleop.xr import files, messages, protocol
 from webteleop.xr.armview import ArmGeometry

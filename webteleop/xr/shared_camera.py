@@ -7,13 +7,13 @@ from __future__ import annotations
 import threading
 import time
 
+from robots.camera import Camera
 from teleograsp.core.errors import InvalidInputError
 from teleograsp.core.frame import RGBDFrame
-from webteleop.ports import Camera
 
 
-class SharedCamera:
-    """A :class:`~webteleop.ports.Camera` that captures from ``camera`` at most once per
+class SharedCamera(Camera):
+    """A :class:`~robots.camera.Camera` that captures from ``camera`` at most once per
     ``max_age`` seconds; concurrent callers wait for the capture in progress.
 
     Args:
@@ -40,8 +40,16 @@ class SharedCamera:
                 self.captures += 1
             return self._frame
 
+    def connect(self) -> None:
+        self.camera.connect()
+
+    def disconnect(self) -> None:
+        self.camera.disconnect()
+
+    @property
+    def is_connected(self) -> bool:
+        return self.camera.is_connected
+
     def close(self) -> None:
-        """Close the shared camera (if it has a ``close``)."""
-        close = getattr(self.camera, "close", None)
-        if callable(close):
-            close()
+        """Close the shared camera."""
+        self.camera.close()
