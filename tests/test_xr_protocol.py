@@ -89,6 +89,32 @@ def test_parse_never_raises_anything_but_invalid_input(raw):
         pass
 
 
+def test_the_page_ships_inside_the_package():
+    """The page is served from the package (``webteleop/xr/static``, the top-level ``static/``
+    in the source tree), and ``[tool.setuptools.package-data]`` names every file the page
+    serves, so a wheel install serves it too."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    from pathlib import Path
+
+    import webteleop.xr
+
+    pkg = Path(webteleop.xr.__file__).resolve().parent
+    assert files.STATIC_DIR == pkg / "static"
+    repo = Path(__file__).resolve().parent.parent
+    assert (pkg / "static").resolve() == (repo / "static").resolve()
+    globs = tomllib.loads((repo / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "package-data"]["webteleop.xr"]
+    shipped = {p.relative_to(pkg) for g in globs for p in pkg.glob(g)}
+    page = [p.relative_to(pkg) for p in (pkg / "static").rglob("*")
+            if p.is_file() and "node_modules" not in p.parts
+            and files.resolve(str(p.relative_to(pkg / "static"))) is not None]
+    assert page and Path("static/index.html") in page
+    assert not [p for p in page if p not in shipped]
+    for pkg_name, trees in files.VENDOR_TREES.items():
+        for tree in trees:  # the vendor builds the page imports are named too
+            assert any(g.startswith(f"static/node_modules/{pkg_name}/{tree}/") for g in globs), tree
+
+
 def test_static_files_whitelist(tmp_path):
     (tmp_path / "index.html").write_text("<html></html>")
     (tmp_path / "js").mkdir()

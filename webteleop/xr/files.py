@@ -11,8 +11,10 @@ import mimetypes
 from dataclasses import dataclass
 from pathlib import Path
 
-STATIC_DIR = Path(__file__).resolve().parent.parent.parent / "static"
-"""The page's folder in the source tree (``npm ci`` there installs ``node_modules``)."""
+STATIC_DIR = Path(__file__).resolve().parent / "static"
+"""The page's folder inside the package: in the source tree a link to the top-level ``static/``
+(``npm ci`` there installs ``node_modules``), in a wheel the page itself with the browser builds
+of its packages (see ``[tool.setuptools.package-data]``)."""
 
 VENDOR_TREES: dict[str, tuple[str, ...]] = {
     "three": ("build", "examples/jsm"),
