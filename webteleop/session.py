@@ -33,6 +33,7 @@ from webteleop.ports import DemoDraft, DemoEntry, DemoStore, RecordedWaypoint, S
 from webteleop.session_actions import SessionActions
 from webteleop.state import (
     FOLLOW_MODES,
+    EventKind,
     LogLine,
     PreviewUpdate,
     SessionConfig,
@@ -101,7 +102,7 @@ class TeleopSession(SessionActions):
                     self._listeners.remove(listener)
         return unsubscribe
 
-    def _emit(self, kind: str, source: str | None = None, message: str = "") -> None:
+    def _emit(self, kind: EventKind, source: str | None = None, message: str = "") -> None:
         with self._lock:
             listeners = list(self._listeners)
         ev = SessionEvent(kind, source, message)

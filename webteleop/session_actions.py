@@ -24,7 +24,7 @@ from teleograsp.core.grasp import Grasp
 from webteleop import motion
 
 if TYPE_CHECKING:
-    from webteleop.state import _State
+    from webteleop.state import EventKind, _State
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +52,8 @@ class SessionActions:
         _motion_owner: str | None
         _s: _State
 
-        def _emit(self, kind: str, source: str | None = None, message: str = "") -> None: ...
+        def _emit(self, kind: EventKind, source: str | None = None, message: str = ""
+                  ) -> None: ...
         def _say(self, message: str, level: Any = "info", source: str | None = None) -> None: ...
         def refuse(self, message: str, source: str | None = None) -> None: ...
         def _set_preview_to(self, q: NDArray, gripper_closed: bool | None = None,

@@ -51,12 +51,17 @@ class SessionConfig:
     joint_speed: float = 1.5
 
 
+EventKind = Literal["target", "preview", "gripper", "mode", "waypoints", "detections",
+                    "selection", "demos", "busy", "status", "arm", "control", "refused"]
+"""What changed (:attr:`SessionEvent.kind`)."""
+
+
 @dataclass(frozen=True)
 class SessionEvent:
-    """A state change. ``kind``: target, preview, gripper, mode, waypoints, detections,
-    selection, demos, busy, status, arm. ``source``: the client that caused it (or None)."""
+    """A state change. ``kind``: see :data:`EventKind` (``refused`` and ``control`` concern one
+    client). ``source``: the client that caused it (or None)."""
 
-    kind: str
+    kind: EventKind
     source: str | None = None
     message: str = ""
 

@@ -39,6 +39,7 @@ from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import transform_points
 
 if TYPE_CHECKING:
+    from grasping.perception.detect import Detection
     from robots.cell_calibration import CellCalibration
 
 # Rules whose grasp carries the demonstration's approach shape (``Grasp.waypoints``).
@@ -66,7 +67,7 @@ class EngineConfig:
 class ObjectResult:
     """One object: its detection (mask, key points, initial grasp), the final grasp and why."""
 
-    detection: Any
+    detection: Detection
     grasp: Grasp | None
     waypoints: NDArray[np.float64] | None
     rule: str
