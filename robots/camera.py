@@ -50,3 +50,30 @@ class Camera(abc.ABC):
 
     def __exit__(self, *exc: object) -> None:
         self.disconnect()
+
+
+class RenderedCamera(Camera):
+    """A camera that renders from construction until :meth:`close` (the twin's cameras):
+    there is nothing to open, so it is connected at once, and closing frees its renderer."""
+
+    _closed = False
+
+    def connect(self) -> None:
+        """Nothing to open: the camera renders from construction until :meth:`close`."""
+
+    def disconnect(self) -> None:
+        self.close()
+
+    @property
+    def is_connected(self) -> bool:
+        return not self._closed
+
+    def close(self) -> None:
+        """Free the renderer (once; later calls do nothing)."""
+        if not self._closed:
+            self._closed = True
+            self._release()
+
+    @abc.abstractmethod
+    def _release(self) -> None:
+        """Free what the camera renders with (its GL context)."""

@@ -20,14 +20,14 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.camera import Camera
+from robots.camera import RenderedCamera
 from scenes.depth_noise import D435I_NOISE, ZED2_NOISE, DepthNoiseConfig, apply_depth_noise
 from teleograsp.core.errors import InvalidInputError
 from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
 from teleograsp.core.transforms import R_MJCAM_CV, make_T
 
 
-class SimCamera(Camera):
+class SimCamera(RenderedCamera):
     """A named MuJoCo camera rendered to RGB-D frames.
 
     Args:
@@ -66,7 +66,6 @@ class SimCamera(Camera):
         self._rng = np.random.default_rng(seed)
         self._geom_object = geom_object
         self._renderer = mujoco.Renderer(model, intrinsics.height, intrinsics.width)
-        self._closed = False
 
     def reseed(self, seed: int) -> None:
         """Restart the noise's random sequence from ``seed``."""
@@ -131,21 +130,8 @@ class SimCamera(Camera):
             out[is_geom] = self.model.geom_bodyid[g]
         return out
 
-    def connect(self) -> None:
-        """Nothing to open: a simulated camera renders from construction until :meth:`close`."""
-
-    def disconnect(self) -> None:
-        self.close()
-
-    @property
-    def is_connected(self) -> bool:
-        return not self._closed
-
-    def close(self) -> None:
-        """Free the renderer's GL context."""
-        if not self._closed:
-            self._closed = True
-            self._renderer.close()
+    def _release(self) -> None:
+        self._renderer.close()
 
     def __enter__(self) -> SimCamera:
         return self

@@ -15,7 +15,7 @@ from typing import Any, Callable, TypeVar
 
 import mujoco
 
-from robots.camera import Camera
+from robots.camera import RenderedCamera
 from teleograsp.core.frame import RGBDFrame
 
 T = TypeVar("T")
@@ -38,7 +38,7 @@ class RenderThread:
             self._ex.shutdown(wait=True)
 
 
-class SnapshotCamera(Camera):
+class SnapshotCamera(RenderedCamera):
     """A ``scenes.cameras`` camera built over a snapshot of the live scene.
 
     Args:
@@ -57,7 +57,6 @@ class SnapshotCamera(Camera):
         self._lock = lock if lock is not None else threading.RLock()
         self.snapshot = mujoco.MjData(model)
         self.camera = render.call(factory, model, self.snapshot)
-        self._closed = False
 
     def _capture(self) -> RGBDFrame:
         with self._lock:
@@ -68,18 +67,6 @@ class SnapshotCamera(Camera):
         """An RGB-D frame of the scene as it is now."""
         return self._render.call(self._capture)
 
-    def connect(self) -> None:
-        """Nothing to open: the camera renders from construction until :meth:`close`."""
-
-    def disconnect(self) -> None:
-        self.close()
-
-    @property
-    def is_connected(self) -> bool:
-        return not self._closed
-
-    def close(self) -> None:
-        """Free the camera's renderer (on the render thread, which owns its GL context)."""
-        if not self._closed:
-            self._closed = True
-            self._render.call(self.camera.close)
+    def _release(self) -> None:
+        # on the render thread, which owns the camera's GL context
+        self._render.call(self.camera.close)
