@@ -1,5 +1,6 @@
 """teleograsp grasping: perception, the initial grasp, the contrastive encoder, demonstrations,
-the 6-DoF adjustment, planning and the benchmark.
+the 6-DoF adjustment, planning, search and the grasp service (the benchmark is
+:mod:`teleograsp.bench`, a layer above).
 
 Importing this package is cheap: heavy parts (torch, MuJoCo) load from their own modules.
 """

@@ -1,9 +1,10 @@
 """The small interfaces :class:`~webteleop.session.TeleopSession` is built on.
 
 The session never imports MuJoCo, mink, the perception stack or viser: it receives objects that
-satisfy these protocols. :mod:`webteleop.wiring` builds the real ones (the MuJoCo twin, mink IK,
-the wrist and user cameras, the grasp engine and the demonstration library); tests may pass
-small fakes where a real part is not the point of the test.
+satisfy these protocols (and the arm's :class:`robots.camera.Camera` and
+:class:`robots.kinematics.Kinematics`). :mod:`webteleop.wiring` builds the real ones (the
+MuJoCo twin, mink IK, the wrist and user cameras, the grasp engine and the demonstration
+library); tests may pass small fakes where a real part is not the point of the test.
 """
 
 from __future__ import annotations
