@@ -1,16 +1,18 @@
 """The ``Camera`` interface (LeRobot style): every RGB-D source, simulated or real, is one.
 
-Implemented by :class:`robots.realsense.RealSenseCamera` (the wrist D435i) and by the remote
-camera of the robot server (:class:`robots.server.client.RemoteCamera`); the MuJoCo wrist camera
-may subclass it too. ``capture()`` returns an aligned :class:`~grasping.frame.RGBDFrame` whose
-``T_world_camera`` is the camera's pose at capture.
+Implemented by :class:`robots.realsense.RealSenseCamera` (the wrist D435i), the remote camera of
+the robot server (:class:`robots.server.client.RemoteCamera`), the twin's MuJoCo cameras
+(:class:`scenes.cameras.SimCamera`, connected from construction) and the app's thread-safe
+views of them (``webteleop.sim_cameras.SnapshotCamera``, ``webteleop.xr.shared_camera``).
+``capture()`` returns an aligned :class:`~teleograsp.core.frame.RGBDFrame` whose
+``T_world_camera`` is the camera's pose at capture. ``close()`` releases everything.
 """
 
 from __future__ import annotations
 
 import abc
 
-from grasping.frame import RGBDFrame
+from teleograsp.core.frame import RGBDFrame
 
 
 class Camera(abc.ABC):
@@ -37,9 +39,41 @@ class Camera(abc.ABC):
             NotConnectedError: before ``connect()`` or after ``disconnect()``.
         """
 
+    def close(self) -> None:
+        """Release everything the camera holds (device, stream, renderer); idempotent. The
+        base disconnects; a camera holding more extends it."""
+        self.disconnect()
+
     def __enter__(self) -> Camera:
         self.connect()
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.disconnect()
+
+
+class RenderedCamera(Camera):
+    """A camera that renders from construction until :meth:`close` (the twin's cameras):
+    there is nothing to open, so it is connected at once, and closing frees its renderer."""
+
+    _closed = False
+
+    def connect(self) -> None:
+        """Nothing to open: the camera renders from construction until :meth:`close`."""
+
+    def disconnect(self) -> None:
+        self.close()
+
+    @property
+    def is_connected(self) -> bool:
+        return not self._closed
+
+    def close(self) -> None:
+        """Free the renderer (once; later calls do nothing)."""
+        if not self._closed:
+            self._closed = True
+            self._release()
+
+    @abc.abstractmethod
+    def _release(self) -> None:
+        """Free what the camera renders with (its GL context)."""

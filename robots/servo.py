@@ -34,7 +34,7 @@ from typing import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grasping.errors import ArmError, InvalidInputError
+from teleograsp.core.errors import ArmError, InvalidInputError
 
 log = logging.getLogger(__name__)
 

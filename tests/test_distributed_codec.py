@@ -11,21 +11,21 @@ from hypothesis import strategies as st
 
 pytest.importorskip("zenoh", reason="needs the 'distributed' extra (eclipse-zenoh)")
 
-from grasping.errors import (
+from grasping.service import GraspService, GraspServiceConfig, RemoteGraspService
+from grasping.service.handlers import load_handler, normalize_result
+from robots.arm import ArmState, GripperState
+from robots.server import codec
+from robots.server.transport import check_endpoint
+from teleograsp.core.errors import (
     InvalidInputError,
     ServiceUnavailableError,
     TeleograspError,
     UnreachableError,
     WorkspaceViolationError,
 )
-from grasping.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
-from grasping.grasp import Grasp
-from grasping.service import GraspService, GraspServiceConfig, RemoteGraspService
-from grasping.service.handlers import load_handler, normalize_result
-from grasping.transforms import make_T, topdown_R
-from robots.arm import ArmState, GripperState
-from robots.server import codec
-from robots.server.transport import check_endpoint
+from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import make_T, topdown_R
 from tests.distributed_helpers import endpoint, free_port
 
 
@@ -203,7 +203,7 @@ def test_slow_service_times_out_with_its_own_message():
 
 def small_demo(seed: int = 0):
     from grasping.demos import Demonstration
-    from grasping.transforms import make_T, topdown_R
+    from teleograsp.core.transforms import make_T, topdown_R
 
     rng = np.random.default_rng(seed)
     pts = rng.normal(0.0, 0.02, (400, 3)) + [0.0, 0.0, 0.45]
@@ -216,8 +216,8 @@ def small_demo(seed: int = 0):
 def test_demonstrations_reach_the_service_checked_like_files(tmp_path):
     from grasping.demos import DemoLibrary
     from grasping.demos.storage import demo_to_message
-    from grasping.errors import DemoFormatError
     from robots.server.transport import grasp_key, open_session, request
+    from teleograsp.core.errors import DemoFormatError
 
     class Keeper:  # a handler with a library, as the engine's
         def __init__(self) -> None:

@@ -14,10 +14,10 @@ import pytest
 
 pytest.importorskip("zenoh", reason="needs the 'distributed' extra (eclipse-zenoh)")
 
-from grasping.errors import ServiceUnavailableError, WorkspaceViolationError
 from grasping.service import RemoteGraspService
-from robots.safety import DEFAULT_WORKSPACE
 from robots.server import RemoteArm, RemoteCamera
+from robots.xarm6.safety import DEFAULT_WORKSPACE
+from teleograsp.core.errors import ServiceUnavailableError, WorkspaceViolationError
 from tests.distributed_helpers import Procs, endpoint, free_port
 
 
@@ -40,8 +40,8 @@ def procs():
 @pytest.fixture(scope="module")
 def robot(procs, frame_path):
     ep = endpoint(free_port())
-    proc = procs.start("robots.server", "--twin", "--frames", str(frame_path), "--listen", ep,
-                       "--frame-hz", "10")
+    proc = procs.start("teleograsp.cli.robot_server", "--twin", "--frames", str(frame_path),
+                       "--listen", ep, "--frame-hz", "10")
     arm, cam = RemoteArm(ep, timeout=5.0), RemoteCamera(ep, timeout=5.0)
     arm.connect()
     cam.connect()
@@ -184,7 +184,7 @@ def test_twin_server_renders_its_wrist_camera_at_the_arm_pose(procs):
     from robots.realsense.convert import T_world_camera_from_tcp
 
     ep = endpoint(free_port())
-    procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0")
+    procs.start("teleograsp.cli.robot_server", "--twin", "--listen", ep, "--frame-hz", "0")
     arm, cam = RemoteArm(ep, timeout=5.0), RemoteCamera(ep, timeout=20.0)
     arm.connect()
     cam.connect()
@@ -202,13 +202,13 @@ def test_a_demo_saved_in_the_app_reaches_the_grasp_service_and_changes_the_next_
     """The operator's library follows the operator: webteleop over a robot server (the twin) and
     an engine grasp service, each its own process; Save sends the demonstration to the service
     (with its checksum), the next Search's grasp comes from it, Delete takes it back."""
-    from grasping.transforms import make_T, rot_z, rotation_angle
+    from teleograsp.core.transforms import make_T, rot_z, rotation_angle
     from webteleop.remote import ServiceDemoStore, build_remote_rig
     from webteleop.session import SessionConfig
     from webteleop.wiring import session_for
 
     ep, gep = endpoint(free_port()), endpoint(free_port())
-    procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0",
+    procs.start("teleograsp.cli.robot_server", "--twin", "--listen", ep, "--frame-hz", "0",
                 "--scene-objects", "1", "--seed", "5")
     procs.start("grasping.service", "--listen", gep, "--handler", "engine")
     rig = build_remote_rig(ep, gep, timeout=20.0)
@@ -248,10 +248,10 @@ def test_a_demo_saved_in_the_app_reaches_the_grasp_service_and_changes_the_next_
 def test_remote_arm_streams_live_targets_and_stop_ends_the_stream(procs):
     """Live teleoperation over the robot server: targets stream on their own lane, the server's
     arm follows under its caps, Stop ends the stream and a late target is refused."""
-    from grasping.errors import ArmError
+    from teleograsp.core.errors import ArmError
 
     ep = endpoint(free_port())
-    procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0")
+    procs.start("teleograsp.cli.robot_server", "--twin", "--listen", ep, "--frame-hz", "0")
     arm = RemoteArm(ep, timeout=5.0)
     arm.connect()
     try:
@@ -291,12 +291,13 @@ def test_a_new_cell_end_to_end_calibrate_teach_and_execute(procs, tmp_path):
 
     cell = tmp_path / "cell.json"
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    r = subprocess.run([sys.executable, "-m", "robots.calibrate", "--out", str(cell), "--poses",
-                        "6"], env=env, capture_output=True, text=True, timeout=300, check=False)
+    r = subprocess.run([sys.executable, "-m", "teleograsp.cli.calibrate", "--out", str(cell),
+                        "--poses", "6"], env=env, capture_output=True, text=True, timeout=300,
+                       check=False)
     assert r.returncode == 0, r.stderr
     cal = CellCalibration.load(cell)
     ep, gep = endpoint(free_port()), endpoint(free_port())
-    procs.start("robots.server", "--twin", "--listen", ep, "--frame-hz", "0",
+    procs.start("teleograsp.cli.robot_server", "--twin", "--listen", ep, "--frame-hz", "0",
                 "--scene-objects", "1", "--seed", "5", "--calibration", str(cell))
     procs.start("grasping.service", "--listen", gep, "--handler", "engine", "--calibration",
                 str(cell))

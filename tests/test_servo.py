@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grasping.errors import ArmError, InvalidInputError, WorkspaceViolationError
 from robots.servo import ServoLimits, capped_step
+from teleograsp.core.errors import ArmError, InvalidInputError, WorkspaceViolationError
 
 DT, VMAX, AMAX = 0.01, 1.0, 3.0
 

@@ -12,7 +12,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import pytest
 
-from grasping.transforms import R_to_quat_wxyz
+from teleograsp.core.transforms import R_to_quat_wxyz
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +52,7 @@ def drag_until(handle, arm, T_goal: np.ndarray, timeout: float = 30.0) -> float:
 
 
 def test_the_arm_follows_the_controllers_gizmo_and_stop_ends_it(rig, session):
-    from webteleop.control import ClientHandle
+    from webteleop.client import ClientHandle
 
     op, viewer = ClientHandle(session, "op"), ClientHandle(session, "viewer")
     assert op.take_control()
@@ -81,7 +81,7 @@ def test_the_arm_follows_the_controllers_gizmo_and_stop_ends_it(rig, session):
 
 
 def test_other_motions_and_a_dropped_controller_end_live(rig, session):
-    from webteleop.control import ClientHandle
+    from webteleop.client import ClientHandle
 
     op = ClientHandle(session, "op2")
     assert op.take_control()

@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from grasping.errors import InvalidInputError  # noqa: E402
-from grasping.transforms import R_to_quat_wxyz  # noqa: E402
+from teleograsp.core.errors import InvalidInputError  # noqa: E402
+from teleograsp.core.transforms import R_to_quat_wxyz  # noqa: E402
 from webteleop.xr import files, messages, protocol  # noqa: E402
 
 
@@ -89,6 +89,32 @@ def test_parse_never_raises_anything_but_invalid_input(raw):
         pass
 
 
+def test_the_page_ships_inside_the_package():
+    """The page is served from the package (``webteleop/xr/static``, the top-level ``static/``
+    in the source tree), and ``[tool.setuptools.package-data]`` names every file the page
+    serves, so a wheel install serves it too."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    from pathlib import Path
+
+    import webteleop.xr
+
+    pkg = Path(webteleop.xr.__file__).resolve().parent
+    assert files.STATIC_DIR == pkg / "static"
+    repo = Path(__file__).resolve().parent.parent
+    assert (pkg / "static").resolve() == (repo / "static").resolve()
+    globs = tomllib.loads((repo / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "package-data"]["webteleop.xr"]
+    shipped = {p.relative_to(pkg) for g in globs for p in pkg.glob(g)}
+    page = [p.relative_to(pkg) for p in (pkg / "static").rglob("*")
+            if p.is_file() and "node_modules" not in p.parts
+            and files.resolve(str(p.relative_to(pkg / "static"))) is not None]
+    assert page and Path("static/index.html") in page
+    assert not [p for p in page if p not in shipped]
+    for pkg_name, trees in files.VENDOR_TREES.items():
+        for tree in trees:  # the vendor builds the page imports are named too
+            assert any(g.startswith(f"static/node_modules/{pkg_name}/{tree}/") for g in globs), tree
+
+
 def test_static_files_whitelist(tmp_path):
     (tmp_path / "index.html").write_text("<html></html>")
     (tmp_path / "js").mkdir()
@@ -133,7 +159,7 @@ def test_arm_geometry_matches_kinematics():
 
 
 def test_messages_pose_and_cloud_frame():
-    from grasping.transforms import make_T, rot_z
+    from teleograsp.core.transforms import make_T, rot_z
 
     T = make_T(rot_z(0.4), [0.1, -0.2, 0.3])
     d = messages.pose_dict(T)
@@ -151,7 +177,7 @@ def test_messages_pose_and_cloud_frame():
 
 @pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl CLI")
 def test_self_signed_certificate(tmp_path):
-    from webteleop.xr import certs
+    from webteleop import certs
 
     cert, key = certs.generate_self_signed(tmp_path / "c", ["localhost", "127.0.0.1"])
     ctx = certs.server_context(cert, key)

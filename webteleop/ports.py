@@ -1,56 +1,23 @@
 """The small interfaces :class:`~webteleop.session.TeleopSession` is built on.
 
 The session never imports MuJoCo, mink, the perception stack or viser: it receives objects that
-satisfy these protocols. :mod:`webteleop.wiring` builds the real ones (the MuJoCo twin, mink IK,
-the wrist and user cameras, the grasp engine and the demonstration library); tests may pass
-small fakes where a real part is not the point of the test.
+satisfy these protocols (and the arm's :class:`robots.camera.Camera` and
+:class:`robots.kinematics.Kinematics`). :mod:`webteleop.wiring` builds the real ones (the
+MuJoCo twin, mink IK, the wrist and user cameras, the grasp engine and the demonstration
+library); tests may pass small fakes where a real part is not the point of the test.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.search import Searcher, SearchResult  # noqa: F401 - re-exported here
-
-
-@runtime_checkable
-class IKResultLike(Protocol):
-    """What ``XArm6Kinematics.ik`` returns (``robots.xarm6.kinematics.IKResult``)."""
-
-    @property
-    def q(self) -> NDArray[np.float64]: ...
-    @property
-    def converged(self) -> bool: ...
-    @property
-    def pos_err(self) -> float: ...
-    @property
-    def rot_err(self) -> float: ...
-
-
-class Kinematics(Protocol):
-    """Forward and inverse kinematics of the arm (``robots.xarm6.kinematics.XArm6Kinematics``)."""
-
-    def fk(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``T_world_tcp`` (4, 4) at joint configuration ``q`` (6,)."""
-        ...
-
-    def ik(self, T_world_tcp_target: NDArray[np.float64], q_init: NDArray[np.float64],
-           position_only: bool = False) -> Any:
-        """Joint configuration reaching ``T_world_tcp_target`` (4, 4), warm-started at
-        ``q_init`` (6,); returns an :class:`IKResultLike`."""
-        ...
-
-
-class Camera(Protocol):
-    """A camera of aligned RGB-D frames (``scenes.cameras.WristCamera`` / ``UserCamera``)."""
-
-    def capture(self) -> RGBDFrame: ...
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 
 
 class DetectionLike(Protocol):

@@ -19,10 +19,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from grasping.demos import DemoLibrary
-from grasping.errors import InvalidInputError, TeleograspError
-from grasping.frame import RGBDFrame
 from grasping.service import RemoteGraspService
 from robots.server import RemoteArm, RemoteCamera
+from teleograsp.core.errors import InvalidInputError, TeleograspError
+from teleograsp.core.frame import RGBDFrame
 from webteleop.demo_store import LibraryDemoStore
 from webteleop.ports import DemoDraft, Searcher, SearchResult
 

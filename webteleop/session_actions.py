@@ -13,18 +13,18 @@ from typing import TYPE_CHECKING, Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.errors import ArmError, TeleograspError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.planning.pick import execute_pick
 from grasping.search import search_with_second_looks
 from robots.arm import Arm, ArmState, GripperState
 from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import ArmError, TeleograspError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 from webteleop import motion
 
 if TYPE_CHECKING:
-    from webteleop.state import _State
+    from webteleop.state import EventKind, _State
 
 log = logging.getLogger(__name__)
 
@@ -34,8 +34,9 @@ class SessionActions:
 
     if TYPE_CHECKING:
         from grasping.planning.planner import GraspPlanner
-        from webteleop.ports import Camera, Searcher
-        from webteleop.session import LockedKinematics
+        from robots.camera import Camera
+        from webteleop.locked_kinematics import LockedKinematics
+        from webteleop.ports import Searcher
         from webteleop.state import SessionConfig
 
         arm: Arm
@@ -52,7 +53,8 @@ class SessionActions:
         _live_owner: str | None
         _s: _State
 
-        def _emit(self, kind: str, source: str | None = None, message: str = "") -> None: ...
+        def _emit(self, kind: EventKind, source: str | None = None, message: str = ""
+                  ) -> None: ...
         def _say(self, message: str, level: Any = "info", source: str | None = None) -> None: ...
         def refuse(self, message: str, source: str | None = None) -> None: ...
         def _end_live(self, source: str | None, why: str, level: str = "info") -> None: ...

@@ -15,7 +15,8 @@ from typing import Any, Callable, TypeVar
 
 import mujoco
 
-from grasping.frame import RGBDFrame
+from robots.camera import RenderedCamera
+from teleograsp.core.frame import RGBDFrame
 
 T = TypeVar("T")
 
@@ -37,7 +38,7 @@ class RenderThread:
             self._ex.shutdown(wait=True)
 
 
-class SnapshotCamera:
+class SnapshotCamera(RenderedCamera):
     """A ``scenes.cameras`` camera built over a snapshot of the live scene.
 
     Args:
@@ -66,5 +67,6 @@ class SnapshotCamera:
         """An RGB-D frame of the scene as it is now."""
         return self._render.call(self._capture)
 
-    def close(self) -> None:
+    def _release(self) -> None:
+        # on the render thread, which owns the camera's GL context
         self._render.call(self.camera.close)

@@ -9,11 +9,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
 from grasping.planning.planner import PickConfig
-from robots.safety import DEFAULT_WORKSPACE, Workspace
 from robots.xarm6 import constants as C
+from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
 from webteleop.ports import RecordedWaypoint
 
 FollowMode = Literal["position", "pose"]
@@ -51,15 +51,20 @@ class SessionConfig:
     joint_speed: float = 1.5
 
 
+EventKind = Literal["target", "preview", "gripper", "mode", "waypoints", "detections",
+                    "selection", "demos", "busy", "status", "arm", "control", "refused", "live",
+                    "executed", "wrist"]
+"""What changed (:attr:`SessionEvent.kind`)."""
+
+
 @dataclass(frozen=True)
 class SessionEvent:
-    """A state change. ``kind``: target, preview, gripper, mode, waypoints, detections,
-    selection, demos, busy, status, arm, live (live teleoperation started or ended), executed
-    (an Execute ended, its result in the state),
-    and the app's own wrist (a fresh wrist picture). ``source``: the client that caused it (or
-    None)."""
+    """A state change. ``kind``: see :data:`EventKind` (``refused`` and ``control`` concern one
+    client; ``live``: live teleoperation started or ended; ``executed``: an Execute ended, its
+    result in the state; ``wrist``: the app's own, a fresh wrist picture). ``source``: the
+    client that caused it (or None)."""
 
-    kind: str
+    kind: EventKind
     source: str | None = None
     message: str = ""
 

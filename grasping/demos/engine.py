@@ -31,13 +31,15 @@ from grasping.demos.analysis import (
 )
 from grasping.demos.geometry import MIN_POINTS
 from grasping.demos.library import DemoLibrary
-from grasping.errors import InvalidInputError
-from grasping.frame import RGBDFrame
-from grasping.grasp import Grasp
-from grasping.transforms import inv_T, transform_points
+from robots.kinematics import Kinematics
 from robots.xarm6 import constants as C
+from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import transform_points
 
 if TYPE_CHECKING:
+    from grasping.perception.detect import Detection
     from robots.cell_calibration import CellCalibration
 
 # Rules whose grasp carries the demonstration's approach shape (``Grasp.waypoints``).
@@ -50,15 +52,6 @@ class Encoder(Protocol):
     def embed(self, clouds: Sequence[ArrayLike], invalid: Any = ...) -> NDArray: ...
 
     def similarity_matrix(self, query: Any, library: Any) -> NDArray: ...
-
-
-class Kinematics(Protocol):
-    """What the engine needs of IK (:class:`robots.xarm6.kinematics.XArm6Kinematics`)."""
-
-    def reach_error(self, T_world_tcp: NDArray, position_only: bool = False) -> str | None: ...
-
-    def ik(self, T_world_tcp_target: ArrayLike, q_init: ArrayLike | None = None,
-           position_only: bool = False, max_iters: int | None = None) -> Any: ...
 
 
 @dataclass(frozen=True)
@@ -74,7 +67,7 @@ class EngineConfig:
 class ObjectResult:
     """One object: its detection (mask, key points, initial grasp), the final grasp and why."""
 
-    detection: Any
+    detection: Detection
     grasp: Grasp | None
     waypoints: NDArray[np.float64] | None
     rule: str
@@ -121,8 +114,7 @@ def start_pose_from_frame(frame: RGBDFrame, T_link6_camera: NDArray | None = Non
     """``T_world_tcp`` when the wrist camera took ``frame``, through the eye-in-hand pose
     ``T_link6_camera`` (4, 4; default: the twin's ``C.T_LINK6_CAMERA``, or a cell's
     :attr:`robots.cell_calibration.CellCalibration.T_link6_camera`)."""
-    X = C.T_LINK6_CAMERA if T_link6_camera is None else np.asarray(T_link6_camera, np.float64)
-    return frame.T_world_camera @ inv_T(X) @ C.T_LINK6_TCP
+    return C.T_world_tcp_from_camera(frame.T_world_camera, T_link6_camera)
 
 
 class GraspEngine:

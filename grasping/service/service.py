@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from grasping.errors import InvalidInputError
 from grasping.service.detections import encode_detections
 from grasping.service.handlers import GraspHandler, extract_detections, normalize_result
 from robots.server import codec
@@ -29,6 +28,7 @@ from robots.server.transport import (
     open_session,
     require_key,
 )
+from teleograsp.core.errors import InvalidInputError
 
 log = logging.getLogger(__name__)
 

@@ -33,10 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from grasping.errors import InvalidInputError, ServiceUnavailableError
+from robots.camera import Camera
+from teleograsp.core.errors import InvalidInputError, ServiceUnavailableError
 from webteleop.access import OriginPolicy, WarningLimiter
 from webteleop.control import needs_token
-from webteleop.ports import Camera
 from webteleop.session import SessionEvent, TeleopSession
 from webteleop.xr import files, messages, protocol
 from webteleop.xr.armview import ArmGeometry
@@ -125,7 +125,7 @@ class XRBridge:
                                           f"{self._error}")
 
     def _ssl_context(self) -> Any:
-        from webteleop.xr import certs
+        from webteleop import certs
 
         cfg = self.config
         cert, key = cfg.cert, cfg.key
