@@ -114,10 +114,11 @@ def run_demonstration(task: TrialTask) -> TrialRecord:
                 raise RuntimeError(f"gizmo target refused: {upd.reason}")
             if session.record_waypoint() is None:
                 raise RuntimeError(f"waypoint refused: {session.status}")
+        recorded = len(session.waypoints)  # Save ends the recording (clears them)
         saved = session.save_demonstration(kind)
         if saved is None:
             raise RuntimeError(f"save refused: {session.status}")
-        info.update(demo_id=saved, waypoints=len(session.waypoints), grasp_kind=gg.kind,
+        info.update(demo_id=saved, waypoints=recorded, grasp_kind=gg.kind,
                     placement_error_mm=np.round(1000 * err, 2).tolist(),
                     grasp_position=np.round(pos, 4).tolist(), grasp_yaw=yaw)
     except Exception as e:  # recorded; the experiments then run without this demonstration
