@@ -284,7 +284,12 @@ class EvalArgs:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = tyro.cli(EvalArgs, args=argv, prog="grasping eval-encoder")
+    return execute(tyro.cli(EvalArgs, args=argv, prog="grasping eval-encoder"), argv)
+
+
+def execute(args: EvalArgs, argv: list[str]) -> int:
+    """Run ``grasping eval-encoder`` on parsed arguments; ``argv`` (its own arguments, after
+    the subcommand word) is what ``--fit-calibration`` records as the calibration command."""
     try:
         return _run(args, argv)
     except TeleograspError as e:

@@ -228,7 +228,11 @@ def config_for(size: str, seed: int = 0, use_library: bool = True) -> ShapeSetCo
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = tyro.cli(BuildArgs, args=argv, prog="grasping build-shapes")
+    return execute(tyro.cli(BuildArgs, args=argv, prog="grasping build-shapes"))
+
+
+def execute(args: BuildArgs) -> int:
+    """Run ``grasping build-shapes`` on parsed arguments (build or reuse, then describe)."""
     cfg = config_for(args.size, args.seed, args.use_library)
     ss, path = ensure_shapeset(cfg, args.out, args.rebuild)
     held = ss.type_heldout

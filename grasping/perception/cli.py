@@ -155,7 +155,12 @@ def run(args: DetectArgs) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = tyro.cli(DetectArgs, args=argv, prog="grasping detect")
+    return execute(tyro.cli(DetectArgs, args=argv, prog="grasping detect"))
+
+
+def execute(args: DetectArgs) -> int:
+    """Run ``grasping detect`` on parsed arguments: the JSON on stdout (or ``--output``);
+    bad input is a one-line message and exit 2."""
     try:
         out = run(args)
         text = json.dumps(out, indent=1)

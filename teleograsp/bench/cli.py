@@ -1,5 +1,8 @@
 """``grasping bench``: the simulated benchmark (the paper's Tables I, II, III on the twin).
 
+A tyro subcommand per experiment (``normal``, ``demos``, ``ablation``, ``all``; a bare
+``grasping bench [OPTIONS]`` is ``all``) and ``report``:
+
     grasping bench normal --size smoke
     grasping bench all --size full --workers 2 --out docs/bench
     grasping bench demos --trials 5 --seed 1 --objects my_meshes/ --out /tmp/bench
@@ -20,7 +23,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Union
 
 import tyro
 
@@ -42,6 +45,57 @@ class ReportConfig:
     out: Path = Path("bench_results")
     seed: int | None = None
     quiet: bool = False
+
+
+BenchCommand = Union[
+    Annotated[BenchConfig, tyro.conf.subcommand(
+        "normal", default=BenchConfig(experiment="normal"),
+        description="Table I: random objects on the table, the methods side by side.")],
+    Annotated[BenchConfig, tyro.conf.subcommand(
+        "demos", default=BenchConfig(experiment="demos"),
+        description="Table II: the hard objects after 0, 1, 2, 3 (5) demonstrations.")],
+    Annotated[BenchConfig, tyro.conf.subcommand(
+        "ablation", default=BenchConfig(experiment="ablation"),
+        description="Table III: point cloud vs RGB vs RGB-D as the encoder's input.")],
+    Annotated[BenchConfig, tyro.conf.subcommand(
+        "all", default=BenchConfig(experiment="all"),
+        description="demos, normal and ablation in one run (the default subcommand).")],
+    Annotated[ReportConfig, tyro.conf.subcommand(
+        REPORT, description="Regenerate every report of --out from its results, "
+        "running no trial.")],
+]
+"""What ``grasping bench`` parses to: one experiment's settings, or a report request."""
+
+
+
+@dataclass(frozen=True)
+class Bench:
+    """The simulated benchmark: an experiment (normal, demos, ablation, all: the default) or
+    ``report``.
+
+    Attributes:
+        command: the experiment's settings, or the report request.
+    """
+
+    command: Annotated[BenchCommand, tyro.conf.arg(name="")] = BenchConfig()
+
+
+DESCRIPTION = ("The simulated benchmark: the paper's Tables I (normal), II (demos), III "
+               "(ablation) on the twin. Re-running a command resumes it.")
+
+
+def bench_args(args: list[str]) -> list[str]:
+    """The arguments tyro parses: a bare ``grasping bench --size smoke`` (options and no
+    subcommand, as before the subcommands) means ``grasping bench all --size smoke``."""
+    if args and args[0].startswith("-") and args[0] not in ("-h", "--help"):
+        return ["all", *args]
+    return list(args)
+
+
+def parse(args: list[str], prog: str = "grasping bench") -> BenchConfig | ReportConfig:
+    """Parse ``grasping bench`` arguments (subcommand first) into their config."""
+    return tyro.cli(BenchCommand, args=bench_args(args),  # type: ignore[arg-type]
+                    default=BenchConfig(), prog=prog, description=DESCRIPTION)
 
 
 def record_run(out: Path, command: str, cfg: BenchConfig, wall_s: float) -> None:
@@ -76,11 +130,8 @@ def _previous(out: Path, seed: int) -> tuple[str, dict[str, Any], list[dict[str,
     return str(old.get("command", "")), dict(old.get("config", {})), runs or kept
 
 
-def report_main(args: list[str]) -> int:
-    """``grasping bench report``: every report of ``--out`` from its records."""
-    rc = tyro.cli(ReportConfig, args=args, prog="grasping bench report",
-                  description=ReportConfig.__doc__.split("\n\n")[0] if ReportConfig.__doc__
-                  else None)
+def report(rc: ReportConfig) -> int:
+    """Write every report of ``rc.out`` from its records; 2 (and a message) when there are none."""
     from teleograsp.bench.records import TrialRecord
     from teleograsp.bench.report import (
         load_runs,
@@ -132,12 +183,14 @@ def report_main(args: list[str]) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else list(argv)
-    if args and args[0] == REPORT:
-        return report_main(args[1:])
-    cfg = tyro.cli(BenchConfig, args=args, prog="grasping bench",
-                   description=__doc__.split("\n\n")[0] + " `grasping bench report --out DIR` "
-                   "regenerates the reports of DIR without running a trial." if __doc__
-                   else None)
+    return execute(parse(args), args)
+
+
+def execute(cfg: BenchConfig | ReportConfig, args: list[str]) -> int:
+    """Run a parsed ``grasping bench`` command; ``args`` (as typed, after ``bench``) is the
+    command line that ``commands.jsonl`` and the reports quote."""
+    if isinstance(cfg, ReportConfig):
+        return report(cfg)
     os.environ.setdefault("MUJOCO_GL", "egl")
     from teleograsp.bench.experiments import run
     from teleograsp.bench.report import print_summary, write_reports

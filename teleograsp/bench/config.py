@@ -47,7 +47,8 @@ class BenchConfig:
     """The simulated benchmark: the paper's Tables I (normal), II (demos), III (ablation).
 
     Attributes:
-        experiment: which experiment to run (``all`` runs demos, normal, ablation).
+        experiment: which experiment to run (``all`` runs demos, normal, ablation); on the
+            command line it is the subcommand (``grasping bench normal``), not an option.
         size: ``smoke`` (CI, minutes) or ``full`` (the tables for people).
         trials: trials per cell (normal: scenes; demos/ablation: trials per object and
             condition); default from ``size``.
@@ -67,7 +68,7 @@ class BenchConfig:
         quiet: no progress output.
     """
 
-    experiment: tyro.conf.Positional[Experiment] = "all"
+    experiment: tyro.conf.Suppress[Experiment] = "all"
     size: Size = "smoke"
     trials: int | None = None
     seed: int = 0
