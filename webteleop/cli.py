@@ -21,10 +21,11 @@ import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Annotated, Any, Sequence
 
 import tyro
 
+from grasping.demos.engine import EngineConfig
 from teleograsp.core.errors import TeleograspError
 from webteleop.control import needs_token, new_token
 
@@ -59,6 +60,9 @@ class WebteleopConfig:
         allow_origin: web origins (``scheme://host[:port]``) besides the app's own pages whose
             websockets may connect (e.g. a reverse proxy's address); any other ``Origin`` is
             refused.
+        engine: the grasp engine's settings in this process (``--engine.detection.*``,
+            ``--engine.analysis.*``; with ``--robot-server`` and no grasp service its
+            detection settings); a ``--grasp-service`` uses its own.
     """
 
     host: str = "127.0.0.1"
@@ -79,6 +83,7 @@ class WebteleopConfig:
     calibration: Path | None = None
     user_camera: str = "user"
     allow_origin: tuple[str, ...] = ()
+    engine: Annotated[EngineConfig, tyro.conf.AvoidSubcommands] = EngineConfig()
 
 
 XR_PORT = 8443
@@ -135,11 +140,13 @@ def run(cfg: WebteleopConfig, stop_event: threading.Event | None = None) -> None
 
         print(f"webteleop: connecting to the robot server at {cfg.robot_server} ...", flush=True)
         rig = build_remote_rig(cfg.robot_server, cfg.grasp_service, cfg.demos,
-                               user_camera=None if cfg.user_camera == "none" else cfg.user_camera)
+                               user_camera=None if cfg.user_camera == "none" else cfg.user_camera,
+                               detection=cfg.engine.detection)
     else:
         print(f"webteleop: building the twin (seed {cfg.seed}, {cfg.num_objects} objects) ...",
               flush=True)
-        rig = build_twin_rig(cfg.seed, cfg.num_objects, cfg.demos, realtime=cfg.realtime)
+        rig = build_twin_rig(cfg.seed, cfg.num_objects, cfg.demos, realtime=cfg.realtime,
+                             engine=cfg.engine)
         if cfg.grasp_service is not None:
             from grasping.service import RemoteGraspService
             from webteleop.remote import remote_searcher

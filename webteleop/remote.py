@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from grasping.demos import DemoLibrary
+from grasping.perception.detect import DetectionConfig
 from grasping.service import RemoteGraspService
 from robots.server import RemoteArm, RemoteCamera
 from teleograsp.core.errors import InvalidInputError, TeleograspError
@@ -135,13 +136,16 @@ class RemoteRig:
 
 def build_remote_rig(robot_server: str, grasp_service: str | None = None,
                      demos_dir: Path | None = None, timeout: float = 5.0,
-                     user_camera: str | None = "user") -> RemoteRig:
+                     user_camera: str | None = "user",
+                     detection: DetectionConfig | None = None) -> RemoteRig:
     """Connect to a robot server (and a grasp service; None = detection in this process).
 
     ``user_camera`` names the server's camera that gives the operator's scene cloud: ``user``
     (the twin's fixed camera, or on the real rig the second RealSense that ``teleograsp-robot-
     server --real --user-camera-serial ...`` serves, placed by the calibration), another served
     camera, or None for the wrist camera only. A server without that camera is not an error.
+    ``detection``: the in-process detection's settings (``webteleop --engine.detection.*``;
+    None: the defaults); a grasp service uses its own.
 
     Raises:
         ServiceUnavailableError: the robot server does not answer within ``timeout`` s. A grasp
@@ -172,4 +176,9 @@ def build_remote_rig(robot_server: str, grasp_service: str | None = None,
     else:
         demos = LibraryDemoStore(demos_dir)
         searcher = detect_searcher()
+        if detection is not None:
+            from grasping.perception.detect import detect
+
+            settings = detection
+            searcher = detect_searcher(lambda frame: detect(frame, None, settings))
     return RemoteRig(arm, XArm6Kinematics(), wrist, user, searcher, demos, service)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from robots.arm import Arm
 from robots.camera import Camera
@@ -14,6 +14,9 @@ from webteleop.demo_store import LibraryDemoStore
 from webteleop.ports import Searcher
 from webteleop.session import SessionConfig, TeleopSession
 from webteleop.sim_cameras import RenderThread, SnapshotCamera
+
+if TYPE_CHECKING:
+    from grasping.demos.engine import EngineConfig
 
 
 @dataclass
@@ -51,7 +54,8 @@ class TwinRig:
 
 
 def build_twin_rig(seed: int = 0, num_objects: int = 5, demos_dir: Path | None = None,
-                   realtime: bool = False, noise: bool = True) -> TwinRig:
+                   realtime: bool = False, noise: bool = True,
+                   engine: EngineConfig | None = None) -> TwinRig:
     """A settled tabletop with ``num_objects`` random objects (seeded) and the twin on it.
 
     Args:
@@ -60,6 +64,7 @@ def build_twin_rig(seed: int = 0, num_objects: int = 5, demos_dir: Path | None =
         demos_dir: demonstration library folder (None: in memory, lost at exit).
         realtime: run the twin's physics no faster than wall-clock time.
         noise: simulate the RealSense depth noise in the wrist camera.
+        engine: the grasp engine's settings (``webteleop --engine.*``; None: the defaults).
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
     from grasping.demos import DemoLibrary
@@ -81,8 +86,8 @@ def build_twin_rig(seed: int = 0, num_objects: int = 5, demos_dir: Path | None =
     user = SnapshotCamera(render, lambda m, d: UserCamera(m, d, noise=noise, seed=seed + 1),
                           m, d, lock)
     library = DemoLibrary(demos_dir)
-    engine = GraspEngine(library, kinematics=XArm6Kinematics())
-    return TwinRig(scene, arm, XArm6Kinematics(), wrist, user, engine_searcher(engine),
+    grasp_engine = GraspEngine(library, kinematics=XArm6Kinematics(), config=engine)
+    return TwinRig(scene, arm, XArm6Kinematics(), wrist, user, engine_searcher(grasp_engine),
                    LibraryDemoStore(library), render)
 
 

@@ -31,6 +31,7 @@ from grasping.demos.analysis import (
 )
 from grasping.demos.geometry import MIN_POINTS
 from grasping.demos.library import DemoLibrary
+from grasping.perception.detect import DetectionConfig
 from robots.kinematics import Kinematics
 from robots.xarm6 import constants as C
 from teleograsp.core.errors import InvalidInputError
@@ -56,8 +57,20 @@ class Encoder(Protocol):
 
 @dataclass(frozen=True)
 class EngineConfig:
-    """Settings of the engine: the analysis thresholds, whether candidates are IK-checked."""
+    """Settings of the engine, nested on the command lines of ``webteleop``, the grasp
+    service (``--handler engine``) and ``grasping bench``: ``--engine.detection.min-score 0.2``,
+    ``--engine.analysis.t-r 0.75``.
 
+    Attributes:
+        detection: segmentation, key points and the initial grasp
+            (:func:`grasping.perception.detect.detect`; its segmenter settings are used when
+            the engine has no segmenter of its own).
+        analysis: the demonstration analysis (thresholds t_r, t_l, the size gate, the table).
+        check_reachability: IK-check every learned candidate before choosing it.
+        ik_max_iters: IK iterations of that check.
+    """
+
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
     analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
     check_reachability: bool = True
     ik_max_iters: int = 40
@@ -208,7 +221,7 @@ class GraspEngine:
         if not isinstance(frame, RGBDFrame):
             raise InvalidInputError(f"frame must be an RGBDFrame, got {type(frame).__name__}")
         t0 = time.perf_counter()
-        det = detect(frame, self.segmenter)
+        det = detect(frame, self.segmenter, self.config.detection)
         t1 = time.perf_counter()
         T_start = (start_pose_from_frame(frame, self.T_link6_camera) if T_world_tcp_start is None
                    else np.asarray(T_world_tcp_start, dtype=np.float64))

@@ -12,9 +12,11 @@ import logging
 import signal
 import sys
 from dataclasses import dataclass
+from typing import Annotated
 
 import tyro
 
+from grasping.demos.engine import EngineConfig
 from grasping.service.handlers import load_handler
 from grasping.service.service import GraspService, GraspServiceConfig
 from teleograsp.core.errors import TeleograspError
@@ -40,13 +42,18 @@ class GraspServiceCli:
     key_file: str | None = None
     """Shared-key file; required to listen beyond loopback (clients find it through
     $TELEOGRASP_ZENOH_KEY_FILE)."""
+    engine: Annotated[EngineConfig, tyro.conf.AvoidSubcommands] = EngineConfig()
+    """The 'engine' handler's settings (--engine.detection.*, --engine.analysis.*); the
+    'perception' handler takes the detection settings; a calibration's table plane replaces
+    --engine.analysis.table-z."""
 
 
 def main(argv: list[str] | None = None) -> int:
     cli = tyro.cli(GraspServiceCli, args=argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     try:
-        service = GraspService(load_handler(cli.handler, cli.demos, cli.calibration),
+        service = GraspService(load_handler(cli.handler, cli.demos, cli.calibration,
+                                            cli.engine),
                                GraspServiceConfig(listen=cli.listen, name=cli.name,
                                                   key_file=cli.key_file),
                                handler_name=cli.handler)

@@ -16,11 +16,15 @@ that takes a ``q`` argument also gets the arm's joints at capture (the engine's 
 from __future__ import annotations
 
 import importlib
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from teleograsp.core.errors import InvalidInputError
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.grasp import Grasp
+
+if TYPE_CHECKING:
+    from grasping.demos.engine import EngineConfig
+    from grasping.perception.detect import DetectionConfig
 
 GraspHandler = Callable[[RGBDFrame], Any]
 
@@ -59,9 +63,11 @@ class EngineHandler:
     """The demonstration grasp engine (``grasping.demos.engine.GraspEngine``) over a library
     folder (None: in memory, filled by the operator's app over ``demos/add``):
     ``(frame, q) -> EngineResult``. ``calibration`` is the cell's calibration file (the wrist
-    camera's mount and the table plane; None: the twin's constants)."""
+    camera's mount and the table plane; None: the twin's constants); ``config`` the engine's
+    settings (None: the defaults)."""
 
-    def __init__(self, demos_dir: str | None = None, calibration: str | None = None) -> None:
+    def __init__(self, demos_dir: str | None = None, calibration: str | None = None,
+                 config: EngineConfig | None = None) -> None:
         from grasping.demos import DemoLibrary
         from grasping.demos.engine import GraspEngine
         from robots.cell_calibration import CellCalibration
@@ -69,18 +75,27 @@ class EngineHandler:
 
         cal = None if calibration is None else CellCalibration.load(calibration)
         self.library = DemoLibrary(demos_dir)
-        self.engine = GraspEngine(self.library, kinematics=XArm6Kinematics(), calibration=cal)
+        self.engine = GraspEngine(self.library, kinematics=XArm6Kinematics(), config=config,
+                                  calibration=cal)
         self.__name__ = "engine"
 
     def __call__(self, frame: RGBDFrame, q: Any = None) -> Any:
         return self.engine.propose(frame, q_start=q)
 
 
-def perception_handler() -> GraspHandler:
-    """Segmentation + key points + initial 4-DoF grasps (``grasping.perception.detect``)."""
+def perception_handler(config: DetectionConfig | None = None) -> GraspHandler:
+    """Segmentation + key points + initial 4-DoF grasps (``grasping.perception.detect``),
+    with the detection settings ``config`` (None: the defaults)."""
     from grasping.perception.detect import detect
 
-    return detect
+    if config is None:
+        return detect
+    settings = config
+
+    def perception(frame: RGBDFrame) -> Any:
+        return detect(frame, None, settings)
+
+    return perception
 
 
 def transport_probe(frame: RGBDFrame) -> list[Grasp]:
@@ -89,14 +104,15 @@ def transport_probe(frame: RGBDFrame) -> list[Grasp]:
 
 
 def load_handler(spec: str, demos_dir: str | None = None,
-                 calibration: str | None = None) -> GraspHandler:
-    """``"perception"``, ``"engine"`` (over ``demos_dir``, with the cell's ``calibration``
-    file) or ``"package.module:callable"`` (a factory taking no arguments is called once if it
-    is marked ``make_handler``)."""
+                 calibration: str | None = None,
+                 engine: EngineConfig | None = None) -> GraspHandler:
+    """``"perception"`` (with ``engine.detection``), ``"engine"`` (over ``demos_dir``, with the
+    cell's ``calibration`` file and the settings ``engine``) or ``"package.module:callable"``
+    (a factory taking no arguments is called once if it is marked ``make_handler``)."""
     if spec == "perception":
-        return perception_handler()
+        return perception_handler(None if engine is None else engine.detection)
     if spec == "engine":
-        return EngineHandler(demos_dir, calibration)
+        return EngineHandler(demos_dir, calibration, engine)
     mod_name, _, attr = spec.partition(":")
     if not attr:
         raise InvalidInputError(

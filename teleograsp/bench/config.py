@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import tyro
 
+from grasping.demos.engine import EngineConfig
 from teleograsp.core.errors import InvalidInputError
 
 Experiment = Literal["normal", "demos", "ablation", "all"]
@@ -66,6 +67,9 @@ class BenchConfig:
         rules: the demonstration analysis: ``default`` (with the size and proportion gate),
             ``paper`` (the paper's rules as written; methods named ``.../paper``) or ``both``.
         quiet: no progress output.
+        engine: the grasp engine's settings (``--engine.detection.*``, ``--engine.analysis.*``)
+            for ``ours`` (its detection settings), ``ours+demos`` and Tables II and III;
+            ``--rules paper`` turns the analysis's size gate off on top of them.
     """
 
     experiment: tyro.conf.Suppress[Experiment] = "all"
@@ -83,6 +87,7 @@ class BenchConfig:
     render_width: int = 640
     rules: Rules = "default"
     quiet: bool = False
+    engine: Annotated[EngineConfig, tyro.conf.AvoidSubcommands] = EngineConfig()
 
     def __post_init__(self) -> None:
         if self.trials is not None and self.trials < 1:

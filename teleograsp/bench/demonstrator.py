@@ -58,8 +58,8 @@ def demo_dir(root: Path, kind: str, index: int) -> Path:
 
 
 def run_demonstration(task: TrialTask) -> TrialRecord:
-    """Record demonstration ``task.trial`` of ``task.params["kind"]`` into its own library
-    folder ``params["root"]/<kind>-<index>``. The record says what the operator did."""
+    """Record demonstration ``task.trial`` of ``task.params.kind`` into its own library
+    folder ``params.root/<kind>-<index>``. The record says what the operator did."""
     from grasping.demos.library import DemoLibrary
     from robots.xarm6.kinematics import XArm6Kinematics
     from webteleop.demo_store import LibraryDemoStore
@@ -68,17 +68,16 @@ def run_demonstration(task: TrialTask) -> TrialRecord:
 
     t0 = time.perf_counter()
     p = task.params
-    kind, index = str(p["kind"]), int(p["index"])
+    kind, index = str(p.kind), int(p.index)
     stream = f"demonstration/{kind}"
     ts = trial_seed(task.seed, stream, index)
     rng = trial_rng(task.seed, stream, index, "operator")
-    name = demo_instance(kind, p.get("objects_dir"))
-    folder = demo_dir(Path(p["root"]), kind, index)
+    name = demo_instance(kind, p.objects_dir)
+    folder = demo_dir(Path(p.root), kind, index)
     if folder.exists():
         shutil.rmtree(folder)  # a half-written demo of an interrupted run
     cfg = TabletopConfig(objects=(name,), seed=ts, x_range=HARD_AREA[0], y_range=HARD_AREA[1])
-    world = World.build(cfg, library_for(p.get("objects_dir")),
-                        width=int(p.get("render_width", 640)))
+    world = World.build(cfg, library_for(p.objects_dir), width=int(p.render_width))
     info: dict = {"kind": kind, "instance": name, "index": index, "folder": str(folder)}
     try:
         store = LibraryDemoStore(DemoLibrary(folder))
@@ -100,7 +99,7 @@ def run_demonstration(task: TrialTask) -> TrialRecord:
         gg = choose_grasp(kind, surface_world(world, 0))
         if gg is None:
             raise RuntimeError("no grasp fits the gripper")
-        sigma = float(p.get("placement_error", 0.003))
+        sigma = float(p.placement_error)
         err = rng.normal(0.0, 1.0, 3) * np.array([sigma, sigma, 0.5 * sigma])  # z: sees the table
         pos = gg.position + err
         pos[2] = max(pos[2], MIN_TCP_Z)

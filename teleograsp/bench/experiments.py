@@ -7,10 +7,12 @@ Order: the scripted demonstrations first (they build the demonstration libraries
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from teleograsp.bench.config import ABLATION_INPUTS, BenchConfig
 from teleograsp.bench.demonstrator import demo_dir, run_demonstration
+from teleograsp.bench.params import TrialParams
 from teleograsp.bench.pool import TrialTask, run_tasks
 from teleograsp.bench.runners import run_hard, run_normal
 from teleograsp.bench.store import ResultsStore
@@ -22,9 +24,9 @@ SEEN_DEMOS = 3  # Table II's "tested on the demonstrated instance" column
 PAPER_RULE_COUNTS = (1, 3, 5)  # Table II's counts also run with the paper's rules (--rules)
 
 
-def _common(cfg: BenchConfig) -> dict:
-    return {"objects_dir": None if cfg.objects is None else str(Path(cfg.objects).resolve()),
-            "render_width": cfg.render_width}
+def _common(cfg: BenchConfig) -> TrialParams:
+    objects = None if cfg.objects is None else str(Path(cfg.objects).resolve())
+    return TrialParams(objects_dir=objects, render_width=cfg.render_width, engine=cfg.engine)
 
 
 def demo_root(cfg: BenchConfig) -> Path:
@@ -57,9 +59,9 @@ def demonstration_tasks(cfg: BenchConfig) -> list[TrialTask]:
     for ki, kind in enumerate(demo_kinds(cfg)):
         for j in range(n):
             tasks.append(TrialTask("demonstrations", "operator", cfg.seed, ki * 100 + j,
-                                   {**_common(cfg), "kind": kind, "index": j,
-                                    "root": str(demo_root(cfg)),
-                                    "placement_error": cfg.placement_error}))
+                                   replace(_common(cfg), kind=kind, index=j,
+                                           root=str(demo_root(cfg)),
+                                           placement_error=cfg.placement_error)))
     return tasks
 
 
@@ -77,14 +79,14 @@ def normal_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
     tasks = []
     for t in range(cfg.normal_scenes):
         for m in cfg.methods:
-            params = {**_common(cfg), "objects_per_scene": cfg.scene_objects,
-                      "max_attempts": cfg.max_attempts}
+            params = replace(_common(cfg), objects_per_scene=cfg.scene_objects,
+                             max_attempts=cfg.max_attempts)
             if m != "ours+demos":
                 tasks.append(TrialTask("normal", m, cfg.seed, t, params))
                 continue
             for name, rules in rule_variants(cfg, m):
                 tasks.append(TrialTask("normal", name, cfg.seed, t,
-                                       {**params, "demo_dirs": dirs, "rules": rules}))
+                                       replace(params, demo_dirs=tuple(dirs), rules=rules)))
     return tasks
 
 
@@ -105,9 +107,9 @@ def demos_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
             for ki, kind in enumerate(kinds):
                 for t in range(cfg.demo_trials):
                     tasks.append(TrialTask("demos", name, cfg.seed, ki * 1000 + t,
-                                           {**_common(cfg), "kind": kind, "num_demos": k,
-                                            "demo_dirs": dirs, "test_set": test_set,
-                                            "rules": rules}))
+                                           replace(_common(cfg), kind=kind, num_demos=k,
+                                                   demo_dirs=tuple(dirs), test_set=test_set,
+                                                   rules=rules)))
     return tasks
 
 
@@ -120,9 +122,9 @@ def ablation_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
         for ki, kind in enumerate(kinds):
             for t in range(cfg.ablation_trials):
                 tasks.append(TrialTask("ablation", f"ablation-{name}", cfg.seed, ki * 1000 + t,
-                                       {**_common(cfg), "kind": kind, "num_demos": TABLE3_DEMOS,
-                                        "demo_dirs": dirs, "similarity": name,
-                                        "cache": str(cfg.cache_dir)}))
+                                       replace(_common(cfg), kind=kind, num_demos=TABLE3_DEMOS,
+                                               demo_dirs=tuple(dirs), similarity=name,
+                                               cache=str(cfg.cache_dir))))
     return tasks
 
 

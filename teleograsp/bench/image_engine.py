@@ -14,7 +14,7 @@ from grasping.demos.analysis import Adjustment, AnalysisConfig, ObjectView, adju
 from grasping.demos.engine import LEARNED_RULES, start_pose_from_frame
 from grasping.demos.geometry import MIN_POINTS
 from grasping.demos.library import DemoLibrary
-from grasping.perception.detect import detect
+from grasping.perception.detect import DetectionConfig, detect
 from grasping.search import SearchResult
 from teleograsp.bench.ablation import box_of_points, crop_from, encoder_path, load_image_encoder
 from teleograsp.bench.methods import Proposals, from_search
@@ -28,7 +28,8 @@ class ImageEngineProposer:
     """``ablation-rgb`` / ``ablation-rgbd`` over the demonstrations of ``library``."""
 
     def __init__(self, library: DemoLibrary, name: str, weights_dir: Path | None = None,
-                 config: AnalysisConfig | None = None) -> None:
+                 config: AnalysisConfig | None = None,
+                 detection: DetectionConfig | None = None) -> None:
         self.encoder = load_image_encoder(encoder_path(name, weights_dir))
         self.demos = library.list()
         crops = []
@@ -40,10 +41,11 @@ class ImageEngineProposer:
                                    self.encoder.channels))
         self.lib_emb = self.encoder.embed(np.stack(crops)) if crops else np.zeros((0, 128))
         self.config = config or AnalysisConfig()
+        self.detection = detection
 
     def __call__(self, world: World, frame: RGBDFrame) -> Proposals:
         t0 = time.perf_counter()
-        det = detect(frame)
+        det = detect(frame, None, self.detection)
         t1 = time.perf_counter()
         usable = [d for d in det.detections if len(d.points_camera) >= MIN_POINTS]
         sims = np.zeros((len(usable), 0))

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.perception.detect import detect
+from grasping.perception.detect import DetectionConfig, DetectionResult, detect
 from grasping.search import (
     SECOND_LOOKS,
     Searcher,
@@ -157,8 +157,16 @@ def propose_oracle(world: World, frame: RGBDFrame) -> Proposals:
     return Proposals(ranked, [], {"grasp": time.perf_counter() - t0})
 
 
-def ours() -> Method:
-    return SearchMethod(detect_searcher())
+def ours(detection: DetectionConfig | None = None) -> Method:
+    """``ours``: detection alone (``detection``: its settings, default ``DetectionConfig()``)."""
+    if detection is None:
+        return SearchMethod(detect_searcher())
+    settings = detection
+
+    def detect_with(frame: RGBDFrame) -> DetectionResult:
+        return detect(frame, None, settings)
+
+    return SearchMethod(detect_searcher(detect_with))
 
 
 BASELINES: dict[str, Callable[[], Method]] = {

@@ -12,21 +12,26 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from typing import Any
 
+from teleograsp.bench.params import TrialParams
 from teleograsp.bench.records import TrialRecord
 from teleograsp.bench.store import ResultsStore
 
 
 @dataclass(frozen=True)
 class TrialTask:
-    """One trial to run: the store key plus what the runner needs (JSON-able values only)."""
+    """One trial to run: the store key plus what the runner needs (``params``; a dict of its
+    fields is turned into :class:`TrialParams`)."""
 
     experiment: str
     method: str
     seed: int
     trial: int
-    params: dict[str, Any] = field(default_factory=dict)
+    params: TrialParams = field(default_factory=TrialParams)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.params, dict):
+            object.__setattr__(self, "params", TrialParams.from_dict(self.params))
 
     @property
     def key(self) -> tuple[str, str, int, int]:

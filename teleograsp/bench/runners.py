@@ -11,8 +11,9 @@ import traceback
 from functools import lru_cache
 from pathlib import Path
 
+from grasping.demos.engine import EngineConfig
 from scenes.tabletop import TabletopConfig
-from teleograsp.bench.methods import BASELINES, Method, SearchMethod
+from teleograsp.bench.methods import BASELINES, Method, SearchMethod, ours
 from teleograsp.bench.pool import TrialTask
 from teleograsp.bench.records import AttemptRecord, TrialRecord
 from teleograsp.bench.scoring import object_truth
@@ -32,19 +33,13 @@ from teleograsp.core.errors import UnknownObjectError
 RULES = ("default", "paper")
 
 
-def analysis_config(rules: str):  # noqa: ANN201 - AnalysisConfig, imported lazily
-    """The demonstration analysis of a rule set: ``default`` (with the size and proportion
-    gate of :mod:`grasping.demos.transfer`) or ``paper`` (the paper's rules as written)."""
-    from grasping.demos.analysis import AnalysisConfig
-
-    return AnalysisConfig.paper() if rules == "paper" else AnalysisConfig()
-
-
 @lru_cache(maxsize=16)
 def _engine_method(demo_dirs: tuple[str, ...], similarity: str = "pointcloud",
-                   weights_dir: str | None = None, rules: str = "default") -> Method:
-    """A method over the demonstrations stored in ``demo_dirs`` (loaded into memory)."""
-    from grasping.demos.engine import EngineConfig, GraspEngine
+                   weights_dir: str | None = None,
+                   engine_config: EngineConfig | None = None) -> Method:
+    """A method over the demonstrations stored in ``demo_dirs`` (loaded into memory), with
+    the engine settings ``engine_config`` (the trial's, under its rules)."""
+    from grasping.demos.engine import GraspEngine
     from grasping.demos.library import DemoLibrary
     from grasping.search import engine_searcher
 
@@ -52,25 +47,26 @@ def _engine_method(demo_dirs: tuple[str, ...], similarity: str = "pointcloud",
     for d in demo_dirs:
         for demo in DemoLibrary(Path(d)).list():
             lib.add(demo)
-    cfg = analysis_config(rules)
+    cfg = engine_config or EngineConfig()
     if similarity == "pointcloud":
-        engine = GraspEngine(lib, config=EngineConfig(analysis=cfg))
+        engine = GraspEngine(lib, config=cfg)
         return SearchMethod(engine_searcher(engine), engine=True)
     from teleograsp.bench.image_engine import ImageEngineProposer
 
     return ImageEngineProposer(lib, similarity, None if weights_dir is None else Path(weights_dir),
-                               config=cfg)
+                               config=cfg.analysis, detection=cfg.detection)
 
 
 def method_for(task: TrialTask) -> Method:
+    p = task.params
     base = task.method.split("/")[0]
+    if base == "ours":  # detection alone, with the run's detection settings
+        return ours(p.engine.detection)
     if base in BASELINES:
         return BASELINES[base]()
-    dirs = tuple(task.params.get("demo_dirs", ()))
-    own = task.params.get("objects_dir") is not None  # the user's objects: encoders in the cache
-    return _engine_method(dirs, str(task.params.get("similarity", "pointcloud")),
-                          task.params.get("cache") if own else None,
-                          str(task.params.get("rules", "default")))
+    own = p.objects_dir is not None  # the user's objects: encoders in the cache
+    return _engine_method(p.demo_dirs, p.similarity, p.cache if own else None,
+                          p.engine_config())
 
 
 def _finish(task: TrialTask, ts: int, objects: list[dict], res: SceneResult, t0: float,
@@ -93,17 +89,16 @@ def run_normal(task: TrialTask) -> TrialRecord:
     t0 = time.perf_counter()
     p = task.params
     ts = trial_seed(task.seed, "normal", task.trial)
-    n = int(p["objects_per_scene"])
+    n = int(p.objects_per_scene)
     cfg = TabletopConfig(n_objects=n, seed=ts, x_range=SCENE_AREA[0], y_range=SCENE_AREA[1])
     try:
-        world = World.build(cfg, library_for(p.get("objects_dir")),
-                            width=int(p.get("render_width", 640)))
+        world = World.build(cfg, library_for(p.objects_dir), width=int(p.render_width))
     except Exception as e:  # a scene that cannot be built is a recorded outcome
         return _crashed(task, ts, None, t0, e, {"requested": n})
     objects = object_truth(world)  # the scene as placed (ground truth, for the record)
-    info = {"rules": p.get("rules", "default"), "requested": n, "placed": len(objects)}
+    info = {"rules": p.rules, "requested": n, "placed": len(objects)}
     try:
-        res = run_scene(world, method_for(task), int(p.get("max_attempts", 2)))
+        res = run_scene(world, method_for(task), int(p.max_attempts))
         return _finish(task, ts, objects, res, t0, info)
     except Exception as e:  # a crash is a recorded outcome, not a lost trial
         return _crashed(task, ts, world, t0, e, info)
@@ -137,20 +132,19 @@ def run_hard(task: TrialTask) -> TrialRecord:
     """Tables II and III: one hard object at a new random pose; the top-ranked grasp runs."""
     t0 = time.perf_counter()
     p = task.params
-    kind = str(p["kind"])
-    test_set = str(p.get("test_set", "transfer"))
+    kind = str(p.kind)
+    test_set = str(p.test_set)
     stream = f"{task.experiment}/{kind}/{test_set}"
     ts = trial_seed(task.seed, stream, task.trial)
     rng = trial_rng(task.seed, stream, task.trial, "instance")
-    od = p.get("objects_dir")
+    od = p.objects_dir
     pool = transfer_instances(kind, od) if test_set == "transfer" else [demo_instance(kind, od)]
     name = pool[int(rng.integers(len(pool)))]
     cfg = TabletopConfig(objects=(name,), seed=ts, x_range=HARD_AREA[0], y_range=HARD_AREA[1])
-    info = {"kind": kind, "instance": name, "num_demos": p.get("num_demos"),
-            "similarity": p.get("similarity", "pointcloud"), "test_set": test_set,
-            "rules": p.get("rules", "default")}
+    info = {"kind": kind, "instance": name, "num_demos": p.num_demos,
+            "similarity": p.similarity, "test_set": test_set, "rules": p.rules}
     try:
-        world = World.build(cfg, hard_library_for(od), width=int(p.get("render_width", 640)))
+        world = World.build(cfg, hard_library_for(od), width=int(p.render_width))
     except Exception as e:
         return _crashed(task, ts, None, t0, e, info)
     objects = object_truth(world)
