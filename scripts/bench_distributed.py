@@ -28,10 +28,10 @@ import numpy as np
 import tyro
 
 from grasping.perception.detect import detect
-from grasping.perception.synthetic import make_scene
 from grasping.service import RemoteGraspService
 from grasping.service.handlers import transport_probe
 from robots.server import RemoteCamera, codec
+from scenes.synthetic import make_scene
 from tests.distributed_helpers import Procs, endpoint, free_port
 
 

@@ -1,6 +1,6 @@
 """Timing of the grasp engine per frame and of the planner per grasp.
 
-For 10 objects on a rendered table (``grasping.perception.synthetic``) and demonstration
+For 10 objects on a rendered table (``scenes.synthetic``) and demonstration
 libraries of 3, 30 and 300 demonstrations (clouds of other rendered objects, rim grasps), the
 whole :meth:`GraspEngine.propose` (detection, one batched encoder call, similarity, the rules with
 IK checks) is timed per frame, median and p95, with the stage breakdown; then the planner
@@ -27,8 +27,8 @@ import tyro
 
 from grasping.demos import DemoLibrary, Demonstration, GraspEngine
 from grasping.perception.detect import detect
-from grasping.perception.synthetic import make_scene
 from grasping.planning.planner import GraspPlanner
+from scenes.synthetic import make_scene
 from teleograsp.core.errors import TeleograspError
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.transforms import make_T, rot_y, rot_z, topdown_R

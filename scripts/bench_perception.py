@@ -86,7 +86,7 @@ def _frames(args: BenchArgs, n_objects: int, n_frames: int) -> list[RGBDFrame]:
         seed = args.seed + 1000 * n_objects + scene_i
         scene_i += 1
         if args.source == "synthetic":
-            from grasping.perception.synthetic import make_scene
+            from scenes.synthetic import make_scene
 
             frames.append(make_scene(seed, n_objects, noise_std=0.002).frame)
             continue

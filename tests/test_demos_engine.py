@@ -15,7 +15,7 @@ from grasping.demos import DemoLibrary, Demonstration, GraspEngine
 from grasping.demos.engine import EngineConfig
 from grasping.encoder.api import PointCloudEncoder
 from grasping.encoder.model import ContrastiveModel, ModelConfig
-from grasping.perception.synthetic import make_scene
+from scenes.synthetic import make_scene
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.grasp import PROVENANCES
 from teleograsp.core.transforms import make_T, rot_z

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from grasping.perception.frame_io import save_frame_png
-from grasping.perception.synthetic import make_scene
+from scenes.synthetic import make_scene
 from teleograsp.cli.grasping import main as grasping_main
 from teleograsp.core.frame import RGBDFrame
 

@@ -158,8 +158,8 @@ def test_engine_handler_gets_the_joints_and_ships_detections():
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from grasping.perception.synthetic import make_scene
     from grasping.service.handlers import EngineHandler
+    from scenes.synthetic import make_scene
 
     ep = endpoint(free_port())
     service = GraspService(EngineHandler(None), GraspServiceConfig(listen=ep))

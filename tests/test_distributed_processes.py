@@ -23,7 +23,7 @@ from tests.distributed_helpers import Procs, endpoint, free_port
 
 @pytest.fixture(scope="module")
 def frame_path(tmp_path_factory):
-    from grasping.perception.synthetic import make_scene
+    from scenes.synthetic import make_scene
 
     path = tmp_path_factory.mktemp("frames") / "scene0.npz"
     make_scene(0, 3).frame.save_npz(path)

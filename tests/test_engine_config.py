@@ -13,8 +13,8 @@ from grasping.demos.analysis import AnalysisConfig
 from grasping.demos.engine import EngineConfig, GraspEngine
 from grasping.demos.library import DemoLibrary
 from grasping.perception.detect import DetectionConfig
-from grasping.perception.synthetic import make_scene
 from robots.xarm6.twin import detection_pose_joints
+from scenes.synthetic import make_scene
 from teleograsp.bench.params import TrialParams
 from teleograsp.bench.pool import TrialTask
 from teleograsp.core.errors import InvalidInputError

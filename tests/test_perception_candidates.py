@@ -14,8 +14,8 @@ from grasping.perception.gripper_geometry import gripper_geometry
 from grasping.perception.initial_grasp import initial_grasp, mask_points
 from grasping.perception.keypoints import compute_keypoints
 from grasping.perception.quality import build_model, evaluate, learned_grasp_score
-from grasping.perception.synthetic import make_scene
 from robots.xarm6 import constants as C
+from scenes.synthetic import make_scene
 from teleograsp.core.transforms import inv_T, make_T, rot_y, topdown_R
 
 TABLE = np.array([0.0, 0.0, 1.0, 0.0])

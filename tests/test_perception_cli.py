@@ -12,7 +12,7 @@ import pytest
 from grasping.perception import FastSAMConfig, FastSAMSegmenter, detect
 from grasping.perception.frame_io import load_frame, save_frame_png
 from grasping.perception.overlay import render_overlay
-from grasping.perception.synthetic import make_scene
+from scenes.synthetic import make_scene
 from teleograsp.cli.grasping import main as grasping_main
 from teleograsp.core.errors import InvalidInputError, ModelWeightsError
 from teleograsp.core.frame import RGBDFrame

@@ -10,7 +10,7 @@ import pytest
 from grasping.perception import GeometricSegmenter, GeometricSegmenterConfig
 from grasping.perception.regions import FragmentParams, merge_fragments
 from grasping.perception.scoring import score_labels
-from grasping.perception.synthetic import make_scene
+from scenes.synthetic import make_scene
 
 MPP = 0.0015  # metres per pixel at stride 2 from 0.45 m
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from grasping.perception import DetectionConfig, InitialGraspConfig, detect
-from grasping.perception.synthetic import SyntheticScene, make_scene
 from robots.xarm6 import constants as C
 from robots.xarm6.safety import Workspace
+from scenes.synthetic import SyntheticScene, make_scene
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.transforms import make_T, rot_z
 

@@ -7,7 +7,7 @@ import pytest
 
 from grasping.perception import GeometricSegmenter, Segmentation, detect, fit_table_plane
 from grasping.perception.segmentation import boxes_from_masks
-from grasping.perception.synthetic import make_scene
+from scenes.synthetic import make_scene
 from teleograsp.core.frame import D435I_640x480, RGBDFrame
 from teleograsp.core.transforms import make_T
 

@@ -27,7 +27,7 @@ def kin() -> XArm6Kinematics:
 
 @pytest.fixture(scope="module")
 def synthetic_frame():
-    from grasping.perception.synthetic import make_scene
+    from scenes.synthetic import make_scene
 
     return make_scene(3, 3).frame
 
@@ -199,7 +199,7 @@ def test_bad_input_and_nothing_detected(kin):
     s.back()
     assert "no waypoints" in s.status
     assert not s.execute()
-    from grasping.perception.synthetic import make_scene
+    from scenes.synthetic import make_scene
 
     s.wrist_camera = FrameCamera(make_scene(0, 0).frame)  # an empty table
     s.search(wait=True)

@@ -122,7 +122,7 @@ def _frame_from(args: DetectArgs) -> tuple[RGBDFrame, str]:
 
         frame = capture_detection_frame(args.scene_seed, args.num_objects, noise=args.noise)
         return frame, f"scene{args.scene_seed}"
-    from grasping.perception.synthetic import make_scene
+    from scenes.synthetic import make_scene
 
     assert args.synthetic_seed is not None
     scene = make_scene(args.synthetic_seed, args.num_objects,

@@ -7,7 +7,9 @@ camera would deliver plus the ground truth (instance masks, object poses and siz
 
 The ground truth is for *scoring only*: nothing in :mod:`grasping.perception` reads it.
 This fixture exists so the perception stage can be tested without the full robot scene
-(:mod:`scenes`); the scene-based tests use ``scenes.TabletopScene`` when it is available.
+(``scenes.TabletopScene``). It is a scene (MuJoCo, numpy and ``teleograsp.core`` only), so it
+lives in ``scenes/`` rather than inside the perception package it tests; the perception tests,
+``grasping detect --synthetic-seed`` and the perception/engine/distributed scripts use it.
 """
 
 from __future__ import annotations
