@@ -122,7 +122,7 @@ def _frame_from(args: DetectArgs) -> tuple[RGBDFrame, str]:
 
         frame = capture_detection_frame(args.scene_seed, args.num_objects, noise=args.noise)
         return frame, f"scene{args.scene_seed}"
-    from grasping.perception.synthetic import make_scene
+    from scenes.synthetic import make_scene
 
     assert args.synthetic_seed is not None
     scene = make_scene(args.synthetic_seed, args.num_objects,
@@ -155,7 +155,12 @@ def run(args: DetectArgs) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = tyro.cli(DetectArgs, args=argv, prog="grasping detect")
+    return execute(tyro.cli(DetectArgs, args=argv, prog="grasping detect"))
+
+
+def execute(args: DetectArgs) -> int:
+    """Run ``grasping detect`` on parsed arguments: the JSON on stdout (or ``--output``);
+    bad input is a one-line message and exit 2."""
     try:
         out = run(args)
         text = json.dumps(out, indent=1)

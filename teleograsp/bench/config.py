@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import tyro
 
+from grasping.demos.engine import EngineConfig
 from teleograsp.core.errors import InvalidInputError
 
 Experiment = Literal["normal", "demos", "ablation", "all"]
@@ -47,7 +48,8 @@ class BenchConfig:
     """The simulated benchmark: the paper's Tables I (normal), II (demos), III (ablation).
 
     Attributes:
-        experiment: which experiment to run (``all`` runs demos, normal, ablation).
+        experiment: which experiment to run (``all`` runs demos, normal, ablation); on the
+            command line it is the subcommand (``grasping bench normal``), not an option.
         size: ``smoke`` (CI, minutes) or ``full`` (the tables for people).
         trials: trials per cell (normal: scenes; demos/ablation: trials per object and
             condition); default from ``size``.
@@ -65,9 +67,12 @@ class BenchConfig:
         rules: the demonstration analysis: ``default`` (with the size and proportion gate),
             ``paper`` (the paper's rules as written; methods named ``.../paper``) or ``both``.
         quiet: no progress output.
+        engine: the grasp engine's settings (``--engine.detection.*``, ``--engine.analysis.*``)
+            for ``ours`` (its detection settings), ``ours+demos`` and Tables II and III;
+            ``--rules paper`` turns the analysis's size gate off on top of them.
     """
 
-    experiment: tyro.conf.Positional[Experiment] = "all"
+    experiment: tyro.conf.Suppress[Experiment] = "all"
     size: Size = "smoke"
     trials: int | None = None
     seed: int = 0
@@ -82,6 +87,7 @@ class BenchConfig:
     render_width: int = 640
     rules: Rules = "default"
     quiet: bool = False
+    engine: Annotated[EngineConfig, tyro.conf.AvoidSubcommands] = EngineConfig()
 
     def __post_init__(self) -> None:
         if self.trials is not None and self.trials < 1:
