@@ -3,8 +3,9 @@
 A refactor changes no behaviour: two runs at the same seed and size give the same records but
 for wall-clock figures. This drops those at any depth (``timings``, ``wall_time``, the per-capture
 stage times ``captures``, every ``*_time_ms``) and the run's own names (``folder`` holds the
-output folder; ``demo_id``, also quoted inside messages, holds the clock), then compares trial by
-trial, keyed by (experiment, method, trial).
+output folder; ``demo_id``, also quoted inside messages, holds the clock), keeps only the last
+line of a failed trial's traceback (its message: file paths move with the code), then compares
+trial by trial, keyed by (experiment, method, trial).
 
     python scripts/compare_bench_records.py /tmp/run-before /tmp/run-after
 
@@ -25,12 +26,24 @@ TIMING_KEYS = frozenset({"timings", "wall_time", "captures"})
 """Wall-clock fields (and ``*_time_ms``): they differ between any two runs."""
 RUN_KEYS = frozenset({"folder", "demo_id"})
 """Fields that name the run (output folder, a clock-stamped demonstration id)."""
+TRACEBACK_KEYS = frozenset({"traceback"})
+"""A failed trial's traceback names source files and modules (a move renames them): only its
+last line's message is compared, without the exception's module path."""
 DEMO_ID = re.compile(r"\b\d{8}T\d{6}-[0-9a-f]{8}\b")
+
+
+def _last_error(tb: Any) -> Any:
+    if not isinstance(tb, str) or not tb.strip():
+        return tb
+    last = tb.strip().splitlines()[-1]
+    name, sep, message = last.partition(": ")
+    return f"{name.rsplit('.', 1)[-1]}{sep}{message}"
 
 
 def _strip(value: Any) -> Any:
     if isinstance(value, dict):
-        return {k: _strip(v) for k, v in value.items()
+        return {k: (_last_error(v) if k in TRACEBACK_KEYS else _strip(v))
+                for k, v in value.items()
                 if k not in TIMING_KEYS and k not in RUN_KEYS and not k.endswith("_time_ms")}
     if isinstance(value, list):
         return [_strip(v) for v in value]
