@@ -110,3 +110,15 @@ def test_trial_params_keep_the_old_defaults_and_refuse_unknown_keys() -> None:
     with pytest.raises(InvalidInputError, match="rule"):
         TrialTask("normal", "ours", 0, 1, {"rule": "paper"})
     assert np.isfinite(p.placement_error)
+
+
+def test_similarity_thresholds_have_one_owner() -> None:
+    """t_r / t_l are defined once (the calibration's targets) and the analysis reads them:
+    the calibration maps its fitted raw cosines exactly onto the analysis's thresholds."""
+    from grasping.encoder.calibration import T_ROTATION, T_TRANSLATION, Calibration
+
+    cfg = AnalysisConfig()
+    assert (cfg.t_r, cfg.t_l) == (T_ROTATION, T_TRANSLATION) == (0.7, 0.9)
+    assert (AnalysisConfig.paper().t_r, AnalysisConfig.paper().t_l) == (cfg.t_r, cfg.t_l)
+    cal = Calibration(raw_r=0.3, raw_l=0.6)
+    assert np.allclose(cal.apply([0.3, 0.6]), [cfg.t_r, cfg.t_l])

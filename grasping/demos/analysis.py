@@ -46,6 +46,7 @@ from grasping.demos.geometry import ObjectShape, PlanarMotion, check_cloud, obje
 from grasping.demos.registration import PlanarModel, estimate_planar_motion, planar_model
 from grasping.demos.trajectory import initial_waypoints, shaped_waypoints
 from grasping.demos.transfer import size_mismatch
+from grasping.encoder.calibration import T_ROTATION, T_TRANSLATION
 from grasping.perception.quality import learned_grasp_score
 from grasping.planning.clearance import clears_table
 from robots.xarm6 import constants as C
@@ -60,10 +61,15 @@ Reachability = Callable[[NDArray], bool]
 
 @dataclass(frozen=True)
 class AnalysisConfig:
-    """Thresholds and checks of the demonstration analysis."""
+    """Thresholds and checks of the demonstration analysis.
 
-    t_r: float = 0.7
-    t_l: float = 0.9
+    ``t_r`` / ``t_l`` default to the paper's thresholds as the encoders' calibration defines
+    them (:data:`grasping.encoder.calibration.T_ROTATION`, ``T_TRANSLATION``: the similarity
+    index is calibrated to put them where the paper's meaning holds).
+    """
+
+    t_r: float = T_ROTATION
+    t_l: float = T_TRANSLATION
     num_pseudo: int = 4
     table_z: float = C.TABLE_Z
     table_clearance: float = 0.002

@@ -21,12 +21,16 @@ from numpy.typing import ArrayLike, NDArray
 from teleograsp.core.errors import InvalidInputError
 
 T_ROTATION = 0.7
+"""The paper's rotation threshold t_r: above it a demonstration's grasp orientation applies.
+The one definition: :class:`grasping.demos.analysis.AnalysisConfig` defaults to it."""
 T_TRANSLATION = 0.9
+"""The paper's translation threshold t_l: above it the demonstrated grasp pose applies."""
 
 
 @dataclass(frozen=True)
 class Calibration:
-    """Raw cosines that map to t_r = 0.7 and t_l = 0.9 (identity when 0.7 and 0.9)."""
+    """Raw cosines that map to t_r (:data:`T_ROTATION`) and t_l (:data:`T_TRANSLATION`);
+    the identity map when they equal them."""
 
     raw_r: float = T_ROTATION
     raw_l: float = T_TRANSLATION
