@@ -129,7 +129,7 @@ def test_no_bench_module_but_scoring_names_the_simulators_truth() -> None:
              "geom_object", "match_masks", "surface_world", "on_table")
     root = Path(pkg.__file__).parent
     for f in ("trial.py", "execute.py", "methods.py", "runners.py", "experiments.py",
-              "world.py", "image_engine.py"):
+              "world.py"):
         text = (root / f).read_text()
         if f == "methods.py":  # the oracle's proposer, named as such, reads it via scoring
             text = text.split("def propose_oracle")[0] + text.split("def ours")[1]

@@ -40,6 +40,7 @@ from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import transform_points
 
 if TYPE_CHECKING:
+    from grasping.demos.demonstration import Demonstration
     from grasping.perception.detect import Detection
     from robots.cell_calibration import CellCalibration
 
@@ -47,12 +48,28 @@ if TYPE_CHECKING:
 LEARNED_RULES = ("pseudo", "demonstrated", "orientation-only")
 
 
-class Encoder(Protocol):
-    """What the engine needs of an encoder (:class:`grasping.encoder.api.PointCloudEncoder`)."""
+class ObjectEncoder(Protocol):
+    """What the engine needs of an encoder: embed a batch of detected objects, embed the
+    library's demonstrations, and compare the two into a calibrated similarity index on the
+    scale of the thresholds (``AnalysisConfig.t_r`` / ``t_l``).
 
-    def embed(self, clouds: Sequence[ArrayLike], invalid: Any = ...) -> NDArray: ...
+    An encoder reads whatever input it was trained on: the point-cloud encoder
+    (:class:`grasping.encoder.api.PointCloudEncoder`) each object's ``points_camera``, an image
+    encoder (Table III's RGB / RGB-D crops, :class:`teleograsp.bench.ablation.ImageEncoder`)
+    the frame around each detection's box and each demonstration's own frame.
+    """
 
-    def similarity_matrix(self, query: Any, library: Any) -> NDArray: ...
+    def embed_detections(self, frame: RGBDFrame, detections: Sequence[Detection]) -> NDArray:
+        """(B, D) embeddings of the B ``detections`` seen in ``frame``."""
+        ...
+
+    def embed_demonstrations(self, demos: Sequence[Demonstration]) -> NDArray:
+        """(L, D) embeddings of the L demonstrated objects."""
+        ...
+
+    def similarity_matrix(self, query: NDArray, library: NDArray) -> NDArray:
+        """(B, L) calibrated similarity index of (B, D) and (L, D) embeddings, in [-1, 1]."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -135,7 +152,8 @@ class GraspEngine:
 
     Args:
         library: the demonstrations (may be empty: then every grasp is the initial one).
-        encoder: defaults to the shipped encoder (loaded only once a demonstration exists).
+        encoder: an :class:`ObjectEncoder`; defaults to the shipped point-cloud encoder
+            (loaded only once a demonstration exists).
         segmenter: passed to :func:`grasping.perception.detect.detect` (default geometric).
         kinematics: IK for the reachability check (default :class:`XArm6Kinematics`, built on
             first use; ``EngineConfig.check_reachability=False`` skips the check).
@@ -145,7 +163,7 @@ class GraspEngine:
             None = the twin's constants.
     """
 
-    def __init__(self, library: DemoLibrary, encoder: Encoder | None = None,
+    def __init__(self, library: DemoLibrary, encoder: ObjectEncoder | None = None,
                  segmenter: Any = None, kinematics: Kinematics | None = None,
                  config: EngineConfig | None = None,
                  calibration: CellCalibration | None = None) -> None:
@@ -171,7 +189,7 @@ class GraspEngine:
         self._lib_demos: list = []
 
     @property
-    def encoder(self) -> Encoder:
+    def encoder(self) -> ObjectEncoder:
         if self._encoder is None:
             from grasping.encoder.api import load_default_encoder
 
@@ -192,7 +210,7 @@ class GraspEngine:
         key = (id(self.library), self.library.version)
         if key != self._cache_key or self._lib_embeddings is None:
             demos = self.library.list()
-            emb = (self.encoder.embed([d.points_camera for d in demos], invalid="low") if demos
+            emb = (self.encoder.embed_demonstrations(demos) if demos
                    else np.zeros((0, 1), np.float32))
             self._lib_embeddings, self._lib_demos, self._cache_key = emb, demos, key
         return self._lib_embeddings, self._lib_demos
@@ -232,7 +250,7 @@ class GraspEngine:
         if len(self.library) and usable:
             lib_emb, demos = self.library_embeddings()
             t2 = time.perf_counter()
-            q_emb = self.encoder.embed([d.points_camera for d in usable], invalid="low")
+            q_emb = self.encoder.embed_detections(frame, usable)
             t3 = time.perf_counter()
             sims = np.asarray(self.encoder.similarity_matrix(q_emb, lib_emb), dtype=np.float64)
         t4 = time.perf_counter()

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 import torch
@@ -40,8 +40,19 @@ class EncoderInfo:
     meta: dict
 
 
+class HasCloud(Protocol):
+    """An object that carries its cloud: a detection or a demonstration."""
+
+    @property
+    def points_camera(self) -> NDArray: ...
+
+
 class PointCloudEncoder:
-    """A trained contrastive model in eval mode plus its input size and calibration."""
+    """A trained contrastive model in eval mode plus its input size and calibration.
+
+    It is the grasp engine's default :class:`grasping.demos.engine.ObjectEncoder`
+    (:meth:`embed_detections`, :meth:`embed_demonstrations`, :meth:`similarity_matrix`).
+    """
 
     def __init__(self, model: ContrastiveModel, points: int, embed_from: Literal["h", "z"] = "h",
                  calibration: Calibration | None = None, meta: dict | None = None,
@@ -90,6 +101,17 @@ class PointCloudEncoder:
                 e = h if self.embed_from == "h" else z
                 out[sel] = torch.nn.functional.normalize(e, dim=1).numpy()
         return out
+
+    def embed_detections(self, frame: object, detections: Sequence[HasCloud]
+                         ) -> NDArray[np.float32]:
+        """(B, D) embeddings of detected objects' clouds (``points_camera``); the frame is not
+        needed. A cloud that cannot be encoded gets the zero vector (``invalid="low"``)."""
+        del frame
+        return self.embed([d.points_camera for d in detections], invalid="low")
+
+    def embed_demonstrations(self, demos: Sequence[HasCloud]) -> NDArray[np.float32]:
+        """(L, D) embeddings of demonstrated objects' clouds, as :meth:`embed_detections`."""
+        return self.embed([d.points_camera for d in demos], invalid="low")
 
     def raw_similarity_matrix(self, query: Sequence[ArrayLike] | NDArray,
                               library: Sequence[ArrayLike] | NDArray) -> NDArray[np.float64]:

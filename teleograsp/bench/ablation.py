@@ -1,6 +1,7 @@
 """Table III's image encoders: the same SimCLR training (NT-Xent, temperature 0.1, two random
 augmentations per sample) on object crops instead of point clouds, with RGB (3 channels) or
-RGB-D (4) input; and the proposer that runs the paper's analysis with their similarity.
+RGB-D (4) input; each an encoder the grasp engine takes (:class:`ImageEncoder`, a
+:class:`grasping.demos.engine.ObjectEncoder`), so the rows run ``GraspEngine`` itself.
 
 Training data: crops rendered from the object library (each type at several random poses,
 seen by the wrist camera from the detection pose; the crop box comes from the renderer's
@@ -14,8 +15,10 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -25,10 +28,15 @@ from torch import nn
 
 from grasping.encoder.calibration import Calibration, fit_calibration
 from grasping.encoder.loss import nt_xent
-from teleograsp.core.errors import InvalidInputError, ModelWeightsError
+from teleograsp.core.errors import DemoFormatError, InvalidInputError, ModelWeightsError
 from teleograsp.core.frame import RGBDFrame
 
+if TYPE_CHECKING:
+    from grasping.demos.demonstration import Demonstration
+    from grasping.perception.detect import Detection
+
 CROP = 64
+FEATURES = 128  # the pooled feature h the similarity compares
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 CHANNELS = {"rgb": 3, "rgbd": 4}
 
@@ -109,7 +117,11 @@ def augment(x: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
 
 @dataclass
 class ImageEncoder:
-    """A trained :class:`CropEncoder` with its calibration (raw cosine -> similarity index)."""
+    """A trained :class:`CropEncoder` with its calibration (raw cosine -> similarity index).
+
+    A :class:`grasping.demos.engine.ObjectEncoder`: the grasp engine embeds each detection by
+    its crop of the frame (the detection's box) and each demonstration by its crop of the
+    demonstration's own frame (the box of its cloud)."""
 
     model: CropEncoder
     channels: int
@@ -117,12 +129,36 @@ class ImageEncoder:
 
     @torch.no_grad()
     def embed(self, crops: NDArray) -> NDArray[np.float32]:
+        """(B, 128) unit embeddings of crops (B, C, 64, 64) from :func:`crop_from`."""
         self.model.eval()
         h, _ = self.model(torch.from_numpy(np.asarray(crops, dtype=np.float32)))
         return nn.functional.normalize(h, dim=1).numpy()
 
-    def similarity_matrix(self, a: NDArray, b: NDArray) -> NDArray[np.float64]:
-        raw = np.clip(a.astype(np.float64) @ b.astype(np.float64).T, -1.0, 1.0)
+    def embed_detections(self, frame: RGBDFrame, detections: Sequence[Detection]
+                         ) -> NDArray[np.float32]:
+        """(B, 128) embeddings of the detections' crops of ``frame`` (each around its box)."""
+        if not detections:
+            return np.zeros((0, FEATURES), np.float32)
+        return self.embed(np.stack([crop_from(frame, d.box, self.channels) for d in detections]))
+
+    def embed_demonstrations(self, demos: Sequence[Demonstration]) -> NDArray[np.float32]:
+        """(L, 128) embeddings of each demonstration's crop of its own frame.
+
+        Raises:
+            DemoFormatError: a demonstration kept no RGB-D frame (naming it).
+        """
+        crops = []
+        for d in demos:
+            if d.frame is None:
+                raise DemoFormatError(f"demonstration {d.demo_id}: no RGB-D frame kept; the "
+                                      "image ablation needs it")
+            crops.append(crop_from(d.frame, box_of_points(d.frame, d.points_camera),
+                                   self.channels))
+        return self.embed(np.stack(crops)) if crops else np.zeros((0, FEATURES), np.float32)
+
+    def similarity_matrix(self, query: NDArray, library: NDArray) -> NDArray[np.float64]:
+        """(B, L) calibrated similarity index of (B, 128) and (L, 128) embeddings."""
+        raw = np.clip(query.astype(np.float64) @ library.astype(np.float64).T, -1.0, 1.0)
         return self.calibration.apply(raw)
 
 

@@ -7,6 +7,9 @@ execute *in the order to execute them*, decided by the method alone.
 - ``ours+demos``: the app's Search with the grasp engine over the demonstration library
   (:func:`grasping.search.engine_searcher`), same ranking; a learned grasp carries its
   demonstrated approach, which the pick runs.
+- ``ours+demos`` with ``similarity`` ``rgb`` / ``rgbd`` (Table III): the same engine with an
+  image encoder (:class:`teleograsp.bench.ablation.ImageEncoder`) on the first picture alone
+  (:class:`FirstPictureMethod`).
 - ``centroid``: the same segmentation; top-down at each mask's 3-D centroid, yaw 0.
 - ``oracle-topdown``: the best top-down grasp from each object's true pose and shape: an upper
   reference that reads ground truth, named as such.
@@ -74,6 +77,14 @@ def _detection_timings(t: dict[str, float]) -> dict[str, float]:
             "grasp": t.get("keypoints", 0.0) + t.get("pose", 0.0)}
 
 
+def _engine_timings(t: dict[str, float]) -> dict[str, float]:
+    """The grasp engine's stage timings (``EngineResult.timings``) as the tables report them."""
+    return {"segmentation": t.get("detection_segmentation", 0.0),
+            "grasp": t.get("detection", 0.0) - t.get("detection_segmentation", 0.0)
+            + t.get("analysis", 0.0),
+            "encoder": t.get("embed", 0.0) + t.get("similarity", 0.0) + t.get("library", 0.0)}
+
+
 def from_search(res: SearchResult, timings: dict[str, float]) -> Proposals:
     """The product's Search result as the benchmark executes it: :meth:`SearchResult.ranked`."""
     dets = res.detections
@@ -109,12 +120,20 @@ class SearchMethod:
         t = res.timings
         if not self.engine:
             return from_search(res, _detection_timings(t))
-        timings = {"segmentation": t.get("detection_segmentation", 0.0),
-                   "grasp": t.get("detection", 0.0) - t.get("detection_segmentation", 0.0)
-                   + t.get("analysis", 0.0),
-                   "encoder": t.get("embed", 0.0) + t.get("similarity", 0.0)
-                   + t.get("library", 0.0)}
-        return from_search(res, timings)
+        return from_search(res, _engine_timings(t))
+
+
+class FirstPictureMethod:
+    """An engine searcher on the trial's picture alone (no second look), its IK warm start
+    the detection pose ``world.q_detection``: Table III's ``rgb`` / ``rgbd`` rows (the grasp
+    engine with an image encoder), as they have always been measured."""
+
+    def __init__(self, searcher: Searcher) -> None:
+        self.searcher = searcher
+
+    def __call__(self, world: World, frame: RGBDFrame) -> Proposals:
+        res = self.searcher(frame, world.q_detection)
+        return from_search(res, _engine_timings(res.timings))
 
 
 def propose_centroid(world: World, frame: RGBDFrame) -> Proposals:
