@@ -91,3 +91,38 @@ def test_a_demonstrated_object_gets_its_demonstrated_grasp(scene_frame):
     lib.remove(lib.list()[0].demo_id or "")
     again = engine.propose(scene_frame)
     assert enc.calls[-1] == 4 and all(o.rule == "initial" for o in again.objects)
+
+
+def test_an_image_encoder_plugs_into_the_engine(scene_frame):
+    """Table III's image encoder is an ObjectEncoder: the engine hands it the frame and the
+    detections (it crops each box) and each demonstration with its own frame."""
+    from teleograsp.bench.ablation import (
+        box_of_points,
+        crop_from,
+        encoder_path,
+        load_image_encoder,
+    )
+    from teleograsp.core.errors import DemoFormatError
+
+    enc = load_image_encoder(encoder_path("rgbd"))
+    lib = DemoLibrary()
+    engine = GraspEngine(lib, encoder=enc, config=EngineConfig(check_reachability=False))
+    first = engine.propose(scene_frame)
+    target = first.objects[1].detection
+    W = np.stack([first.T_world_tcp_start, first.T_world_tcp_start])
+    demo = Demonstration.record("thing", target.points_camera, scene_frame.T_world_camera, W,
+                                gripper=np.full(2, 0.05), frame=scene_frame, fine_tune=False)
+    lib.add(demo)
+    res = engine.propose(scene_frame)
+    dets = [o.detection for o in res.objects]
+    crops = np.stack([crop_from(scene_frame, d.box, 4) for d in dets])
+    lib_crop = crop_from(scene_frame, box_of_points(scene_frame, demo.points_camera), 4)
+    want = enc.similarity_matrix(enc.embed(crops), enc.embed(lib_crop[None]))[:, 0]
+    got = [o.similarity_per_label["thing"] for o in res.objects]
+    np.testing.assert_allclose(got, want, atol=1e-6)
+    assert got[1] == max(got)  # the demonstrated object's own crop is the most similar
+
+    lib.add(Demonstration.record("bare", target.points_camera, scene_frame.T_world_camera, W,
+                                 gripper=np.full(2, 0.05), fine_tune=False))
+    with pytest.raises(DemoFormatError, match="no RGB-D frame"):
+        engine.propose(scene_frame)

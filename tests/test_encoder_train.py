@@ -14,7 +14,7 @@ import torch
 from grasping.encoder.model import ContrastiveModel, ModelConfig
 from grasping.encoder.shapeset import ShapeSetConfig, build_shapeset
 from grasping.encoder.train import TrainConfig, train
-from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError, ModelWeightsError
 
 
 @pytest.fixture(scope="module")
@@ -60,6 +60,9 @@ def test_train_resume_and_evaluate(smoke_shapes: Path, tmp_path: Path) -> None:
     assert all(np.isfinite(h["loss"]) for h in meta_a["history"])
     with pytest.raises(InvalidInputError, match="schedule"):
         train(_cfg(smoke_shapes, tmp_path / "b", 3, resume=True))
+    (tmp_path / "b" / "last.pt").write_bytes(b"truncated")  # a broken checkpoint is named
+    with pytest.raises(ModelWeightsError, match="last.pt is not a readable weights file"):
+        train(_cfg(smoke_shapes, tmp_path / "b", 2, resume=True))
 
     # The final evaluation writes the calibration, the figures and the plot.
     cfg = replace(_cfg(smoke_shapes, tmp_path / "c", 1), evaluate=True)

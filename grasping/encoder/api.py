@@ -11,7 +11,6 @@ Similarities are the cosine of the embeddings passed through the shipped calibra
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -26,7 +25,8 @@ from grasping.encoder.augment import prepare
 from grasping.encoder.calibration import Calibration
 from grasping.encoder.config import DEFAULT_WEIGHTS  # re-exported here too
 from grasping.encoder.model import ContrastiveModel, ModelConfig
-from teleograsp.core.errors import InvalidInputError, ModelWeightsError
+from grasping.encoder.weights import load_weights
+from teleograsp.core.errors import InvalidInputError
 
 
 @dataclass
@@ -147,23 +147,20 @@ class PointCloudEncoder:
 
 
 def load_encoder(weights: Path = DEFAULT_WEIGHTS) -> PointCloudEncoder:
-    """Load an encoder from ``weights`` (.pt) and its sidecar ``.json`` (config, calibration)."""
-    meta_path = weights.with_suffix(".json")
-    if not weights.is_file() or not meta_path.is_file():
-        raise ModelWeightsError(f"encoder weights {weights} or {meta_path.name} missing; train "
-                                f"them with `grasping train-encoder` (nothing is downloaded)")
-    try:
-        meta = json.loads(meta_path.read_text())
-        model_cfg = ModelConfig(**meta["model"])
-        model = ContrastiveModel(model_cfg)
-        state = torch.load(weights, map_location="cpu", weights_only=True)
-        model.load_state_dict(state)
-    except (KeyError, TypeError, RuntimeError, json.JSONDecodeError) as exc:
-        raise ModelWeightsError(f"encoder weights {weights} do not match the network: {exc}") \
-            from exc
-    cal = Calibration.from_dict(meta["calibration"]) if meta.get("calibration") else None
-    return PointCloudEncoder(model, int(meta["points"]), meta.get("embed_from", "h"), cal, meta,
-                             canonical=bool(meta.get("canonical", False)))
+    """Load an encoder from ``weights`` (.pt) and its sidecar ``.json`` (config, calibration),
+    through the one weights loader (:func:`grasping.encoder.weights.load_weights`).
+
+    Raises:
+        ModelWeightsError: a file missing or wrong, naming it.
+    """
+    def build(meta: dict) -> PointCloudEncoder:
+        cal = Calibration.from_dict(meta["calibration"]) if meta.get("calibration") else None
+        return PointCloudEncoder(ContrastiveModel(ModelConfig(**meta["model"])),
+                                 int(meta["points"]), meta.get("embed_from", "h"), cal, meta,
+                                 canonical=bool(meta.get("canonical", False)))
+
+    return load_weights(weights, build, what="encoder weights",
+                        remedy="train them with `grasping train-encoder` (nothing is downloaded)")
 
 
 @lru_cache(maxsize=1)

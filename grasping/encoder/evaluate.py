@@ -301,6 +301,9 @@ def _run(args: EvalArgs, argv: list[str]) -> int:
     import torch
 
     from grasping.encoder.api import load_encoder
+    from grasping.encoder.weights import meta_path as weights_meta_path
+    from grasping.encoder.weights import read_meta
+    from teleograsp.core.files import write_atomic
 
     torch.set_num_threads(args.threads)
     enc = load_encoder(args.weights)
@@ -317,8 +320,8 @@ def _run(args: EvalArgs, argv: list[str]) -> int:
                                 "--size full or a full --shapes file)")
     if args.fit_calibration:
         enc.calibration = fit_on_train_types(enc, ss, fpr_l=args.fpr_l, fpr_r=args.fpr_r)
-        meta_path = args.weights.with_suffix(".json")
-        meta = json.loads(meta_path.read_text())
+        meta_path = weights_meta_path(args.weights)
+        meta = read_meta(args.weights, "encoder weights")
         meta.setdefault("evaluation_at_training", meta.get("evaluation"))
         meta["calibration"] = enc.calibration.to_dict()
         meta["calibration_command"] = shlex.join(["grasping", "eval-encoder", *(argv or [])])
@@ -327,7 +330,7 @@ def _run(args: EvalArgs, argv: list[str]) -> int:
     print(format_report(res))
     if args.fit_calibration:
         meta["evaluation"] = res
-        meta_path.write_text(json.dumps(meta, indent=1, default=str))
+        write_atomic(meta_path, json.dumps(meta, indent=1, default=str).encode())
         print(f"calibration written to {meta_path}")
     args.out_dir.mkdir(parents=True, exist_ok=True)
     (args.out_dir / f"eval_{args.size}.json").write_text(json.dumps(res, indent=1))

@@ -28,7 +28,7 @@ from tqdm import tqdm
 from grasping.encoder.augment import AugmentConfig, augment
 from grasping.encoder.config import ModelConfig
 from grasping.encoder.shapeset import DEFAULT_CACHE, ShapeSet, config_for, ensure_shapeset
-from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.errors import InvalidInputError, ModelWeightsError
 
 if TYPE_CHECKING:  # torch loads when training starts (a fast --help)
     import torch
@@ -124,6 +124,7 @@ def train(cfg: TrainConfig) -> tuple[PointCloudEncoder, dict]:
     from grasping.encoder.api import PointCloudEncoder
     from grasping.encoder.loss import nt_xent
     from grasping.encoder.model import ContrastiveModel, count_parameters
+    from grasping.encoder.weights import read_state, save_weights
 
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
@@ -140,17 +141,25 @@ def train(cfg: TrainConfig) -> tuple[PointCloudEncoder, dict]:
     ckpt = cfg.out_dir / "last.pt"
     start, history = 0, []
     if cfg.resume and ckpt.exists():
-        state = torch.load(ckpt, map_location="cpu", weights_only=True)
-        if int(state["sched"]["total_steps"]) != steps * cfg.epochs:
+        state = read_state(ckpt, "training checkpoint")
+        try:
+            total = int(state["sched"]["total_steps"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelWeightsError(f"training checkpoint {ckpt}: no schedule ({exc})") from exc
+        if total != steps * cfg.epochs:
             raise InvalidInputError(f"--resume needs the run's schedule: {ckpt} was made for "
-                                    f"{state['sched']['total_steps']} steps, this config has "
+                                    f"{total} steps, this config has "
                                     f"{steps * cfg.epochs} (epochs x steps per epoch)")
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["opt"])
-        sched.load_state_dict(state["sched"])
-        rng.bit_generator.state = json.loads(state["rng"])
-        torch.set_rng_state(state["torch_rng"])
-        start, history = int(state["epoch"]), json.loads(state["history"])
+        try:
+            model.load_state_dict(state["model"])
+            opt.load_state_dict(state["opt"])
+            sched.load_state_dict(state["sched"])
+            rng.bit_generator.state = json.loads(state["rng"])
+            torch.set_rng_state(state["torch_rng"])
+            start, history = int(state["epoch"]), json.loads(state["history"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            raise ModelWeightsError(f"training checkpoint {ckpt} does not match this run: "
+                                    f"{exc}") from exc
     t_start = time.perf_counter() - sum(h["seconds"] for h in history)
     stopped_early = False
     for epoch in range(start, cfg.epochs):
@@ -208,8 +217,7 @@ def train(cfg: TrainConfig) -> tuple[PointCloudEncoder, dict]:
         res = evaluate(enc, ss, plot_path=cfg.out_dir / "similarity.png")
         meta["evaluation"] = res
         print(format_report(res))
-    torch.save(model.state_dict(), cfg.out_dir / "encoder.pt")
-    (cfg.out_dir / "encoder.json").write_text(json.dumps(meta, indent=1, default=str))
+    save_weights(model, cfg.out_dir / "encoder.pt", meta)
     return enc, meta
 
 

@@ -12,7 +12,6 @@ shipped weights in ``teleograsp/bench/weights``.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from collections.abc import Sequence
@@ -28,7 +27,8 @@ from torch import nn
 
 from grasping.encoder.calibration import Calibration, fit_calibration
 from grasping.encoder.loss import nt_xent
-from teleograsp.core.errors import DemoFormatError, InvalidInputError, ModelWeightsError
+from grasping.encoder.weights import load_weights, save_weights
+from teleograsp.core.errors import DemoFormatError, InvalidInputError
 from teleograsp.core.frame import RGBDFrame
 
 if TYPE_CHECKING:
@@ -229,24 +229,26 @@ def train_image_encoder(crops: NDArray, types: list[str], cats: list[str], chann
 
 
 def save_encoder(enc: ImageEncoder, path: Path, meta: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(enc.model.state_dict(), path)
-    path.with_suffix(".json").write_text(json.dumps(
-        {"channels": enc.channels, "calibration": enc.calibration.to_dict(), **meta}, indent=1))
+    save_weights(enc.model, path, {"channels": enc.channels,
+                                   "calibration": enc.calibration.to_dict(), **meta})
 
 
 def load_image_encoder(path: Path) -> ImageEncoder:
-    meta_path = path.with_suffix(".json")
-    if not path.is_file() or not meta_path.is_file():
-        raise ModelWeightsError(f"image encoder {path} or its .json missing; build it with "
-                                "`python -m teleograsp.bench.ablation`")
-    meta = json.loads(meta_path.read_text())
-    model = CropEncoder(int(meta["channels"]))
-    try:
-        model.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
-    except RuntimeError as e:
-        raise ModelWeightsError(f"image encoder {path} does not match the network: {e}") from e
-    return ImageEncoder(model, int(meta["channels"]), Calibration.from_dict(meta["calibration"]))
+    """A trained image encoder from ``path`` (.pt) and its ``.json`` (channels, calibration),
+    through the one weights loader (:func:`grasping.encoder.weights.load_weights`).
+
+    Raises:
+        ModelWeightsError: a file missing or wrong, naming it.
+    """
+    def build(meta: dict) -> ImageEncoder:
+        channels = int(meta["channels"])
+        if channels not in CHANNELS.values():
+            raise ValueError(f"channels {channels} is none of {sorted(CHANNELS.values())}")
+        return ImageEncoder(CropEncoder(channels), channels,
+                            Calibration.from_dict(meta["calibration"]))
+
+    return load_weights(path, build, what="image encoder",
+                        remedy="build it with `python -m teleograsp.bench.ablation`")
 
 
 def encoder_path(name: str, cache: Path | None = None) -> Path:
