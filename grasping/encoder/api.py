@@ -11,12 +11,11 @@ Similarities are the cosine of the embeddings passed through the shipped calibra
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 import torch
@@ -26,7 +25,8 @@ from grasping.encoder.augment import prepare
 from grasping.encoder.calibration import Calibration
 from grasping.encoder.config import DEFAULT_WEIGHTS  # re-exported here too
 from grasping.encoder.model import ContrastiveModel, ModelConfig
-from teleograsp.core.errors import InvalidInputError, ModelWeightsError
+from grasping.encoder.weights import load_weights
+from teleograsp.core.errors import InvalidInputError
 
 
 @dataclass
@@ -40,8 +40,19 @@ class EncoderInfo:
     meta: dict
 
 
+class HasCloud(Protocol):
+    """An object that carries its cloud: a detection or a demonstration."""
+
+    @property
+    def points_camera(self) -> NDArray: ...
+
+
 class PointCloudEncoder:
-    """A trained contrastive model in eval mode plus its input size and calibration."""
+    """A trained contrastive model in eval mode plus its input size and calibration.
+
+    It is the grasp engine's default :class:`grasping.demos.engine.ObjectEncoder`
+    (:meth:`embed_detections`, :meth:`embed_demonstrations`, :meth:`similarity_matrix`).
+    """
 
     def __init__(self, model: ContrastiveModel, points: int, embed_from: Literal["h", "z"] = "h",
                  calibration: Calibration | None = None, meta: dict | None = None,
@@ -91,6 +102,17 @@ class PointCloudEncoder:
                 out[sel] = torch.nn.functional.normalize(e, dim=1).numpy()
         return out
 
+    def embed_detections(self, frame: object, detections: Sequence[HasCloud]
+                         ) -> NDArray[np.float32]:
+        """(B, D) embeddings of detected objects' clouds (``points_camera``); the frame is not
+        needed. A cloud that cannot be encoded gets the zero vector (``invalid="low"``)."""
+        del frame
+        return self.embed([d.points_camera for d in detections], invalid="low")
+
+    def embed_demonstrations(self, demos: Sequence[HasCloud]) -> NDArray[np.float32]:
+        """(L, D) embeddings of demonstrated objects' clouds, as :meth:`embed_detections`."""
+        return self.embed([d.points_camera for d in demos], invalid="low")
+
     def raw_similarity_matrix(self, query: Sequence[ArrayLike] | NDArray,
                               library: Sequence[ArrayLike] | NDArray) -> NDArray[np.float64]:
         """Cosine similarity (B, L) before calibration; zero embeddings give -1."""
@@ -125,23 +147,20 @@ class PointCloudEncoder:
 
 
 def load_encoder(weights: Path = DEFAULT_WEIGHTS) -> PointCloudEncoder:
-    """Load an encoder from ``weights`` (.pt) and its sidecar ``.json`` (config, calibration)."""
-    meta_path = weights.with_suffix(".json")
-    if not weights.is_file() or not meta_path.is_file():
-        raise ModelWeightsError(f"encoder weights {weights} or {meta_path.name} missing; train "
-                                f"them with `grasping train-encoder` (nothing is downloaded)")
-    try:
-        meta = json.loads(meta_path.read_text())
-        model_cfg = ModelConfig(**meta["model"])
-        model = ContrastiveModel(model_cfg)
-        state = torch.load(weights, map_location="cpu", weights_only=True)
-        model.load_state_dict(state)
-    except (KeyError, TypeError, RuntimeError, json.JSONDecodeError) as exc:
-        raise ModelWeightsError(f"encoder weights {weights} do not match the network: {exc}") \
-            from exc
-    cal = Calibration.from_dict(meta["calibration"]) if meta.get("calibration") else None
-    return PointCloudEncoder(model, int(meta["points"]), meta.get("embed_from", "h"), cal, meta,
-                             canonical=bool(meta.get("canonical", False)))
+    """Load an encoder from ``weights`` (.pt) and its sidecar ``.json`` (config, calibration),
+    through the one weights loader (:func:`grasping.encoder.weights.load_weights`).
+
+    Raises:
+        ModelWeightsError: a file missing or wrong, naming it.
+    """
+    def build(meta: dict) -> PointCloudEncoder:
+        cal = Calibration.from_dict(meta["calibration"]) if meta.get("calibration") else None
+        return PointCloudEncoder(ContrastiveModel(ModelConfig(**meta["model"])),
+                                 int(meta["points"]), meta.get("embed_from", "h"), cal, meta,
+                                 canonical=bool(meta.get("canonical", False)))
+
+    return load_weights(weights, build, what="encoder weights",
+                        remedy="train them with `grasping train-encoder` (nothing is downloaded)")
 
 
 @lru_cache(maxsize=1)
