@@ -43,31 +43,26 @@ class ClientHandle:
             return None
 
     # ---------------------------------------------------------------------- control
-    def authenticate(self, token: str) -> bool:
-        ok, msg = self.session.control.try_token(self.client_id, token)
+    def _answer(self, outcome: tuple[bool, str], changes_control: bool) -> bool:
+        """Tell the session how a control request went: the message to all on success (and
+        a ``control`` event when the holder changed), a private refusal otherwise."""
+        ok, msg = outcome
         if ok:
             self.session._say(msg, "info", self.client_id)  # noqa: SLF001
+            if changes_control:
+                self.session._emit("control", self.client_id)  # noqa: SLF001
         else:
             self.session.refuse(msg, self.client_id, private=True)
         return ok
+
+    def authenticate(self, token: str) -> bool:
+        return self._answer(self.session.control.try_token(self.client_id, token), False)
 
     def take_control(self) -> bool:
-        ok, msg = self.session.control.take(self.client_id)
-        if ok:
-            self.session._say(msg, "info", self.client_id)  # noqa: SLF001
-            self.session._emit("control", self.client_id)  # noqa: SLF001
-        else:
-            self.session.refuse(msg, self.client_id, private=True)
-        return ok
+        return self._answer(self.session.control.take(self.client_id), True)
 
     def release_control(self) -> bool:
-        ok, msg = self.session.control.release(self.client_id)
-        if ok:
-            self.session._say(msg, "info", self.client_id)  # noqa: SLF001
-            self.session._emit("control", self.client_id)  # noqa: SLF001
-        else:
-            self.session.refuse(msg, self.client_id, private=True)
-        return ok
+        return self._answer(self.session.control.release(self.client_id), True)
 
     def disconnect(self) -> None:
         self.session.client_dropped(self.client_id)
