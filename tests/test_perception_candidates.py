@@ -10,11 +10,11 @@ import pytest
 
 from grasping.perception import DetectionConfig, GeometricSegmenter, detect, grasp_quality
 from grasping.perception.candidates import search_grasps
-from grasping.perception.gripper_geometry import gripper_geometry
 from grasping.perception.initial_grasp import initial_grasp, mask_points
 from grasping.perception.keypoints import compute_keypoints
 from grasping.perception.quality import build_model, evaluate, learned_grasp_score
 from robots.xarm6 import constants as C
+from robots.xarm6.gripper import gripper_geometry
 from scenes.synthetic import make_scene
 from teleograsp.core.transforms import inv_T, make_T, rot_y, topdown_R
 
@@ -37,21 +37,6 @@ def box_top_cloud(half_x: float, half_y: float, height: float, yaw: float = 0.0,
 
 def topdown(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
     return make_T(topdown_R(yaw), [x, y, z])
-
-
-def test_gripper_geometry_comes_from_the_model() -> None:
-    geo = gripper_geometry()
-    # Fully open the pads' inner faces are a little beyond the 85 mm stroke; closed, touching.
-    assert C.GRIPPER_STROKE < geo.max_width < C.GRIPPER_STROKE + 0.006
-    assert geo.widths[-1] < 0.003 and np.all(np.diff(geo.widths) < 0)
-    np.testing.assert_allclose(geo.pad_size, [0.014, 0.029, 0.040], atol=1e-4)
-    assert geo.pad_friction == pytest.approx(1.2)
-    # Closing, the linkage lowers the pads to just below the TCP (the fingertips).
-    assert geo.boxes_at(0.0)[0, 1, 2] == pytest.approx(0.0025, abs=0.001)
-    assert geo.boxes_at(geo.max_width)[0, 1, 2] < -0.005
-    # The palm stands well behind the pads.
-    palm = geo.boxes_at(0.05)[geo.names.index("xarm_gripper_base_link_1")]
-    assert palm[1, 2] < -0.06
 
 
 def test_a_good_topdown_grasp_scores_high_and_in_the_unit_interval() -> None:

@@ -65,11 +65,11 @@ class InitialGraspConfig:
         workspace: the safety workspace grasps and pre-grasps must lie in.
     """
 
-    grasp_depth: float = 0.04
+    grasp_depth: float = C.PAD_LENGTH
     min_tcp_height: float = 0.004
     min_grip: float = 0.002
-    pad_below_tcp: float = 0.0025
-    pad_centre_above_tcp: float = 0.0175
+    pad_below_tcp: float = C.PAD_TIP_BEYOND_TCP
+    pad_centre_above_tcp: float = C.PAD_CENTRE_BEHIND_TCP
     width_margin: float = 0.02
     max_width: float = C.GRIPPER_STROKE
     pregrasp_distance: float = C.PREGRASP_DISTANCE

@@ -12,7 +12,7 @@ closing axis that enters the solid through a wall takes the wall's normal, else 
 normals of the cells they fall in.
 
 A grasp (``T_world_tcp``: z = approach, x = closing axis, width = opening) is checked with the
-gripper's real geometry (:mod:`grasping.perception.gripper_geometry`, from the MJCF):
+gripper's real geometry (:mod:`robots.xarm6.gripper`, from the MJCF):
 
 1. *collision*: no sample of the pads, fingers, knuckles, palm or camera housing, at the
    opening and at the width the pads close to, lies inside the solid or within
@@ -44,8 +44,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from grasping.perception.gripper_geometry import GripperGeometry, gripper_geometry
 from robots.xarm6 import constants as C
+from robots.xarm6.gripper import GripperGeometry, gripper_geometry
 from teleograsp.core.errors import InvalidInputError
 
 Array = NDArray[np.float64]

@@ -28,6 +28,14 @@ GRIPPER_STROKE = 0.085
 GRIPPER_DRIVE_OPEN = 0.0
 GRIPPER_DRIVE_CLOSED = 0.85
 GRIPPER_MAX_FORCE = 50.0  # N per the xArm Gripper's spec (grip force, continuous)
+# The pads as the MJCF's ``left_pad``/``right_pad`` collision boxes describe them (the whole
+# gripper's geometry is :func:`robots.xarm6.gripper.gripper_geometry`, read from the MJCF; a test
+# checks these numbers against it): 40 mm long along the approach, 29 mm wide across the closing
+# axis; closed, their tips reach 2.5 mm beyond the TCP, so their centre is 17.5 mm behind it.
+PAD_LENGTH = 0.040
+PAD_WIDTH = 0.029
+PAD_TIP_BEYOND_TCP = 0.0025
+PAD_CENTRE_BEHIND_TCP = 0.5 * PAD_LENGTH - PAD_TIP_BEYOND_TCP
 
 # TCP 172 mm along link6 z (UFACTORY's TCP offset for the xArm Gripper), between the pads.
 TCP_OFFSET_Z = 0.172

@@ -18,12 +18,12 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
+from robots.xarm6 import constants as C
 from scenes.objects.parts import IDENTITY_QUAT, RGBA, Part, Quat, Vec3, add_parts, parts_to_trimesh
 from teleograsp.core.errors import InvalidInputError, MeshLoadError
 from teleograsp.core.transforms import quat_wxyz_to_R
 
 CATEGORIES: tuple[str, ...] = ("hardware", "ragdoll", "toy", "food", "household")
-GRIPPER_MAX_OPENING = 0.085  # m, xArm Gripper stroke
 _FIT_MARGIN = 0.005  # m of clearance the open fingers need around the object
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
@@ -120,7 +120,7 @@ class ObjectSpec:
         horizontal extent is below the 85 mm opening (minus a 5 mm margin)."""
         if "fits" not in self._cache:
             widths = [float(np.min(self.rest_extents(i)[:2])) for i in range(len(self.rest_quats))]
-            self._cache["fits"] = min(widths) <= GRIPPER_MAX_OPENING - _FIT_MARGIN
+            self._cache["fits"] = min(widths) <= C.GRIPPER_STROKE - _FIT_MARGIN
         return self._cache["fits"]
 
     @property

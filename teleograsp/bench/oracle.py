@@ -11,14 +11,18 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from grasping.planning.planner import PickConfig
 from robots.xarm6 import constants as C
+from robots.xarm6.gripper import gripper_geometry
 from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import make_T, topdown_R
 
-FINGER_HALF_WIDTH = 0.011  # m, half the pad width across the closing axis
-FINGER_DEPTH = 0.04  # m, deepest TCP below the top (the pads' length: the necks stay above)
-PAD_CENTRE_ABOVE_TCP = 0.0175  # m, the 40 mm pads start 2.5 mm below the TCP
-MIN_TCP_Z = 0.003  # m, lowest fingertip (TCP) height above the table
+FINGER_HALF_WIDTH = 0.5 * C.PAD_WIDTH  # m, half the pad width across the closing axis
+FINGER_DEPTH = C.PAD_LENGTH  # m, deepest TCP below the top (the pads' length: the necks stay above)
+PAD_CENTRE_ABOVE_TCP = C.PAD_CENTRE_BEHIND_TCP  # m, the pads' centre behind the TCP
+# m, the lowest TCP height above the table: the pads, which swing up to 3 mm past the TCP on
+# their arc, stay the planner's clearance (plus half a millimetre) above it at any opening.
+MIN_TCP_Z = gripper_geometry().reach_beyond_tcp + PickConfig.table_clearance + 0.0005
 MAX_WIDTH = C.GRIPPER_STROKE - 0.015  # m, widest span the open fingers straddle with margin
 
 

@@ -1,13 +1,16 @@
 """The xArm Gripper's collision geometry in the TCP frame, read from the robot's MJCF.
 
-The candidate check (:mod:`grasping.perception.candidates`) needs where the pads, fingers,
-knuckles and palm are for a given opening. They are read from ``robots/xarm6/xarm6.xml`` (the
-one place the gripper is described): the collision capsules and boxes of the gripper's bodies,
-the palm's collision mesh (its bounding box, from the STL in pybullet_data) and the wrist
-camera's housing, with the linkage posed by the drive angle (all six gripper joints follow the
-drive joint one to one, as the MJCF's equality constraints say). Each part becomes an
-axis-aligned box in the TCP frame (z = approach, x = closing axis), tabulated over the drive
-angle and interpolated by opening width.
+The one description of the gripper's shape: the table clearance of the planners
+(:mod:`grasping.planning.clearance`) and the candidate check
+(:mod:`grasping.perception.quality`) both use it. Where the pads, fingers, knuckles and palm are
+for a given opening is read from ``robots/xarm6/xarm6.xml``: the collision capsules and boxes of
+the gripper's bodies, the palm's collision mesh (its bounding box, from the STL in
+pybullet_data) and the wrist camera's housing, with the linkage posed by the drive angle (all
+six gripper joints follow the drive joint one to one, as the MJCF's equality constraints say).
+Each part becomes an axis-aligned box in the TCP frame (z = approach, x = closing axis),
+tabulated over the drive angle and interpolated by opening width. The pad dimensions that
+configs use as numbers (:data:`robots.xarm6.constants.PAD_LENGTH` and its neighbours) are
+tested against it.
 
 The XML is parsed with the standard library (no MuJoCo compile, which loads every arm mesh):
 the first call costs a few milliseconds and the result is cached.
@@ -30,6 +33,8 @@ from teleograsp.core.transforms import inv_T, make_T, rot_x
 MJCF_PATH = Path(C.HERE) / "xarm6.xml"
 GRIPPER_ROOT = "xarm_gripper_base_link"
 PAD_GEOMS = ("left_pad", "right_pad")
+# For each of a box's 8 corners, which of ``[lo, hi]`` gives its x, y and z.
+_CORNER_PICK = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
 
 
 @dataclass(frozen=True)
@@ -57,6 +62,16 @@ class GripperGeometry:
     def max_width(self) -> float:
         """The widest gap between the pads (fully open)."""
         return float(self.widths[0])
+
+    @property
+    def reach_beyond_tcp(self) -> float:
+        """How far (m) past the TCP along the approach the gripper reaches at any opening (the
+        pads swing through it on their arc: 3 mm at 20 mm, 2.5 mm closed)."""
+        return float(self.boxes[:, :, 1, 2].max())
+
+    def corners_at(self, width: float) -> NDArray[np.float64]:
+        """(8 B, 3) the corners of every part's box with the pads ``width`` apart (TCP frame)."""
+        return self.boxes_at(width)[:, _CORNER_PICK, np.arange(3)].reshape(-1, 3)
 
     def boxes_at(self, width: float) -> NDArray[np.float64]:
         """(B, 2, 3) the parts' boxes with the pads ``width`` apart (clipped to the stroke)."""
