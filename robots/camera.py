@@ -3,7 +3,8 @@
 Implemented by :class:`robots.realsense.RealSenseCamera` (the wrist D435i), the remote camera of
 the robot server (:class:`robots.server.client.RemoteCamera`), the twin's MuJoCo cameras
 (:class:`scenes.cameras.SimCamera`, connected from construction) and the app's thread-safe
-views of them (``webteleop.sim_cameras.SnapshotCamera``, ``webteleop.xr.shared_camera``).
+views of them (``scenes.cameras.SnapshotCamera``, also the robot server's twin cameras, and
+``webteleop.xr.shared_camera``).
 ``capture()`` returns an aligned :class:`~teleograsp.core.frame.RGBDFrame` whose
 ``T_world_camera`` is the camera's pose at capture. ``close()`` releases everything.
 """

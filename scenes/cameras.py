@@ -4,6 +4,8 @@
   intrinsics) rendered from the model's ``wrist_camera`` on link6.
 - :class:`UserCamera`: the fixed ZED-like camera viewing the workspace (``user_camera``,
   640 x 360 by default) for the operator's point cloud.
+- :class:`SnapshotCamera`: either of them as several threads use it while physics runs (the
+  app's cameras, the robot server's twin cameras), rendered on a :class:`RenderThread`.
 
 Each ``.capture()`` returns a :class:`teleograsp.core.frame.RGBDFrame` (RGB, float32 depth in metres
 with the noise model of :mod:`scenes.depth_noise`, intrinsics, ``T_world_camera``); ``noise=False``
@@ -16,6 +18,11 @@ z forward) is that frame turned 180 degrees about x: ``R_world_cv = R_world_mj d
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, TypeVar
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +32,8 @@ from scenes.depth_noise import D435I_NOISE, ZED2_NOISE, DepthNoiseConfig, apply_
 from teleograsp.core.errors import InvalidInputError
 from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
 from teleograsp.core.transforms import R_MJCAM_CV, make_T
+
+T = TypeVar("T")
 
 
 class SimCamera(RenderedCamera):
@@ -184,3 +193,65 @@ def _set_camera_intrinsics(model: mujoco.MjModel, cid: int, K: CameraIntrinsics)
     model.cam_intrinsic[cid] = (K.fx, K.fy, 0.5 * K.width - 0.5 - K.cx,
                                 0.5 * K.height - 0.5 - K.cy)
     model.cam_fovy[cid] = K.fovy_deg
+
+
+class RenderThread:
+    """The one thread that owns every offscreen GL context of the app."""
+
+    def __init__(self) -> None:
+        self._ex = ThreadPoolExecutor(max_workers=1, thread_name_prefix="webteleop-render")
+        self._closed = False
+
+    def call(self, fn: Callable[..., T], *args: Any) -> T:
+        """Run ``fn(*args)`` on the render thread and return its result."""
+        return self._ex.submit(fn, *args).result()
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._ex.shutdown(wait=True)
+
+
+class SnapshotCamera(RenderedCamera):
+    """A twin camera that other threads may capture from while physics runs.
+
+    An EGL context may be current in one thread only, so the camera is created, used and closed
+    on one render thread; a software render takes a few hundred milliseconds, so it must not
+    hold the physics lock: each capture copies the live ``MjData`` into a private snapshot under
+    the twin's lock (about a millisecond) and renders the snapshot with physics running on.
+    The app's cameras and the robot server's twin cameras are these.
+
+    Args:
+        factory: ``factory(model, snapshot_data) -> camera`` (e.g. ``lambda m, d:
+            WristCamera(m, d)``), called on the render thread.
+        model, live: the twin's model and live data.
+        lock: the twin's physics lock (held only while copying the state).
+        render: the render thread (shared by several cameras; their owner closes it); None =
+            the camera starts its own and closes it with itself.
+    """
+
+    def __init__(self, factory: Callable[[mujoco.MjModel, mujoco.MjData], Any],
+                 model: mujoco.MjModel, live: mujoco.MjData, lock: Any,
+                 render: RenderThread | None = None) -> None:
+        self._own_render = render is None
+        render = RenderThread() if render is None else render
+        self._render = render
+        self.model, self.live = model, live
+        self._lock = lock if lock is not None else threading.RLock()
+        self.snapshot = mujoco.MjData(model)
+        self.camera = render.call(factory, model, self.snapshot)
+
+    def _capture(self) -> RGBDFrame:
+        with self._lock:
+            mujoco.mj_copyData(self.snapshot, self.model, self.live)
+        return self.camera.capture()
+
+    def capture(self) -> RGBDFrame:
+        """An RGB-D frame of the scene as it is now."""
+        return self._render.call(self._capture)
+
+    def _release(self) -> None:
+        # on the render thread, which owns the camera's GL context
+        self._render.call(self.camera.close)
+        if self._own_render:
+            self._render.close()

@@ -13,10 +13,10 @@ from robots.camera import Camera
 from webteleop.demo_store import LibraryDemoStore
 from webteleop.ports import Searcher
 from webteleop.session import SessionConfig, TeleopSession
-from webteleop.sim_cameras import RenderThread, SnapshotCamera
 
 if TYPE_CHECKING:
     from grasping.demos.engine import EngineConfig
+    from scenes.cameras import RenderThread
 
 
 @dataclass
@@ -71,7 +71,7 @@ def build_twin_rig(seed: int = 0, num_objects: int = 5, demos_dir: Path | None =
     from grasping.demos.engine import GraspEngine
     from robots.xarm6.kinematics import XArm6Kinematics
     from robots.xarm6.twin import MujocoArm, TwinConfig
-    from scenes.cameras import UserCamera, WristCamera
+    from scenes.cameras import RenderThread, SnapshotCamera, UserCamera, WristCamera
     from scenes.tabletop import TabletopConfig, TabletopScene
     from scenes.view import detection_view_area
     from webteleop.search import engine_searcher
@@ -84,10 +84,10 @@ def build_twin_rig(seed: int = 0, num_objects: int = 5, demos_dir: Path | None =
     lock = arm.lock  # the twin steps physics under it; snapshots take it
     render = RenderThread()
     m, d = scene.model, scene.data
-    wrist = SnapshotCamera(render, lambda m, d: WristCamera(m, d, noise=noise, seed=seed),
-                           m, d, lock)
-    user = SnapshotCamera(render, lambda m, d: UserCamera(m, d, noise=noise, seed=seed + 1),
-                          m, d, lock)
+    wrist = SnapshotCamera(lambda m, d: WristCamera(m, d, noise=noise, seed=seed), m, d, lock,
+                           render)
+    user = SnapshotCamera(lambda m, d: UserCamera(m, d, noise=noise, seed=seed + 1), m, d, lock,
+                          render)
     library = DemoLibrary(demos_dir)
     grasp_engine = GraspEngine(library, kinematics=XArm6Kinematics(), config=engine)
     return TwinRig(scene, arm, XArm6Kinematics(), wrist, user, engine_searcher(grasp_engine),

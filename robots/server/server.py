@@ -26,11 +26,12 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, Mapping, Protocol
+from typing import Any, Mapping
 
 import numpy as np
 
 from robots.arm import Arm
+from robots.camera import Camera
 from robots.server import codec
 from robots.server.transport import (
     Lane,
@@ -42,7 +43,6 @@ from robots.server.transport import (
 )
 from robots.trajectory import JointTrajectory
 from teleograsp.core.errors import InvalidInputError, ServiceUnavailableError
-from teleograsp.core.frame import RGBDFrame
 
 log = logging.getLogger(__name__)
 
@@ -58,13 +58,6 @@ their own small lane that never queues more than two (a late target is worth not
 next one replaces it) and that Stop also flushes."""
 MOTION_COMMANDS = ("move_to_joints", "move_cartesian", "set_gripper", "follow_trajectory", "hold",
                    "start_servo")
-
-
-class FrameSource(Protocol):
-    """Anything with ``capture() -> RGBDFrame`` (a :class:`~robots.camera.Camera`, a simulated
-    camera); ``connect``/``disconnect`` are called when present."""
-
-    def capture(self) -> RGBDFrame: ...
 
 
 @dataclass(frozen=True)
@@ -94,10 +87,10 @@ class RobotServerConfig:
 class RobotServer:
     """Serve ``arm`` and named ``cameras`` (first one = the default) on a Zenoh endpoint."""
 
-    def __init__(self, arm: Arm, cameras: Mapping[str, FrameSource] | None = None,
+    def __init__(self, arm: Arm, cameras: Mapping[str, Camera] | None = None,
                  config: RobotServerConfig | None = None) -> None:
         self.arm = arm
-        self.cameras: dict[str, FrameSource] = dict(cameras or {})
+        self.cameras: dict[str, Camera] = dict(cameras or {})
         self.config = config or RobotServerConfig()
         self._camera_exec = ThreadPoolExecutor(1, thread_name_prefix="camera")
         self._session: Any = None
@@ -116,9 +109,8 @@ class RobotServer:
         if not self.arm.is_connected:
             self.arm.connect()
         for cam in self.cameras.values():
-            connect = getattr(cam, "connect", None)
-            if callable(connect) and not getattr(cam, "is_connected", False):
-                self._camera_exec.submit(connect).result()
+            if not cam.is_connected:
+                self._camera_exec.submit(cam.connect).result()
         key = load_key(cfg.key_file)
         require_key(cfg.listen, key, "robot server")
         self._session = open_session(listen=[cfg.listen], key=key)
@@ -161,11 +153,7 @@ class RobotServer:
                 self._session.close()
             self._session, self._queryables, self._publishers = None, None, {}
             for cam in self.cameras.values():
-                for name in ("disconnect", "close"):
-                    fn = getattr(cam, name, None)
-                    if callable(fn):
-                        self._camera_exec.submit(fn).result()
-                        break
+                self._camera_exec.submit(cam.close).result()
             self._camera_exec.shutdown(wait=True)
 
     def serve_forever(self) -> None:

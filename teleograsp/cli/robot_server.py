@@ -15,15 +15,14 @@ import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
 
 import tyro
 
 from robots.arm import Arm
+from robots.camera import Camera
 from robots.cell_calibration import CellCalibration, load_calibration
-from robots.server.server import FrameSource, RobotServer, RobotServerConfig
+from robots.server.server import RobotServer, RobotServerConfig
 from teleograsp.core.errors import InvalidInputError, TeleograspError
-from teleograsp.core.frame import RGBDFrame
 
 
 @dataclass
@@ -71,26 +70,7 @@ class RobotServerCli:
     loopback. Clients find it through $TELEOGRASP_ZENOH_KEY_FILE."""
 
 
-class TwinCamera:
-    """A simulated camera of the twin, made on first use (on the server's camera thread, which
-    then owns its GL context) and rendered under the twin's physics lock."""
-
-    def __init__(self, factory: Callable[[], Any], lock: Any) -> None:
-        self._factory, self._lock, self._camera = factory, lock, None
-
-    def capture(self) -> RGBDFrame:
-        if self._camera is None:
-            self._camera = self._factory()  # the renderer reads only the model
-        with self._lock:
-            return self._camera.capture()
-
-    def close(self) -> None:
-        if self._camera is not None:
-            self._camera.close()
-            self._camera = None
-
-
-def _twin(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
+def _twin(cli: RobotServerCli) -> tuple[Arm, dict[str, Camera]]:
     import mujoco
 
     from robots.xarm6.twin import MujocoArm, TwinConfig
@@ -114,17 +94,18 @@ def _twin(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
     arm = MujocoArm(model, data, TwinConfig(realtime=cli.realtime, workspace=workspace))
     if cli.frames:
         return arm, {}
-    from scenes.cameras import UserCamera, WristCamera
+    from scenes.cameras import SnapshotCamera, UserCamera, WristCamera
 
-    lock = arm._lock  # noqa: SLF001 - the twin steps physics under it
-    cams: dict[str, FrameSource] = {
-        "wrist": TwinCamera(lambda: WristCamera(model, data, seed=cli.seed), lock)}
+    # Each renders on its own thread from snapshots of the twin's state: physics runs on.
+    cams: dict[str, Camera] = {"wrist": SnapshotCamera(
+        lambda m, d: WristCamera(m, d, seed=cli.seed), model, data, arm.lock)}
     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "user_camera") >= 0:
-        cams["user"] = TwinCamera(lambda: UserCamera(model, data, seed=cli.seed + 1), lock)
+        cams["user"] = SnapshotCamera(lambda m, d: UserCamera(m, d, seed=cli.seed + 1), model,
+                                      data, arm.lock)
     return arm, cams
 
 
-def _real(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
+def _real(cli: RobotServerCli) -> tuple[Arm, dict[str, Camera]]:
     from robots.realsense import RealSenseCamera, RealSenseConfig, UserRealSenseCamera
     from robots.xarm6.real import XArm6Real, XArm6RealConfig
 
@@ -133,7 +114,7 @@ def _real(cli: RobotServerCli) -> tuple[Arm, dict[str, FrameSource]]:
                                     gripper_model=cli.gripper_model))
     if cli.frames:
         return arm, {}
-    cams: dict[str, FrameSource] = {
+    cams: dict[str, Camera] = {
         "wrist": RealSenseCamera(RealSenseConfig(serial=cli.wrist_serial),
                                  pose_source=arm.get_tcp_pose, T_link6_camera=cal.T_link6_camera)}
     if cli.user_camera_serial:
