@@ -5,6 +5,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from scenes.view import detection_view_area
+
+VIEW_AREA = detection_view_area()
+"""The default placement area: object centres at least 5 cm inside the wrist image's footprint
+on the table at the detection pose (:func:`scenes.view.detection_view_area`), so the first
+picture sees every object whole."""
+
 ARM_PATH_XY: tuple[float, float, float, float] = (0.19, 0.42, -0.13, 0.13)
 """(x_min, x_max, y_min, y_max), world metres: the table area the xArm6 (gripper and wrist camera
 included) passes over on its joint-space path from the home pose to the detection pose."""
@@ -26,8 +33,9 @@ class TabletopConfig:
         objects: explicit object type names (may repeat), or None = random from the library.
         categories: restrict the random choice to these categories.
         graspable_only: restrict the random choice to objects that fit the gripper.
-        x_range: (min, max) object centre x, metres, in front of the arm.
-        y_range: (min, max) object centre y.
+        x_range: (min, max) object centre x, metres, in front of the arm (default: inside the
+            wrist camera's view from the detection pose, :data:`VIEW_AREA`).
+        y_range: (min, max) object centre y (default: the same).
         gap: smallest clearance between object footprints (m).
         arm_keep_out: (x_min, x_max, y_min, y_max) table area under the arm's path from home
             to the detection pose (with the arm): objects taller than ``arm_clearance`` keep
@@ -55,8 +63,8 @@ class TabletopConfig:
     objects: tuple[str, ...] | None = None
     categories: tuple[str, ...] | None = None
     graspable_only: bool = False
-    x_range: tuple[float, float] = (0.3, 0.6)
-    y_range: tuple[float, float] = (-0.25, 0.25)
+    x_range: tuple[float, float] = VIEW_AREA[0]
+    y_range: tuple[float, float] = VIEW_AREA[1]
     gap: float = 0.01
     arm_keep_out: tuple[float, float, float, float] = ARM_PATH_XY
     arm_clearance: float = ARM_PATH_CLEARANCE

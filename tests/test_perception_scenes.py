@@ -89,14 +89,13 @@ def test_detect_scene_seed_3_reaches_the_pose_and_sees_objects(tmp_path) -> None
 
 
 def test_an_object_on_the_arm_at_the_detection_pose_raises() -> None:
-    from grasping.perception.scene_capture import VIEW_X_RANGE, VIEW_Y_RANGE, check_reached
+    from grasping.perception.scene_capture import check_reached
     from robots.xarm6.twin import MujocoArm, detection_pose_joints
     from scenes.tabletop import TabletopConfig, TabletopScene
     from teleograsp.core.errors import ArmError
 
     # Seed 3's scene as it was without the keep-out (arm_clearance=1 switches it off).
-    scene = TabletopScene.build(TabletopConfig(n_objects=5, seed=3, arm_clearance=1.0,
-                                               x_range=VIEW_X_RANGE, y_range=VIEW_Y_RANGE))
+    scene = TabletopScene.build(TabletopConfig(n_objects=5, seed=3, arm_clearance=1.0))
     arm = MujocoArm(scene.model, scene.data)
     arm.connect()
     q = detection_pose_joints(arm.kin)

@@ -145,8 +145,7 @@ def test_hard_set_objects_still_fit_the_benchmarks_hard_area(lib: ObjectLibrary)
     # The benchmark places each hard object alone in a small area under the detection pose;
     # the keep-out must not make any of them (upright mustard bottle included) unplaceable.
     from scenes.placement import place_objects
-
-    hard_area = ((0.33, 0.47), (-0.12, 0.12))  # teleograsp.bench.world.HARD_AREA
+    from teleograsp.bench.world import HARD_AREA as hard_area
     for name in ("mustard_bottle", "plate_large", "bowl_large", "screw_m4_25mm"):
         for seed in range(6):
             cfg = TabletopConfig(objects=(name,), seed=seed, x_range=hard_area[0],

@@ -73,12 +73,9 @@ def build_twin_rig(seed: int = 0, num_objects: int = 5, demos_dir: Path | None =
     from robots.xarm6.twin import MujocoArm, TwinConfig
     from scenes.cameras import RenderThread, SnapshotCamera, UserCamera, WristCamera
     from scenes.tabletop import TabletopConfig, TabletopScene
-    from scenes.view import detection_view_area
     from webteleop.search import engine_searcher
 
-    x_range, y_range = detection_view_area()  # every object whole in the first picture
-    scene = TabletopScene.build(TabletopConfig(n_objects=num_objects, seed=seed,
-                                               x_range=x_range, y_range=y_range))
+    scene = TabletopScene.build(TabletopConfig(n_objects=num_objects, seed=seed))
     arm = MujocoArm(scene.model, scene.data, TwinConfig(realtime=realtime))
     arm.connect()
     lock = arm.lock  # the twin steps physics under it; snapshots take it

@@ -13,15 +13,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from scenes.view import detection_view_area
 from teleograsp.core.errors import ArmError
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.grasp import Grasp
 
-# Where objects must lie to be fully seen from the detection pose (camera 0.45 m above
-# (0.40, 0), D435i 640x480: the view is about 0.35 m x 0.47 m on the table), less ~5 cm for the
-# objects' own size (objects near the edge may be partly out of view).
-VIEW_X_RANGE = (0.25, 0.55)
-VIEW_Y_RANGE = (-0.2, 0.2)
+# Where objects are placed: centres 3 cm inside the wrist image's footprint on the table at the
+# detection pose (objects near the edge may be partly out of view: the perception tests and
+# benchmark want those too; the app's scenes keep 5 cm, scenes.config.VIEW_AREA).
+CAPTURE_AREA = detection_view_area(0.03)
 # The arm must end this close to the detection pose (rad per joint, m of TCP position), or
 # something stopped it (an object wedged against the gripper) and the frame would be wrong.
 POSE_JOINT_TOL = 0.02
@@ -53,8 +53,8 @@ def capture_at_detection_pose(seed: int, num_objects: int, *, noise: bool = True
                               objects: tuple[str, ...] | None = None,
                               categories: tuple[str, ...] | None = None,
                               graspable_only: bool = False,
-                              x_range: tuple[float, float] = VIEW_X_RANGE,
-                              y_range: tuple[float, float] = VIEW_Y_RANGE) -> DetectionCapture:
+                              x_range: tuple[float, float] = CAPTURE_AREA[0],
+                              y_range: tuple[float, float] = CAPTURE_AREA[1]) -> DetectionCapture:
     """Build a seeded tabletop, move the arm to the detection pose and capture.
 
     Args:
@@ -64,7 +64,8 @@ def capture_at_detection_pose(seed: int, num_objects: int, *, noise: bool = True
         objects: explicit object type names, or None = random from the library.
         categories: restrict the random choice to these categories.
         graspable_only: only objects that fit the gripper.
-        x_range, y_range: where the objects' centres are placed (default: inside the view).
+        x_range, y_range: where the objects' centres are placed (default:
+            :data:`CAPTURE_AREA`).
 
     Raises:
         TeleograspError: the scene cannot be built or the pose not reached.

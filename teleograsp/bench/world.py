@@ -20,12 +20,13 @@ from robots.xarm6.twin import MujocoArm, detection_pose_joints
 from scenes.cameras import WristCamera
 from scenes.library import ObjectLibrary
 from scenes.tabletop import TabletopConfig, TabletopScene
+from scenes.view import detection_view_area
 from teleograsp.core.frame import RGBDFrame
 
-# Where objects are placed (world x, y ranges, m): inside the wrist camera's view from the
-# detection pose (x 0.22..0.58, y -0.23..0.23 on the table), so "one picture" sees them all.
-SCENE_AREA = ((0.28, 0.52), (-0.17, 0.17))
-HARD_AREA = ((0.33, 0.47), (-0.12, 0.12))  # one (possibly wide) object: plates stay in view
+# Where objects are placed (world x, y ranges, m): inside the wrist camera's footprint on the
+# table from the detection pose, 6 cm in from its edges so "one picture" sees all five whole.
+SCENE_AREA = detection_view_area(0.06)
+HARD_AREA = detection_view_area(0.11)  # one (possibly wide) object: plates stay in view
 HARD_KINDS = ("screwdriver", "mustard_bottle", "plate", "bowl", "screw")
 TRANSFER_SCALES = (0.8, 1.25)  # Table II's scaled instances of a demonstrated mesh
 

@@ -77,11 +77,7 @@ def _twin(cli: RobotServerCli) -> tuple[Arm, dict[str, Camera]]:
 
     if cli.scene_objects > 0:
         from scenes.tabletop import TabletopConfig, TabletopScene
-        from scenes.view import detection_view_area
-
-        x_range, y_range = detection_view_area()  # every object in the wrist camera's view
-        scene = TabletopScene.build(TabletopConfig(n_objects=cli.scene_objects, seed=cli.seed,
-                                                   x_range=x_range, y_range=y_range))
+        scene = TabletopScene.build(TabletopConfig(n_objects=cli.scene_objects, seed=cli.seed))
         model, data = scene.model, scene.data
     else:
         from robots.xarm6.model import load_scene_model
