@@ -163,3 +163,30 @@ def test_cli_refuses_demos_without_hard_objects(tmp_path: Path, capsys) -> None:
                "--quiet"])
     assert rc == 2
     assert "none of the hard kinds" in capsys.readouterr().err
+
+
+def test_table_iii_rows_differ_only_in_the_encoder(monkeypatch) -> None:
+    """The point-cloud, RGB and RGB-D rows run the same engine settings through the same
+    method (second looks included); only the encoder the engine is given changes."""
+    import grasping.demos.engine as engine_mod
+    from grasping.demos.engine import EngineConfig
+    from teleograsp.bench import ablation
+    from teleograsp.bench.methods import SearchMethod
+    from teleograsp.bench.runners import _engine_method
+
+    made: list[tuple[object, EngineConfig]] = []
+
+    class Recorder:
+        def __init__(self, library, encoder=None, config=None, **kw) -> None:
+            made.append((encoder, config))
+
+    monkeypatch.setattr(engine_mod, "GraspEngine", Recorder)
+    monkeypatch.setattr(ablation, "load_image_encoder", lambda path: f"image:{path.name}")
+    cfg = EngineConfig(ik_max_iters=17)
+    methods = [_engine_method.__wrapped__((), sim, None, cfg)
+               for sim in ("pointcloud", "rgb", "rgbd")]
+    assert all(type(m) is SearchMethod and m.engine for m in methods)
+    assert len({m.second_looks for m in methods}) == 1
+    assert [c for _, c in made] == [cfg, cfg, cfg]
+    assert made[0][0] is None and str(made[1][0]).endswith("rgb.pt")
+    assert str(made[2][0]).endswith("rgbd.pt")

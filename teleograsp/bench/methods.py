@@ -7,9 +7,9 @@ execute *in the order to execute them*, decided by the method alone.
 - ``ours+demos``: the app's Search with the grasp engine over the demonstration library
   (:func:`grasping.search.engine_searcher`), same ranking; a learned grasp carries its
   demonstrated approach, which the pick runs.
-- ``ours+demos`` with ``similarity`` ``rgb`` / ``rgbd`` (Table III): the same engine with an
-  image encoder (:class:`teleograsp.bench.ablation.ImageEncoder`) on the first picture alone
-  (:class:`FirstPictureMethod`).
+- ``ours+demos`` with ``similarity`` ``rgb`` / ``rgbd`` (Table III): the same engine, the same
+  settings and second looks, with an image encoder
+  (:class:`teleograsp.bench.ablation.ImageEncoder`) in place of the point-cloud one.
 - ``centroid``: the same segmentation; top-down at each mask's 3-D centroid, yaw 0.
 - ``oracle-topdown``: the best top-down grasp from each object's true pose and shape: an upper
   reference that reads ground truth, named as such.
@@ -121,19 +121,6 @@ class SearchMethod:
         if not self.engine:
             return from_search(res, _detection_timings(t))
         return from_search(res, _engine_timings(t))
-
-
-class FirstPictureMethod:
-    """An engine searcher on the trial's picture alone (no second look), its IK warm start
-    the detection pose ``world.q_detection``: Table III's ``rgb`` / ``rgbd`` rows (the grasp
-    engine with an image encoder), as they have always been measured."""
-
-    def __init__(self, searcher: Searcher) -> None:
-        self.searcher = searcher
-
-    def __call__(self, world: World, frame: RGBDFrame) -> Proposals:
-        res = self.searcher(frame, world.q_detection)
-        return from_search(res, _engine_timings(res.timings))
 
 
 def propose_centroid(world: World, frame: RGBDFrame) -> Proposals:

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import time
 import traceback
-from dataclasses import replace
 from functools import lru_cache
 from pathlib import Path
 
 from grasping.demos.engine import EngineConfig
 from scenes.tabletop import TabletopConfig
-from teleograsp.bench.methods import BASELINES, FirstPictureMethod, Method, SearchMethod, ours
+from teleograsp.bench.methods import BASELINES, Method, SearchMethod, ours
 from teleograsp.bench.pool import TrialTask
 from teleograsp.bench.records import AttemptRecord, TrialRecord
 from teleograsp.bench.scoring import object_truth
@@ -49,18 +48,14 @@ def _engine_method(demo_dirs: tuple[str, ...], similarity: str = "pointcloud",
         for demo in DemoLibrary(Path(d)).list():
             lib.add(demo)
     cfg = engine_config or EngineConfig()
-    if similarity == "pointcloud":
-        engine = GraspEngine(lib, config=cfg)
-        return SearchMethod(engine_searcher(engine), engine=True)
-    from robots.xarm6.kinematics import IKConfig
-    from teleograsp.bench.ablation import encoder_path, load_image_encoder
+    encoder = None
+    if similarity != "pointcloud":  # Table III's image rows: the same engine, another encoder
+        from teleograsp.bench.ablation import encoder_path, load_image_encoder
 
-    encoder = load_image_encoder(encoder_path(similarity, None if weights_dir is None
-                                              else Path(weights_dir)))
-    # The image rows' reachability check has always run IK to the solver's own iteration
-    # cap, not the engine's ``ik_max_iters``: kept, so Table III's figures stay comparable.
-    cfg = replace(cfg, ik_max_iters=IKConfig().max_iters)
-    return FirstPictureMethod(engine_searcher(GraspEngine(lib, encoder=encoder, config=cfg)))
+        encoder = load_image_encoder(encoder_path(similarity, None if weights_dir is None
+                                                  else Path(weights_dir)))
+    engine = GraspEngine(lib, encoder=encoder, config=cfg)
+    return SearchMethod(engine_searcher(engine), engine=True)
 
 
 def method_for(task: TrialTask) -> Method:
