@@ -119,7 +119,7 @@ def rim_grasp(vertices_world: NDArray, toward_xy: NDArray | None = None) -> Geom
     edge = float(s.max())
     near = strip[s > edge - 0.03]  # the outer 3 cm: the rim
     top = float(near[:, 2].max())
-    z = float(np.clip(top - 0.012, MIN_TCP_Z - 0.004, top))
+    z = float(max(MIN_TCP_Z, top - 0.012))  # the pads clear the table (a thin flat object)
     under = near[near[:, 2] >= z - 0.006]
     su = (under[:, :2] - c) @ u
     mid_s = 0.5 * (su.max() + su.min())
