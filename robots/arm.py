@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robots.trajectory import JointTrajectory
-from teleograsp.core.errors import ArmError
+from teleograsp.core.errors import ArmError, NotConnectedError
 
 
 @dataclass(frozen=True)
@@ -141,3 +141,33 @@ class Arm(abc.ABC):
             self.stop()
         finally:
             self.disconnect()
+
+
+class FlagConnection:
+    """``connect``/``disconnect``/``is_connected`` for an arm whose connection is a flag (the
+    MuJoCo twin, the tests' fake arms): mix in before :class:`Arm`
+    (``class MujocoArm(FlagConnection, Arm)``). A subclass with more to open extends
+    ``connect`` and calls ``super().connect()`` last; motion and state call :meth:`_require`.
+    """
+
+    _connected: bool = False
+
+    def connect(self) -> None:
+        self._connected = True
+
+    def disconnect(self) -> None:
+        self._connected = False
+
+    @property
+    def is_connected(self) -> bool:
+        return self._connected
+
+    def _require(self) -> None:
+        """Refuse to go on unless connected.
+
+        Raises:
+            NotConnectedError: before :meth:`connect` or after :meth:`disconnect`.
+        """
+        if not self._connected:
+            raise NotConnectedError(
+                f"{type(self).__name__} used before connect() or after disconnect()")

@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("zenoh", reason="needs the 'distributed' extra (eclipse-zenoh)")
 
-from robots.arm import Arm, ArmState, GripperState  # noqa: E402
+from robots.arm import Arm, ArmState, FlagConnection, GripperState  # noqa: E402
 from robots.server import codec  # noqa: E402
 from robots.server.client import RemoteArm  # noqa: E402
 from robots.server.server import RobotServer, RobotServerConfig  # noqa: E402
@@ -23,7 +23,6 @@ from robots.xarm6.safety import DEFAULT_WORKSPACE  # noqa: E402
 from teleograsp.core.errors import (  # noqa: E402
     ArmError,
     InvalidInputError,
-    NotConnectedError,
     ServiceUnavailableError,
 )
 from tests.distributed_helpers import endpoint, free_port  # noqa: E402
@@ -31,7 +30,7 @@ from tests.distributed_helpers import endpoint, free_port  # noqa: E402
 Q0 = np.zeros(6)
 
 
-class SlowArm(Arm):
+class SlowArm(FlagConnection, Arm):
     """Moves joints at the commanded speed in 5 ms steps (wall clock); records every motion
     that started. ``stop`` halts the running one, as the twin does."""
 
@@ -40,21 +39,10 @@ class SlowArm(Arm):
         self.started: list[tuple[float, np.ndarray]] = []
         self.stops = 0
         self._halt = threading.Event()
-        self._connected = True
-
-    def connect(self) -> None:
-        self._connected = True
-
-    def disconnect(self) -> None:
-        self._connected = False
-
-    @property
-    def is_connected(self) -> bool:
-        return self._connected
+        self.connect()
 
     def get_state(self) -> ArmState:
-        if not self._connected:
-            raise NotConnectedError("not connected")
+        self._require()
         return ArmState(self.q.copy(), np.zeros(6), np.eye(4), GripperState(0.08, 0.0, False),
                         time.time())
 

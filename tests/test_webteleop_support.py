@@ -10,13 +10,12 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.arm import Arm, ArmState, GripperState
+from robots.arm import Arm, ArmState, FlagConnection, GripperState
 from robots.trajectory import JointTrajectory
 from robots.xarm6 import constants as C
-from teleograsp.core.errors import NotConnectedError
 
 
-class InstantArm(Arm):
+class InstantArm(FlagConnection, Arm):
     """Goes to every commanded joint configuration at once; records each command. Cartesian
     moves are solved with the given kinematics (as a real driver would)."""
 
@@ -27,21 +26,10 @@ class InstantArm(Arm):
         self.commands: list[tuple[str, object]] = []
         self.step_delay = step_delay
         self.stopped = threading.Event()
-        self._connected = True
-
-    def connect(self) -> None:
-        self._connected = True
-
-    def disconnect(self) -> None:
-        self._connected = False
-
-    @property
-    def is_connected(self) -> bool:
-        return self._connected
+        self.connect()
 
     def get_state(self) -> ArmState:
-        if not self._connected:
-            raise NotConnectedError("InstantArm not connected")
+        self._require()
         return ArmState(self.q.copy(), np.zeros(6), self.kin.fk(self.q),
                         GripperState(self.width, 0.0, self.width < 1e-3), time.time())
 

@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.arm import Arm, ArmState, GripperState
+from robots.arm import Arm, ArmState, FlagConnection, GripperState
 from robots.servo import ServoLimits, ServoStreamer
 from robots.trajectory import JointTrajectory, time_parameterize
 from robots.xarm6 import constants as C
@@ -34,7 +34,7 @@ from robots.xarm6 import model as M
 from robots.xarm6.cartesian import plan_cartesian_path
 from robots.xarm6.kinematics import XArm6Kinematics, check_joint_limits
 from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
-from teleograsp.core.errors import ArmError, InvalidInputError, NotConnectedError
+from teleograsp.core.errors import ArmError, InvalidInputError
 from teleograsp.core.transforms import check_transform, inv_T, make_T, topdown_R
 
 log = logging.getLogger(__name__)
@@ -96,7 +96,7 @@ def detection_pose_joints(kinematics: XArm6Kinematics | None = None,
     return kin.solve_or_raise(T_world_tcp, M.home_joints(), what="detection pose")
 
 
-class MujocoArm(Arm):
+class MujocoArm(FlagConnection, Arm):
     """The xArm6 twin over ``model``/``data`` (the caller owns and may render them)."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData,
@@ -106,7 +106,6 @@ class MujocoArm(Arm):
         self.config = config or TwinConfig()
         self.kin = kinematics or XArm6Kinematics()
         self.step_callback = step_callback
-        self._connected = False
         self._stop = threading.Event()
         self._stop_epoch = 0  # counts stop() calls: a command that began before one never runs
         self._servo: ServoStreamer | None = None
@@ -147,18 +146,7 @@ class MujocoArm(Arm):
         mujoco.mj_forward(self.model, self.data)
         with self._lock:
             self.data.ctrl[self._act] = self.data.qpos[self._qadr]
-        self._connected = True
-
-    def disconnect(self) -> None:
-        self._connected = False
-
-    @property
-    def is_connected(self) -> bool:
-        return self._connected
-
-    def _require(self) -> None:
-        if not self._connected:
-            raise NotConnectedError("MujocoArm used before connect() or after disconnect()")
+        super().connect()
 
     # -- state ----------------------------------------------------------------------------
     @property
