@@ -20,14 +20,7 @@ import numpy as np
 from grasping.service.detections import encode_detections
 from grasping.service.handlers import GraspHandler, extract_detections, normalize_result
 from robots.server import codec
-from robots.server.transport import (
-    Lane,
-    Queryables,
-    grasp_key,
-    load_key,
-    open_session,
-    require_key,
-)
+from robots.server.transport import Lane, Queryables, grasp_key, open_server
 from teleograsp.core.errors import InvalidInputError
 
 log = logging.getLogger(__name__)
@@ -86,16 +79,15 @@ class GraspService:
         self.library = getattr(handler, "library", None)
 
     def start(self) -> None:
-        key = load_key(self.config.key_file)
-        require_key(self.config.listen, key, "grasp service")
-        self._session = open_session(listen=[self.config.listen], key=key)
-        self._queryables = Queryables(self._session, LANES)
-        key = grasp_key(self.config.name)
-        self._queryables.serve(key, self._answer, lane="grasp")
-        self._queryables.serve(key.replace("/request", "/ping"), self._ping, lane="ping")
+        cfg = self.config
+        self._session, q = open_server(cfg.listen, cfg.key_file, "grasp service", LANES)
+        self._queryables = q
+        key = grasp_key(cfg.name)
+        q.serve(key, self._answer, lane="grasp")
+        q.serve(key.replace("/request", "/ping"), self._ping, lane="ping")
         for leaf, fn in (("list", self._demo_list), ("add", self._demo_add),
                          ("remove", self._demo_remove)):
-            self._queryables.serve(key.replace("/request", f"/demos/{leaf}"), fn, lane="demos")
+            q.serve(key.replace("/request", f"/demos/{leaf}"), fn, lane="demos")
 
     def close(self) -> None:
         self._stop.set()

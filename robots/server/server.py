@@ -33,14 +33,7 @@ import numpy as np
 from robots.arm import Arm
 from robots.camera import Camera
 from robots.server import codec
-from robots.server.transport import (
-    Lane,
-    Queryables,
-    load_key,
-    open_session,
-    require_key,
-    robot_key,
-)
+from robots.server.transport import Lane, Queryables, open_server, robot_key
 from robots.trajectory import JointTrajectory
 from teleograsp.core.errors import InvalidInputError, ServiceUnavailableError
 
@@ -111,13 +104,11 @@ class RobotServer:
         for cam in self.cameras.values():
             if not cam.is_connected:
                 self._camera_exec.submit(cam.connect).result()
-        key = load_key(cfg.key_file)
-        require_key(cfg.listen, key, "robot server")
-        self._session = open_session(listen=[cfg.listen], key=key)
+        self._session, q = open_server(cfg.listen, cfg.key_file, "robot server", LANES)
+        self._queryables = q
         leaves = ["state", *(f"frame/{name}" for name in self.cameras)]
         self._publishers = {leaf: self._session.declare_publisher(self.key(leaf))
                             for leaf in leaves}
-        q = self._queryables = Queryables(self._session, LANES)
         q.serve(self.key("cmd/get_state"), self._get_state, lane="control")
         q.serve(self.key("cmd/stop"), self._stop_arm, lane="control")
         q.serve(self.key("cmd/capture"), self._capture, lane="camera")

@@ -330,6 +330,23 @@ class Queryables:
             runner.pool.shutdown(wait=False, cancel_futures=True)
 
 
+def open_server(listen: str, key_file: str | None, service: str,
+                lanes: dict[str, Lane]) -> tuple[Any, Queryables]:
+    """The session and queryables of a server (the robot server, the grasp service): the
+    shared key from ``key_file`` (:func:`load_key`), refused beyond loopback without one
+    (:func:`require_key`), a session listening on ``listen`` only, its commands on ``lanes``.
+
+    Raises:
+        InvalidInputError: the key file is unusable, or ``listen`` reaches the network with
+            no key.
+        ServiceUnavailableError: the session cannot be opened (e.g. the port is taken).
+    """
+    key = load_key(key_file)
+    require_key(listen, key, service)
+    session = open_session(listen=[listen], key=key)
+    return session, Queryables(session, lanes)
+
+
 def request(session: Any, key: str, payload: bytes, timeout: float, service: str,
             endpoint: str) -> tuple[dict[str, Any], dict[str, Any]]:
     """One request/reply; the remote error class is re-raised here.
