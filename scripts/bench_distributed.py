@@ -32,7 +32,8 @@ from grasping.service import RemoteGraspService
 from grasping.service.handlers import transport_probe
 from robots.server import RemoteCamera, codec
 from scenes.synthetic import make_scene
-from tests.distributed_helpers import Procs, endpoint, free_port
+from tests.distributed_helpers import Procs, endpoint
+from tests.helpers import free_port
 
 
 @dataclass

@@ -35,7 +35,8 @@ from robots.server import codec
 from robots.server.client import RemoteArm
 from robots.server.server import LANES
 from robots.server.transport import open_session, robot_key
-from tests.distributed_helpers import Procs, endpoint, free_port
+from tests.distributed_helpers import Procs, endpoint
+from tests.helpers import free_port
 
 
 @dataclass

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import os
 import resource
-import shutil
-import socket
 import sys
 import time
 from dataclasses import dataclass
@@ -35,12 +33,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from teleograsp.core.transforms import R_to_quat_wxyz, make_T, rot_x, rot_z  # noqa: E402
+from tests.helpers import chromium_path, free_port, headless_chromium, poll  # noqa: E402
 from webteleop.app import AppConfig, TeleopApp  # noqa: E402
 from webteleop.drawing import cloud_from_frame  # noqa: E402
 from webteleop.wiring import build_twin_rig, session_for  # noqa: E402
-
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 
 @dataclass(frozen=True)
@@ -54,24 +50,9 @@ class BenchConfig:
     seed: int = 0
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def cpu_seconds() -> float:
     r = resource.getrusage(resource.RUSAGE_SELF)
     return r.ru_utime + r.ru_stime
-
-
-def wait_for(pred, timeout: float) -> bool:
-    t_end = time.time() + timeout
-    while time.time() < t_end:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 def bench_gizmo(app: TeleopApp, viser_id: int, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -150,7 +131,7 @@ def bench_cloud(app: TeleopApp, n_points: int, reps: int) -> dict[str, float]:
     app.cloud_paused = True
     time.sleep(2.0 / app.config.cloud_hz)
     counter = WsCounter(app.port)
-    wait_for(lambda: counter.bytes > 0, 10)
+    poll(lambda: counter.bytes > 0, 10)
     time.sleep(1.0)
     t_down = []
     payload = n_points * (3 * 2 + 3)
@@ -165,7 +146,7 @@ def bench_cloud(app: TeleopApp, n_points: int, reps: int) -> dict[str, float]:
         with app.server.atomic():  # a fresh cloud: new points and new colours
             app.cloud.points = pts + jitter
             app.cloud.colors = cols if i % 2 else cols[::-1].copy()
-        wait_for(lambda: counter.bytes - before >= payload, 30)
+        poll(lambda: counter.bytes - before >= payload, 30)
     per = (time.perf_counter() - t_start) / reps
     counter.close()
     app.cloud_paused = False
@@ -199,7 +180,7 @@ def main(cfg: BenchConfig) -> None:
     session = session_for(rig)
     app = TeleopApp(session, rig.user_camera, rig.wrist_camera, AppConfig(port=free_port()))
     print(f"twin + app built in {time.perf_counter() - t_build:.1f} s at {app.url}")
-    exe = shutil.which("chromium")
+    exe = chromium_path()
     try:
         # --- idle CPU without any browser
         c0, w0 = cpu_seconds(), time.perf_counter()
@@ -208,20 +189,17 @@ def main(cfg: BenchConfig) -> None:
         if exe is None:
             print("chromium not found: browser-side parts skipped")
             return
-        from playwright.sync_api import sync_playwright
-
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
+        with headless_chromium(exe) as browser:
             page = browser.new_page(viewport={"width": 1400, "height": 900})
             page.goto(app.url)
             # The panel's own client handle drives the session (clicks in a starved headless
             # browser can take tens of seconds; the tests click for real).
-            wait_for(lambda: len(app.panels) > 0, 180)
+            poll(lambda: len(app.panels) > 0, 180)
             viser_id = next(iter(app.panels))
             handle = app.panels[viser_id].handle
             handle.take_control()
             handle.initialize()
-            wait_for(lambda: session.busy is None and "detection pose" in session.status, 90)
+            poll(lambda: session.busy is None and "detection pose" in session.status, 90)
             # --- idle CPU with one browser connected (cloud streaming)
             c0, w0 = cpu_seconds(), time.perf_counter()
             time.sleep(idle_s)
@@ -249,7 +227,6 @@ def main(cfg: BenchConfig) -> None:
             print(f"CPU while idle: {idle_none:.1f}% of one core with no browser, "
                   f"{idle_one:.1f}% with one browser connected (cloud at "
                   f"{app.config.cloud_hz:.0f} Hz, {app.config.max_points // 1000}k points)")
-            browser.close()
     finally:
         session.stop()
         session.wait_idle(5.0)

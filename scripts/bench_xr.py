@@ -34,8 +34,9 @@ sys.path.insert(0, str(HERE.parent))
 
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
 from teleograsp.core.transforms import R_to_quat_wxyz  # noqa: E402
+from tests.helpers import chromium_path, headless_chromium  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
-from tests.xr_browser_helpers import CHROMIUM_ARGS, chromium_path, ensure_node_modules  # noqa: E402
+from tests.xr_browser_helpers import ensure_node_modules  # noqa: E402
 from webteleop.session import SessionConfig, TeleopSession  # noqa: E402
 from webteleop.xr import messages, start_bridge  # noqa: E402
 
@@ -153,10 +154,7 @@ def main(cfg: BenchConfig) -> None:
         if why is not None or exe is None:
             print(f"  page measurements skipped: {why or 'no chromium'}")
             return
-        from playwright.sync_api import sync_playwright
-
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
+        with headless_chromium(exe) as browser:
             page = browser.new_page(viewport={"width": cfg.viewport[0],
                                               "height": cfg.viewport[1]})
             page.goto(bridge.url + ("?aa=0" if not cfg.antialias else ""))
@@ -199,7 +197,6 @@ def main(cfg: BenchConfig) -> None:
                   f"{cloud_fps:5.1f} frames/s, renders {render_fps:5.1f} fps "
                   f"(no cloud: {idle_fps:5.1f} fps; software GL, {cfg.viewport[0]}x"
                   f"{cfg.viewport[1]}, antialias {'on' if cfg.antialias else 'off'})")
-            browser.close()
         if cfg.size == "full":
             from webteleop.drawing import cloud_from_frame
             from webteleop.wiring import build_twin_rig

@@ -11,8 +11,6 @@ hidden in the capture only. Writes ``webteleop.png`` and ``webxr.png`` into the 
 from __future__ import annotations
 
 import os
-import shutil
-import socket
 import sys
 import time
 from dataclasses import dataclass
@@ -24,11 +22,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
+from tests.helpers import chromium_path, free_port, headless_chromium, poll  # noqa: E402
 from webteleop.app import AppConfig, TeleopApp  # noqa: E402
 from webteleop.wiring import build_twin_rig, session_for  # noqa: E402
 
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 # viser shows its notices (the software-WebGL one in a headless browser) through Mantine.
 HIDE_NOTICES = (".mantine-Notifications-root, .mantine-Notification-root "
                 "{ display: none !important; }")
@@ -49,19 +46,9 @@ class ShotsConfig:
     headset: bool = True
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def wait_for(pred, timeout: float, what: str) -> None:
-    t_end = time.time() + timeout
-    while time.time() < t_end:
-        if pred():
-            return
-        time.sleep(0.05)
-    raise SystemExit(f"screenshots: timed out after {timeout} s waiting for {what}")
+    if not poll(pred, timeout):
+        raise SystemExit(f"screenshots: timed out after {timeout} s waiting for {what}")
 
 
 def operator_shot(browser, out: Path, seed: int) -> None:
@@ -141,21 +128,15 @@ def headset_shot(browser, out: Path, seed: int) -> None:
 
 
 def main(cfg: ShotsConfig) -> None:
-    exe = shutil.which("chromium")
+    exe = chromium_path()
     if exe is None:
         raise SystemExit("screenshots: Debian chromium not found (apt-get install -y chromium)")
-    from playwright.sync_api import sync_playwright
-
     cfg.out.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
-        try:
-            if cfg.operator:
-                operator_shot(browser, cfg.out, cfg.seed)
-            if cfg.headset:
-                headset_shot(browser, cfg.out, cfg.seed)
-        finally:
-            browser.close()
+    with headless_chromium(exe) as browser:
+        if cfg.operator:
+            operator_shot(browser, cfg.out, cfg.seed)
+        if cfg.headset:
+            headset_shot(browser, cfg.out, cfg.seed)
 
 
 if __name__ == "__main__":

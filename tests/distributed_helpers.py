@@ -1,21 +1,15 @@
-"""Process helpers for the distributed tests: free loopback ports, bounded start, sure cleanup."""
+"""Process helpers for the distributed tests: loopback endpoints, bounded start, sure cleanup
+(a free port: :func:`tests.helpers.free_port`)."""
 
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def endpoint(port: int) -> str:

@@ -8,7 +8,6 @@ import asyncio
 import json
 import logging
 import os
-import socket
 import time
 import urllib.request
 from pathlib import Path
@@ -24,6 +23,7 @@ from websockets.typing import Origin  # noqa: E402
 
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
 from teleograsp.core.errors import InvalidInputError  # noqa: E402
+from tests.helpers import free_port  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
 from webteleop.access import OriginPolicy, WarningLimiter, normalize_origin  # noqa: E402
 from webteleop.client import ClientHandle  # noqa: E402
@@ -176,12 +176,6 @@ def viser_connect(port: int, origin: str | None):
             except TimeoutError:
                 return "open", None
     return asyncio.run(go())
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def test_viser_closes_foreign_origin_before_reading(kin):

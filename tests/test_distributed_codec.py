@@ -26,7 +26,8 @@ from teleograsp.core.errors import (
 from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
 from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import make_T, topdown_R
-from tests.distributed_helpers import endpoint, free_port
+from tests.distributed_helpers import endpoint
+from tests.helpers import free_port
 
 
 def random_frame(seed: int = 0, k: CameraIntrinsics = D435I_640x480) -> RGBDFrame:

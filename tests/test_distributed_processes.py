@@ -18,7 +18,8 @@ from grasping.service import RemoteGraspService
 from robots.server import RemoteArm, RemoteCamera
 from robots.xarm6.safety import DEFAULT_WORKSPACE
 from teleograsp.core.errors import ServiceUnavailableError, WorkspaceViolationError
-from tests.distributed_helpers import Procs, endpoint, free_port
+from tests.distributed_helpers import Procs, endpoint
+from tests.helpers import free_port
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from robots.servo import ServoLimits, capped_step
 from teleograsp.core.errors import ArmError, InvalidInputError, WorkspaceViolationError
+from tests.helpers import wait_for
 
 DT, VMAX, AMAX = 0.01, 1.0, 3.0
 
@@ -74,15 +75,6 @@ def twin():
     arm.stop()
 
 
-def wait_for(cond, timeout: float = 20.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 def test_the_twin_follows_a_stream_with_physics_and_stop_ends_it(twin):
     arm, q0 = twin
     arm.start_servo()
@@ -91,8 +83,9 @@ def test_the_twin_follows_a_stream_with_physics_and_stop_ends_it(twin):
     for _ in range(10):  # the operator keeps sending (as a gizmo drag does)
         arm.servo_joints(target)
         time.sleep(0.05)
-    assert wait_for(lambda: (arm.servo_joints(target) or True)
-                    and np.abs(arm.get_state().q - target).max() < 5e-3)
+    wait_for(lambda: (arm.servo_joints(target) or True)
+             and np.abs(arm.get_state().q - target).max() < 5e-3, 20.0,
+             "the twin to reach the streamed target", interval=0.02)
     stream = arm.last_servo
     assert stream is not None and stream.fault is None and stream.ticks > 20
     arm.stop()  # Stop ends the stream; a late target is refused, nothing moves
@@ -117,7 +110,8 @@ def test_twin_stream_refuses_bad_targets_and_brakes_when_targets_stop(twin):
     arm.servo_joints(q0 + np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]))  # far, sent once
     stream = arm.last_servo
     assert stream is not None
-    assert wait_for(lambda: stream.watchdog_trips == 1 and stream.at_rest)
+    wait_for(lambda: stream.watchdog_trips == 1 and stream.at_rest, 20.0,
+             "the watchdog to brake the stream to rest", interval=0.02)
     moved = arm.get_state().q[0] - q0[0]
     assert 0.0 < moved < 0.5  # it braked to rest well short of the far target
     arm.move_to_joints(q0)  # any other motion ends the stream first

@@ -25,7 +25,8 @@ from teleograsp.core.errors import (  # noqa: E402
     InvalidInputError,
     ServiceUnavailableError,
 )
-from tests.distributed_helpers import endpoint, free_port  # noqa: E402
+from tests.distributed_helpers import endpoint  # noqa: E402
+from tests.helpers import free_port  # noqa: E402
 
 Q0 = np.zeros(6)
 

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import os
-import shutil
 import socket
-import time
 import urllib.request
 
 import numpy as np
@@ -16,19 +14,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from robots.xarm6 import constants as C  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
+from tests.helpers import chromium_path, free_port, headless_chromium, wait_for  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
 from webteleop.app import AppConfig, TeleopApp  # noqa: E402
 from webteleop.session import TeleopSession  # noqa: E402
 
 VIEWPORT = {"width": 960, "height": 640}
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def port_is_free(port: int) -> bool:
@@ -39,15 +30,6 @@ def port_is_free(port: int) -> bool:
         except OSError:
             return False
         return True
-
-
-def wait_for(pred, timeout: float, what: str) -> None:
-    t_end = time.time() + timeout
-    while time.time() < t_end:
-        if pred():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 def light_app() -> TeleopApp:
@@ -112,15 +94,11 @@ def twin_app():
 
 @pytest.fixture(scope="module")
 def chromium():
-    exe = shutil.which("chromium")
+    exe = chromium_path()
     if exe is None:
         pytest.skip("Debian chromium not found (apt-get install -y chromium)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
+    with headless_chromium(exe) as browser:
         yield browser
-        browser.close()
 
 
 def logged(session, text: str) -> bool:

@@ -14,9 +14,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
-import socket
-import time
 
 import numpy as np
 import pytest
@@ -24,32 +21,16 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from robots.xarm6 import constants as C  # noqa: E402
+from tests.helpers import chromium_path, free_port, headless_chromium, wait_for  # noqa: E402
 from webteleop.app import AppConfig, TeleopApp  # noqa: E402
 from webteleop.drawing import grasp_colour  # noqa: E402
 from webteleop.panel import GIZMO_OK, GIZMO_UNREACHABLE  # noqa: E402
 from webteleop.session_actions import describe_grasp  # noqa: E402
 
 VIEWPORT = {"width": 1000, "height": 700}
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 TOKEN = "tok-for-the-operator"
 SLOW = 120_000  # ms: a starved headless browser on a busy machine
 pytestmark = pytest.mark.browser
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def wait_for(pred, timeout: float, what: str) -> None:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if pred():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 @pytest.fixture(scope="module")
@@ -77,16 +58,14 @@ def world(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
-    exe = shutil.which("chromium")
+    exe = chromium_path()
     if exe is None:
         pytest.skip("Debian chromium not found (apt-get install -y chromium)")
-    from playwright.sync_api import expect, sync_playwright
+    from playwright.sync_api import expect
 
     expect.set_options(timeout=SLOW)
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
+    with headless_chromium(exe) as b:
         yield b
-        b.close()
 
 
 def new_page(browser):

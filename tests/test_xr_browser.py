@@ -12,11 +12,10 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from tests.helpers import chromium_path, headless_chromium  # noqa: E402
 from tests.xr_browser_helpers import (  # noqa: E402
-    CHROMIUM_ARGS,
     R_WORLD_ROOM,
     aim_left_at,
-    chromium_path,
     controller_position,
     ensure_node_modules,
     enter_xr,
@@ -73,17 +72,13 @@ def page(bridge):
     exe = chromium_path()
     if exe is None:
         pytest.fail("chromium is not installed (sudo apt-get install -y chromium)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
+    with headless_chromium(exe) as browser:
         pg = browser.new_page(viewport={"width": 800, "height": 480})
         errors: list[str] = []
         pg.on("pageerror", lambda e: errors.append(str(e)))
         enter_xr(pg, bridge.url + "?emulate=quest3&aa=0")
         yield pg
         assert not errors, f"page errors: {errors}"
-        browser.close()
 
 
 def test_controller_path_drives_the_session_gizmo(rig, page):

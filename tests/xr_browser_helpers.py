@@ -1,5 +1,5 @@
-"""Shared set-up of the WebXR browser tests and the XR benchmark: the page's npm packages,
-headless chromium through Playwright, and helpers that drive the emulated Quest 3 (IWER)."""
+"""Shared set-up of the WebXR browser tests and the XR benchmark: the page's npm packages
+and helpers that drive the emulated Quest 3 (IWER)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,6 @@ from typing import Any
 import numpy as np
 
 from webteleop.xr import files
-
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 # Rotation of the page's default robot placement (static/js/app.js): world x = room -z,
 # world y = room -x, world z = room y. Maps room vectors into the world.
@@ -32,10 +29,6 @@ def ensure_node_modules() -> str | None:
     if res.returncode != 0 or not files.vendor_installed():
         return f"npm ci in static/ failed: {res.stderr.strip()[-500:]}"
     return None
-
-
-def chromium_path() -> str | None:
-    return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 def frames(page: Any) -> int:
