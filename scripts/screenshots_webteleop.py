@@ -22,8 +22,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from tests.helpers import chromium_path, free_port, headless_chromium, poll  # noqa: E402
-from webteleop.app import AppConfig, TeleopApp  # noqa: E402
+from tests.helpers import (  # noqa: E402
+    chromium_path,
+    free_port,
+    headless_chromium,
+    open_twin_app,
+    poll,
+)
+from webteleop.app import AppConfig  # noqa: E402
 from webteleop.wiring import build_twin_rig, session_for  # noqa: E402
 
 # viser shows its notices (the software-WebGL one in a headless browser) through Mantine.
@@ -51,12 +57,16 @@ def wait_for(pred, timeout: float, what: str) -> None:
         raise SystemExit(f"screenshots: timed out after {timeout} s waiting for {what}")
 
 
+def save_shot(page, path: Path, note: str = "") -> None:
+    """Write ``page``'s picture to ``path``, say so (with ``note``) and close the page."""
+    page.screenshot(path=str(path))
+    print(f"screenshot: {path}{note}")
+    page.close()
+
+
 def operator_shot(browser, out: Path, seed: int) -> None:
-    rig = build_twin_rig(seed, 5, realtime=False)
-    session = session_for(rig)
-    app = TeleopApp(session, rig.user_camera, rig.wrist_camera,
-                    AppConfig(port=free_port(), cloud_hz=1.0, max_points=30_000))
-    try:
+    with open_twin_app(AppConfig(port=free_port(), cloud_hz=1.0, max_points=30_000),
+                       seed=seed, num_objects=5, realtime=False) as (_, session, app):
         page = browser.new_page(viewport={"width": 1400, "height": 900})
         page.goto(app.url)
         wait_for(lambda: len(app.panels) > 0, 180, "the browser to connect")
@@ -78,15 +88,7 @@ def operator_shot(browser, out: Path, seed: int) -> None:
         page.add_style_tag(content=HIDE_NOTICES)
         page.get_by_text("Last Execute:").first.wait_for(timeout=60_000)
         time.sleep(2.0)  # let the software renderer draw the last updates
-        path = out / "webteleop.png"
-        page.screenshot(path=str(path))
-        print(f"screenshot: {path} ({session.last_pick[0].describe()})")
-        page.close()
-    finally:
-        session.stop()
-        session.wait_idle(10.0)
-        app.stop()
-        rig.close()
+        save_shot(page, out / "webteleop.png", f" ({session.last_pick[0].describe()})")
 
 
 def headset_shot(browser, out: Path, seed: int) -> None:
@@ -118,10 +120,7 @@ def headset_shot(browser, out: Path, seed: int) -> None:
         set_controller(page, "right", [0.2, 1.1, -0.45])
         set_controller(page, "left", [-0.15, 1.15, -0.35])
         wait_frames(page, 5)
-        path = out / "webxr.png"
-        page.screenshot(path=str(path))
-        print(f"screenshot: {path}")
-        page.close()
+        save_shot(page, out / "webxr.png")
     finally:
         bridge.stop()
         rig.close()

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
+from typing import Any, Iterator
 
 import numpy as np
 import pytest
@@ -130,17 +132,28 @@ def test_handler_results_of_every_shape_are_accepted():
         load_handler("no_such_module:f")
 
 
+@contextmanager
+def served(handler: Any, timeout: float) -> Iterator[tuple[str, GraspService, RemoteGraspService]]:
+    """A grasp service of ``handler`` on a free loopback port and a client of it (request
+    ``timeout`` s): (endpoint, service, client), both closed on the way out."""
+    ep = endpoint(free_port())
+    service = GraspService(handler, GraspServiceConfig(listen=ep))
+    service.start()
+    client = RemoteGraspService(ep, timeout=timeout)
+    try:
+        yield ep, service, client
+    finally:
+        client.close()
+        service.close()
+
+
 def centroid_of_valid_pixels(frame: RGBDFrame) -> list[Grasp]:
     p = frame.points_world().mean(axis=0)
     return [Grasp(make_T(topdown_R(0.0), p), 0.05, 1.0, 0, "centroid")]
 
 
 def test_grasp_service_in_process_round_trip_and_unavailable():
-    ep = endpoint(free_port())
-    service = GraspService(centroid_of_valid_pixels, GraspServiceConfig(listen=ep))
-    service.start()
-    client = RemoteGraspService(ep, timeout=3.0)
-    try:
+    with served(centroid_of_valid_pixels, timeout=3.0) as (ep, service, client):
         assert client.connect(timeout=5.0)["handler"] == "centroid_of_valid_pixels"
         f = random_frame(1)
         reply = client.request(f)
@@ -150,9 +163,6 @@ def test_grasp_service_in_process_round_trip_and_unavailable():
         service.close()
         with pytest.raises(ServiceUnavailableError, match=f"grasp service at {ep}"):
             client.request(f)
-    finally:
-        client.close()
-        service.close()
 
 
 def test_engine_handler_gets_the_joints_and_ships_detections():
@@ -162,11 +172,7 @@ def test_engine_handler_gets_the_joints_and_ships_detections():
     from grasping.service.handlers import EngineHandler
     from scenes.synthetic import make_scene
 
-    ep = endpoint(free_port())
-    service = GraspService(EngineHandler(None), GraspServiceConfig(listen=ep))
-    service.start()
-    client = RemoteGraspService(ep, timeout=20.0)
-    try:
+    with served(EngineHandler(None), timeout=20.0) as (ep, service, client):
         client.connect(timeout=5.0)
         scene = make_scene(0, 3)
         reply = client.request(scene.frame, q=np.zeros(6))
@@ -175,9 +181,6 @@ def test_engine_handler_gets_the_joints_and_ships_detections():
         for det in reply.detections:
             overlap = [(det.mask & gt).sum() / det.mask.sum() for gt in scene.gt_masks]
             assert max(overlap) > 0.9  # masks arrive intact (scored against ground truth)
-    finally:
-        client.close()
-        service.close()
 
 
 def test_slow_service_times_out_with_its_own_message():
@@ -187,19 +190,12 @@ def test_slow_service_times_out_with_its_own_message():
         time.sleep(1.5)
         return []
 
-    ep = endpoint(free_port())
-    service = GraspService(slow, GraspServiceConfig(listen=ep))
-    service.start()
-    client = RemoteGraspService(ep, timeout=0.5)
-    try:
+    with served(slow, timeout=0.5) as (ep, service, client):
         client.connect(timeout=5.0)
         t0 = time.perf_counter()
         with pytest.raises(ServiceUnavailableError, match=r"did not answer .* within 0.5 s"):
             client.request(random_frame(2))
         assert time.perf_counter() - t0 < 1.4
-    finally:
-        client.close()
-        service.close()
 
 
 def small_demo(seed: int = 0):
@@ -227,12 +223,8 @@ def test_demonstrations_reach_the_service_checked_like_files(tmp_path):
         def __call__(self, frame: RGBDFrame) -> list[Grasp]:
             return []
 
-    ep = endpoint(free_port())
     handler = Keeper()
-    service = GraspService(handler, GraspServiceConfig(listen=ep))
-    service.start()
-    client = RemoteGraspService(ep, timeout=5.0)
-    try:
+    with served(handler, timeout=5.0) as (ep, service, client):
         client.connect(timeout=5.0)
         demo = DemoLibrary(tmp_path / "operator").add(small_demo())
         assert client.add_demo(demo) is True
@@ -255,23 +247,13 @@ def test_demonstrations_reach_the_service_checked_like_files(tmp_path):
         session.close()
         assert client.demo_ids() == [demo.demo_id]
         assert client.remove_demo(str(demo.demo_id)) and client.demo_ids() == []
-    finally:
-        client.close()
-        service.close()
 
 
 def test_a_service_without_a_library_says_so():
-    ep = endpoint(free_port())
-    service = GraspService(centroid_of_valid_pixels, GraspServiceConfig(listen=ep))
-    service.start()
-    client = RemoteGraspService(ep, timeout=3.0)
-    try:
+    with served(centroid_of_valid_pixels, timeout=3.0) as (ep, service, client):
         client.connect(timeout=5.0)
         with pytest.raises(InvalidInputError, match="keeps no demonstrations"):
             client.demo_ids()
-    finally:
-        client.close()
-        service.close()
 
 
 def test_the_operators_library_catches_up_with_a_service_that_was_down(tmp_path):

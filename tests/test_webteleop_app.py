@@ -14,7 +14,13 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from robots.xarm6 import constants as C  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
-from tests.helpers import chromium_path, free_port, headless_chromium, wait_for  # noqa: E402
+from tests.helpers import (  # noqa: E402
+    chromium_path,
+    free_port,
+    headless_chromium,
+    open_twin_app,
+    wait_for,
+)
 from tests.test_webteleop_support import InstantArm  # noqa: E402
 from webteleop.app import AppConfig, TeleopApp  # noqa: E402
 from webteleop.session import TeleopSession  # noqa: E402
@@ -79,17 +85,9 @@ def test_survives_garbage_on_the_websocket():
 
 @pytest.fixture(scope="module")
 def twin_app():
-    from webteleop.wiring import build_twin_rig, session_for
-
-    rig = build_twin_rig(seed=1, num_objects=5)
-    session = session_for(rig)
-    app = TeleopApp(session, rig.user_camera, rig.wrist_camera,
-                    AppConfig(port=free_port(), cloud_hz=1.0, max_points=10_000))
-    yield rig, session, app
-    session.stop()
-    session.wait_idle(5.0)
-    app.stop()
-    rig.close()
+    with open_twin_app(AppConfig(port=free_port(), cloud_hz=1.0, max_points=10_000), seed=1,
+                     num_objects=5) as rig_session_app:
+        yield rig_session_app
 
 
 @pytest.fixture(scope="module")

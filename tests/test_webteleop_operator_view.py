@@ -21,8 +21,14 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from robots.xarm6 import constants as C  # noqa: E402
-from tests.helpers import chromium_path, free_port, headless_chromium, wait_for  # noqa: E402
-from webteleop.app import AppConfig, TeleopApp  # noqa: E402
+from tests.helpers import (  # noqa: E402
+    chromium_path,
+    free_port,
+    headless_chromium,
+    open_twin_app,
+    wait_for,
+)
+from webteleop.app import AppConfig  # noqa: E402
 from webteleop.drawing import grasp_colour  # noqa: E402
 from webteleop.panel import GIZMO_OK, GIZMO_UNREACHABLE  # noqa: E402
 from webteleop.session_actions import describe_grasp  # noqa: E402
@@ -35,25 +41,17 @@ pytestmark = pytest.mark.browser
 
 @pytest.fixture(scope="module")
 def world(tmp_path_factory):
-    from webteleop.wiring import build_twin_rig, session_for
-
     demos = tmp_path_factory.mktemp("demos")
-    rig = build_twin_rig(seed=1, num_objects=5, demos_dir=demos, realtime=False)
-    session = session_for(rig, token=TOKEN)
-    app = TeleopApp(session, rig.user_camera, rig.wrist_camera,
-                    AppConfig(port=free_port(), cloud_hz=0.2, max_points=2_000))
-    # Software WebGL in the headless pages: the environment map and the shadow maps make each
-    # frame cost about half a second of CPU whatever the page's size, time the server and the
-    # tests need (nothing here looks at the lighting; the view's content is checked on the
-    # server's scene nodes). The live cloud is paused for the same reason.
-    app.server.scene.configure_environment_map(None)
-    app.server.scene.configure_default_lights(cast_shadow=False)
-    app.cloud_paused = True
-    yield rig, session, app, demos
-    session.stop()
-    session.wait_idle(10.0)
-    app.stop()
-    rig.close()
+    with open_twin_app(AppConfig(port=free_port(), cloud_hz=0.2, max_points=2_000), token=TOKEN,
+                  seed=1, num_objects=5, demos_dir=demos, realtime=False) as (rig, session, app):
+        # Software WebGL in the headless pages: the environment map and the shadow maps make
+        # each frame cost about half a second of CPU whatever the page's size, time the server
+        # and the tests need (nothing here looks at the lighting; the view's content is checked
+        # on the server's scene nodes). The live cloud is paused for the same reason.
+        app.server.scene.configure_environment_map(None)
+        app.server.scene.configure_default_lights(cast_shadow=False)
+        app.cloud_paused = True
+        yield rig, session, app, demos
 
 
 @pytest.fixture(scope="module")
@@ -101,15 +99,20 @@ def pages(world, browser):
             pg.context.close()
 
 
+def hold_control(session, panel) -> None:
+    """``panel`` holds control (what its token and Take control clicks send, when the test
+    that clicks them did not run first)."""
+    if session.control.holder != panel.me:
+        assert panel.handle.authenticate(TOKEN)
+        assert panel.handle.take_control(), session.status
+
+
 @pytest.fixture()
 def operator(world, pages):
-    """The operator page holds control (what its token and Take control clicks send, when
-    the test that clicks them did not run first)."""
+    """The operator page holds control (:func:`hold_control`)."""
     session = world[1]
     op, op_panel, _, _ = pages
-    if session.control.holder != op_panel.me:
-        assert op_panel.handle.authenticate(TOKEN)
-        assert op_panel.handle.take_control(), session.status
+    hold_control(session, op_panel)
     enabled(op, "Execute")
     return pages
 
@@ -119,9 +122,7 @@ def searched(world, pages):
     """Initialize and Search once, from the operator's page."""
     session = world[1]
     op, op_panel, _, _ = pages
-    if session.control.holder != op_panel.me:
-        assert op_panel.handle.authenticate(TOKEN)
-        assert op_panel.handle.take_control(), session.status
+    hold_control(session, op_panel)
     click(op, "Initialize")
     wait_for(lambda: session.busy is None and "at the detection pose" in session.status, 120,
              "Initialize")
