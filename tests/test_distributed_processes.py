@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import os
-import threading
 import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -19,7 +18,7 @@ from robots.server import RemoteArm, RemoteCamera
 from robots.xarm6.safety import DEFAULT_WORKSPACE
 from teleograsp.core.errors import ServiceUnavailableError, WorkspaceViolationError
 from tests.distributed_helpers import Procs, endpoint
-from tests.helpers import free_port
+from tests.helpers import free_port, in_thread
 
 
 @pytest.fixture(scope="module")
@@ -138,17 +137,8 @@ def test_remote_arm_moves_refuses_and_stops(robot):
     np.testing.assert_allclose(arm.get_state().q, target, atol=5e-3)
     # A slow move, interrupted by stop from another client thread.
     far = target + np.array([0.6, 0.0, 0.0, 0.0, 0.0, 0.0])
-    errors: list[BaseException] = []
-
-    def mover():
-        try:
-            arm.move_to_joints(far, speed=0.2)
-        except BaseException as e:  # noqa: BLE001
-            errors.append(e)
-
-    t = threading.Thread(target=mover)
     t0 = time.perf_counter()
-    t.start()
+    t, _ = in_thread(arm.move_to_joints, far, speed=0.2)
     time.sleep(0.5)
     arm.stop()
     t.join(10.0)

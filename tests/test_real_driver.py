@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import inspect
 import sys
-import threading
 import time
 
 import numpy as np
@@ -21,6 +20,7 @@ from teleograsp.core.errors import (
 )
 from teleograsp.core.transforms import make_T, topdown_R
 from tests.fakes.fake_xarm_api import MOTION_CALLS, FakeXArmAPI
+from tests.helpers import in_thread
 
 Q_SAFE = np.array([0.0, -0.3, -0.6, 0.0, 0.9, 0.0])
 
@@ -187,22 +187,13 @@ def test_failed_motion_code_stops_the_arm():
 def test_stop_interrupts_a_blocking_move_and_next_move_rearms():
     arm, fake = make_arm()
     fake.move_delay_s = 5.0
-    errors: list[BaseException] = []
-
-    def worker():
-        try:
-            arm.move_to_joints(Q_SAFE + 0.1)
-        except BaseException as e:  # noqa: BLE001
-            errors.append(e)
-
-    t = threading.Thread(target=worker)
     t0 = time.perf_counter()
-    t.start()
+    t, out = in_thread(arm.move_to_joints, Q_SAFE + 0.1)
     time.sleep(0.1)
     arm.stop()
     t.join(2.0)
     assert not t.is_alive() and time.perf_counter() - t0 < 2.0
-    assert errors and isinstance(errors[0], ArmError)
+    assert out and isinstance(out[0], ArmError)
     fake.move_delay_s = 0.0
     n = len(fake.calls)
     arm.move_to_joints(Q_SAFE)
@@ -351,24 +342,15 @@ def test_fake_matches_the_real_sdk_signatures():
 def test_a_move_waiting_behind_another_never_starts_after_stop():
     arm, fake = make_arm()
     fake.move_delay_s = 5.0
-    errors: list[BaseException] = []
-
-    def worker(q):
-        try:
-            arm.move_to_joints(q)
-        except BaseException as e:  # noqa: BLE001
-            errors.append(e)
-
-    first = threading.Thread(target=worker, args=(Q_SAFE + 0.1,))
-    first.start()
+    first, first_out = in_thread(arm.move_to_joints, Q_SAFE + 0.1)
     time.sleep(0.1)
-    second = threading.Thread(target=worker, args=(Q_SAFE - 0.1,))  # waits for the lock
-    second.start()
+    second, second_out = in_thread(arm.move_to_joints, Q_SAFE - 0.1)  # waits for the lock
     time.sleep(0.1)
     arm.stop()
     first.join(3.0)
     second.join(3.0)
     targets = [c for c in fake.calls if c[0] == "set_servo_angle"]
+    errors = [e for e in (*first_out, *second_out) if isinstance(e, BaseException)]
     assert len(targets) == 1 and len(errors) == 2
     assert any("cancelled by Stop" in str(e) for e in errors)
 

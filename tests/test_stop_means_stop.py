@@ -26,7 +26,7 @@ from teleograsp.core.errors import (  # noqa: E402
     ServiceUnavailableError,
 )
 from tests.distributed_helpers import endpoint  # noqa: E402
-from tests.helpers import free_port  # noqa: E402
+from tests.helpers import free_port, in_thread  # noqa: E402
 
 Q0 = np.zeros(6)
 
@@ -100,19 +100,6 @@ def served():
     finally:
         remote.disconnect()
         server.close()
-
-
-def in_thread(fn, *args, **kw) -> tuple[threading.Thread, list]:
-    out: list = []
-
-    def run() -> None:
-        try:
-            out.append(fn(*args, **kw))
-        except Exception as e:
-            out.append(e)
-    t = threading.Thread(target=run, daemon=True)
-    t.start()
-    return t, out
 
 
 def test_speed_floor_refuses_absurd_speeds(served):
