@@ -88,22 +88,14 @@ def check_joint_limits(q: ArrayLike, what: str = "joint target", tol: float = 1e
 def build_kinematic_model() -> mujoco.MjModel:
     """The arm alone with the 6 arm joints, no gripper joints, actuators or geoms."""
     spec = M.load_arm_spec()
-    for eq in list(spec.equalities):
-        spec.delete(eq)
-    for act in list(spec.actuators):
-        spec.delete(act)
-    for ten in list(spec.tendons):
-        spec.delete(ten)
-    for ex in list(spec.excludes):
-        spec.delete(ex)
+    for elements in (spec.equalities, spec.actuators, spec.tendons, spec.excludes):
+        for element in list(elements):
+            spec.delete(element)
     for name in M.GRIPPER_JOINTS:
         spec.delete(spec.joint(name))
-    for key in list(spec.keys):
-        spec.delete(key)
-    for geom in list(spec.geoms):
-        spec.delete(geom)
-    for mesh in list(spec.meshes):
-        spec.delete(mesh)
+    for elements in (spec.keys, spec.geoms, spec.meshes):
+        for element in list(elements):
+            spec.delete(element)
     return spec.compile()
 
 

@@ -72,11 +72,8 @@ class Workspace:
         Raises:
             InvalidInputError: not a finite number, or below ``min_joint_speed``.
         """
-        s = self.max_joint_speed if speed is None else _speed(speed, "joint speed")
-        if not np.isfinite(s) or s < self.min_joint_speed:
-            raise InvalidInputError(f"joint speed must be finite and at least "
-                                    f"{self.min_joint_speed} rad/s, got {speed}")
-        return min(s, self.max_joint_speed)
+        return _capped(speed, self.max_joint_speed, self.min_joint_speed, self.max_joint_speed,
+                       "joint speed", "rad/s")
 
     def cap_tcp_speed(self, speed: float | None) -> float:
         """``speed`` (m/s; None = the default) capped at ``max_tcp_speed``.
@@ -84,11 +81,18 @@ class Workspace:
         Raises:
             InvalidInputError: not a finite number, or below ``min_tcp_speed``.
         """
-        s = C.DEFAULT_TCP_SPEED if speed is None else _speed(speed, "TCP speed")
-        if not np.isfinite(s) or s < self.min_tcp_speed:
-            raise InvalidInputError(f"TCP speed must be finite and at least "
-                                    f"{self.min_tcp_speed} m/s, got {speed}")
-        return min(s, self.max_tcp_speed)
+        return _capped(speed, C.DEFAULT_TCP_SPEED, self.min_tcp_speed, self.max_tcp_speed,
+                       "TCP speed", "m/s")
+
+
+def _capped(speed: float | None, default: float, lowest: float, highest: float, what: str,
+            unit: str) -> float:
+    """``speed`` (None: ``default``) capped at ``highest``; refused below ``lowest``."""
+    s = default if speed is None else _speed(speed, what)
+    if not np.isfinite(s) or s < lowest:
+        raise InvalidInputError(f"{what} must be finite and at least {lowest} {unit}, "
+                                f"got {speed}")
+    return min(s, highest)
 
 
 def _speed(v: object, what: str) -> float:
