@@ -8,6 +8,8 @@
 - MuJoCo's warnings go to Python's ``warnings``/logging instead of ``MUJOCO_LOG.TXT`` in the
   working directory, and the tests run in a temporary working directory, so nothing is written
   into the repository (subprocesses inherit it).
+- ``chromium``: a headless chromium (Playwright) for a module's browser tests, which skip where
+  none is installed.
 """
 
 from __future__ import annotations
@@ -44,6 +46,18 @@ def pytest_configure(config: pytest.Config) -> None:
     import mujoco
 
     mujoco.set_mju_user_warning(_mujoco_warning)
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    """A headless chromium for this module's browser tests (skipped where none is installed)."""
+    from tests.helpers import chromium_path, headless_chromium
+
+    exe = chromium_path()
+    if exe is None:
+        pytest.skip("Debian chromium not found (apt-get install -y chromium)")
+    with headless_chromium(exe) as browser:
+        yield browser
 
 
 @pytest.fixture(scope="session", autouse=True)

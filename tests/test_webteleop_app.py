@@ -14,13 +14,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from robots.xarm6 import constants as C  # noqa: E402
 from robots.xarm6.kinematics import XArm6Kinematics  # noqa: E402
-from tests.helpers import (  # noqa: E402
-    chromium_path,
-    free_port,
-    headless_chromium,
-    open_twin_app,
-    wait_for,
-)
+from tests.helpers import free_port, open_twin_app, wait_for  # noqa: E402
 from tests.test_webteleop_support import InstantArm  # noqa: E402
 from webteleop.app import AppConfig, TeleopApp  # noqa: E402
 from webteleop.session import TeleopSession  # noqa: E402
@@ -88,15 +82,6 @@ def twin_app():
     with open_twin_app(AppConfig(port=free_port(), cloud_hz=1.0, max_points=10_000), seed=1,
                      num_objects=5) as rig_session_app:
         yield rig_session_app
-
-
-@pytest.fixture(scope="module")
-def chromium():
-    exe = chromium_path()
-    if exe is None:
-        pytest.skip("Debian chromium not found (apt-get install -y chromium)")
-    with headless_chromium(exe) as browser:
-        yield browser
 
 
 def logged(session, text: str) -> bool:

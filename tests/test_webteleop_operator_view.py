@@ -21,13 +21,7 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from robots.xarm6 import constants as C  # noqa: E402
-from tests.helpers import (  # noqa: E402
-    chromium_path,
-    free_port,
-    headless_chromium,
-    open_twin_app,
-    wait_for,
-)
+from tests.helpers import free_port, open_twin_app, wait_for  # noqa: E402
 from webteleop.app import AppConfig  # noqa: E402
 from webteleop.drawing import grasp_colour  # noqa: E402
 from webteleop.panel import GIZMO_OK, GIZMO_UNREACHABLE  # noqa: E402
@@ -55,15 +49,12 @@ def world(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def browser():
-    exe = chromium_path()
-    if exe is None:
-        pytest.skip("Debian chromium not found (apt-get install -y chromium)")
+def browser(chromium):
+    """The module's chromium (tests/conftest.py), Playwright's expectations given ``SLOW``."""
     from playwright.sync_api import expect
 
     expect.set_options(timeout=SLOW)
-    with headless_chromium(exe) as b:
-        yield b
+    return chromium
 
 
 def new_page(browser):
