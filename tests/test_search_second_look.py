@@ -4,6 +4,8 @@ straight above it, and the grasp found there picks it up (issue 14, item 4)."""
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
+from typing import Iterator
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -18,11 +20,21 @@ from teleograsp.bench.world import World, library_for  # noqa: E402
 pytestmark = pytest.mark.slow
 
 
-def test_object_cut_by_the_border_is_grasped_from_a_second_look() -> None:
+@contextmanager
+def apple_at(y: float) -> Iterator[World]:
+    """The benchmark's world with one upright apple at x 0.40 m, ``y`` m (within 1 mm); closed
+    on the way out."""
     cfg = TabletopConfig(objects=("apple",), seed=1, x_range=(0.40, 0.401),
-                         y_range=(0.225, 0.226), random_rest=False)
+                         y_range=(y, y + 0.001), random_rest=False)
     w = World.build(cfg, library_for(None))
     try:
+        yield w
+    finally:
+        w.close()
+
+
+def test_object_cut_by_the_border_is_grasped_from_a_second_look() -> None:
+    with apple_at(0.225) as w:
         frame, _ = w.capture()
         q = w.arm.get_state().q
         first = detect_searcher()(frame, q)
@@ -36,19 +48,12 @@ def test_object_cut_by_the_border_is_grasped_from_a_second_look() -> None:
         w.arm.move_to_joints(w.q_detection)
         out = execute_and_score(w, g, 0)
         assert out.success, out
-    finally:
-        w.close()
 
 
 def test_no_second_look_without_a_way_to_move() -> None:
-    cfg = TabletopConfig(objects=("apple",), seed=1, x_range=(0.40, 0.401),
-                         y_range=(0.0, 0.001), random_rest=False)
-    w = World.build(cfg, library_for(None))
-    try:
+    with apple_at(0.0) as w:
         frame, _ = w.capture()
         res = search_with_second_looks(frame, w.arm.get_state().q, detect_searcher(),
                                        w.look_over)
         assert len(res.frames) == 1 and res.grasps  # in full view: one picture is enough
         assert look_targets(res, frame) == []
-    finally:
-        w.close()

@@ -20,7 +20,7 @@ import numpy as np
 from grasping.service.detections import encode_detections
 from grasping.service.handlers import GraspHandler, extract_detections, normalize_result
 from robots.server import codec
-from robots.server.transport import Lane, Queryables, grasp_key, open_server
+from robots.server.transport import Lane, Queryables, Server, grasp_key, open_server
 from teleograsp.core.errors import InvalidInputError
 
 log = logging.getLogger(__name__)
@@ -51,7 +51,7 @@ class GraspServiceConfig:
     key_file: str | None = None
 
 
-class GraspService:
+class GraspService(Server):
     """Serve ``handler(frame)`` on ``teleograsp/grasp/<name>/request``.
 
     A handler that keeps a demonstration library (``handler.library``, a
@@ -96,13 +96,6 @@ class GraspService:
         if self._session is not None:
             self._session.close()
         self._session, self._queryables = None, None
-
-    def serve_forever(self) -> None:
-        try:
-            while not self._stop.wait(0.5):
-                pass
-        finally:
-            self.close()
 
     def _ping(self, header: dict, arrays: dict) -> bytes:
         return codec.ok(handler=self.handler_name, requests_served=self.requests_served,

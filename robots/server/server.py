@@ -33,7 +33,7 @@ import numpy as np
 from robots.arm import Arm
 from robots.camera import Camera
 from robots.server import codec
-from robots.server.transport import Lane, Queryables, open_server, robot_key
+from robots.server.transport import Lane, Queryables, Server, open_server, robot_key
 from robots.trajectory import JointTrajectory
 from teleograsp.core.errors import InvalidInputError, ServiceUnavailableError
 
@@ -77,8 +77,9 @@ class RobotServerConfig:
     key_file: str | None = None
 
 
-class RobotServer:
-    """Serve ``arm`` and named ``cameras`` (first one = the default) on a Zenoh endpoint."""
+class RobotServer(Server):
+    """Serve ``arm`` and named ``cameras`` (first one = the default) on a Zenoh endpoint;
+    :meth:`close` (also on the way out of :meth:`serve_forever`) stops the arm."""
 
     def __init__(self, arm: Arm, cameras: Mapping[str, Camera] | None = None,
                  config: RobotServerConfig | None = None) -> None:
@@ -146,14 +147,6 @@ class RobotServer:
             for cam in self.cameras.values():
                 self._camera_exec.submit(cam.close).result()
             self._camera_exec.shutdown(wait=True)
-
-    def serve_forever(self) -> None:
-        """Block until interrupted (Ctrl-C / SIGTERM); the arm is stopped on the way out."""
-        try:
-            while not self._stop.wait(0.5):
-                pass
-        finally:
-            self.close()
 
     # --- publishing -----------------------------------------------------------------------
     def _loop(self, fn: Any, hz: float) -> None:

@@ -23,6 +23,7 @@ wildcard such as ``.../cmd/**`` is refused by every queryable it reaches.
 
 from __future__ import annotations
 
+import abc
 import json
 import logging
 import os
@@ -328,6 +329,29 @@ class Queryables:
         self._queryables.clear()
         for runner in self._lanes.values():
             runner.pool.shutdown(wait=False, cancel_futures=True)
+
+
+class Server(abc.ABC):
+    """A server on Zenoh (the robot server, the grasp service): :meth:`start` it, then
+    :meth:`serve_forever` until interrupted, or :meth:`close` it from another thread (which
+    sets ``_stop``)."""
+
+    _stop: threading.Event
+
+    @abc.abstractmethod
+    def start(self) -> None: ...
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Stop serving (set ``_stop``) and release everything; idempotent."""
+
+    def serve_forever(self) -> None:
+        """Block until interrupted (Ctrl-C / SIGTERM) or closed; closes on the way out."""
+        try:
+            while not self._stop.wait(0.5):
+                pass
+        finally:
+            self.close()
 
 
 def open_server(listen: str, key_file: str | None, service: str,
