@@ -8,7 +8,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robots.xarm6.safety import Workspace
-from teleograsp.core.errors import InvalidInputError, TeleograspError, WorkspaceViolationError
+from teleograsp.core.errors import (
+    ArmError,
+    InvalidInputError,
+    TeleograspError,
+    WorkspaceViolationError,
+    import_extra,
+)
 from teleograsp.core.frame import CameraIntrinsics, D435I_640x480, RGBDFrame
 from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import (
@@ -155,3 +161,14 @@ def test_workspace_refuses_below_table_and_outside_box():
         ws.check(make_T(t=[2.0, 0.0, 0.2]))
     ws.check(make_T(t=[0.4, 0.0, 0.2]))
     assert ws.contains(ws.clamp(np.array([5.0, 0.0, -1.0])))
+
+
+def test_a_missing_extra_is_named_with_the_command_that_installs_it():
+    import json
+
+    assert import_extra("json", "x", "y", "z") is json
+    with pytest.raises(ArmError, match=r"^the arm needs a SDK, which is not installed: pip "
+                       r"install 'teleograsp\[arm\]'$"):
+        import_extra("no_such_module_of_teleograsp", "the arm", "a SDK", "arm", ArmError)
+    with pytest.raises(TeleograspError, match="teleograsp"):
+        import_extra("no_such_module_of_teleograsp.sub", "it", "it", "x")

@@ -21,17 +21,13 @@ from robots.realsense.convert import (
     intrinsics_from_realsense,
 )
 from robots.xarm6 import constants as C
-from teleograsp.core.errors import NotConnectedError, TeleograspError
+from teleograsp.core.errors import NotConnectedError, import_extra
 from teleograsp.core.frame import CameraIntrinsics, RGBDFrame
 
 
 def load_pyrealsense2() -> Any:
-    try:
-        import pyrealsense2 as rs
-    except ImportError as e:
-        raise TeleograspError("the RealSense camera needs Intel's pyrealsense2, which is not "
-                              "installed: pip install 'teleograsp[realsense]'") from e
-    return rs
+    return import_extra("pyrealsense2", "the RealSense camera", "Intel's pyrealsense2",
+                        "realsense")
 
 
 class RealSenseCamera(Camera):

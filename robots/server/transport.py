@@ -41,18 +41,14 @@ from teleograsp.core.errors import (
     InvalidInputError,
     ServiceUnavailableError,
     TeleograspError,
+    import_extra,
 )
 
 log = logging.getLogger(__name__)
 
 
 def load_zenoh() -> Any:
-    try:
-        import zenoh
-    except ImportError as e:
-        raise TeleograspError("the distributed deployment needs Eclipse Zenoh, which is not "
-                              "installed: pip install 'teleograsp[distributed]'") from e
-    return zenoh
+    return import_extra("zenoh", "the distributed deployment", "Eclipse Zenoh", "distributed")
 
 
 def robot_key(name: str, leaf: str) -> str:

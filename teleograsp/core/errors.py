@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+import importlib
+from types import ModuleType
+
 
 class TeleograspError(Exception):
     """Base class of every error this project raises on purpose."""
@@ -53,3 +56,18 @@ class ModelWeightsError(TeleograspError):
 
 class ServiceUnavailableError(TeleograspError):
     """A remote service (grasp service, robot server) did not answer in time."""
+
+
+def import_extra(module: str, user: str, package: str, extra: str,
+                 error: type[TeleograspError] = TeleograspError) -> ModuleType:
+    """``module``, imported; or ``error`` saying that ``user`` needs ``package`` and the
+    teleograsp extra that installs it (``pip install 'teleograsp[extra]'``).
+
+    Raises:
+        TeleograspError: (``error``) the module is not installed.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise error(f"{user} needs {package}, which is not installed: "
+                    f"pip install 'teleograsp[{extra}]'") from e

@@ -27,7 +27,13 @@ from robots.xarm6 import constants as C
 from robots.xarm6.real import codes
 from robots.xarm6.real.config_real import G2_STROKE_MM, GRIPPER_UNITS_OPEN, XArm6RealConfig
 from robots.xarm6.real.geometry import T_base_flange, T_to_xarm_pose, xarm_pose_to_T
-from teleograsp.core.errors import ArmError, InvalidInputError, NotConnectedError, UnreachableError
+from teleograsp.core.errors import (
+    ArmError,
+    InvalidInputError,
+    NotConnectedError,
+    UnreachableError,
+    import_extra,
+)
 from teleograsp.core.transforms import check_transform, inv_T
 
 log = logging.getLogger(__name__)
@@ -44,12 +50,9 @@ G2_READ_FORCE = (0x08, 0x03, 0x05, 0x00, 0x00, 0x01)
 
 def load_xarm_api() -> Callable[..., Any]:
     """The SDK's ``XArmAPI`` class, or a clear error naming the extra to install."""
-    try:
-        from xarm.wrapper import XArmAPI
-    except ImportError as e:
-        raise ArmError("the real xArm driver needs UFACTORY's xArm Python SDK, which is not "
-                       "installed: pip install 'teleograsp[xarm]'") from e
-    return XArmAPI
+    wrapper = import_extra("xarm.wrapper", "the real xArm driver", "UFACTORY's xArm Python SDK",
+                           "xarm", ArmError)
+    return wrapper.XArmAPI
 
 
 class XArm6Real(Arm):
