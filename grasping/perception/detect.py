@@ -35,15 +35,15 @@ class DetectionConfig:
         segmenter: the default (geometric) segmenter's settings, used when none is passed.
         grasp: the initial grasp's settings.
         min_score: detections whose mask score is below this are dropped.
-        candidates: "paper" (default for now, see below) or "search": the paper's initial grasp
-            is one candidate among those
+        candidates: "search" (default) or "paper": the paper's initial grasp is one candidate
+            among those
             searched on the observed cloud (:mod:`grasping.perception.candidates`), every one
             checked against the cloud and the table with the gripper's geometry and scored by
             its quality in [0, 1]; ``Detection.initial_grasp`` is the best. "paper": the
             paper's method as written: the key-point grasp alone, unchecked, scored by its key
-            points' confidence. The search stays opt-in until the benchmark measures it: with it
-            on, a large bowl gets a tilted edge pinch that was never executed on the twin
-            (``tests/test_demos_twin.py`` expects the paper's "no grasp" there).
+            points' confidence (``--engine.detection.candidates paper``). The search is the
+            default since it was measured on the tuning seed 7 (Table I ``ours``, 100 objects:
+            attempt-centric 67.8% -> 94.6%, object-centric 78% -> 87%).
         search: what the search tries.
         quality: the candidate check's settings.
     """
@@ -51,7 +51,7 @@ class DetectionConfig:
     segmenter: GeometricSegmenterConfig = field(default_factory=GeometricSegmenterConfig)
     grasp: InitialGraspConfig = field(default_factory=InitialGraspConfig)
     min_score: float = 0.0
-    candidates: Literal["search", "paper"] = "paper"
+    candidates: Literal["search", "paper"] = "search"
     search: CandidateConfig = field(default_factory=CandidateConfig)
     quality: QualityConfig = field(default_factory=QualityConfig)
 
