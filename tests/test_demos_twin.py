@@ -86,8 +86,14 @@ def _demonstrate(world: World, frame, obj, start, kind: str, label: str,
                                               ("bowl", "bowl_large", "bowl_small")])
 def test_one_rim_demonstration_makes_it_liftable_and_transfers(encoder, tmp_path, kind, big,
                                                                small):
+    """The paper's rules on objects its perception cannot grasp (the key-point grasp alone:
+    ``candidates="paper"``; the default candidate search may find a label-free pinch instead)."""
+    from grasping.demos.engine import EngineConfig
+    from grasping.perception.detect import DetectionConfig
+
     lib = DemoLibrary(tmp_path / "demos")
-    engine = GraspEngine(lib, encoder=encoder)
+    engine = GraspEngine(lib, encoder=encoder,
+                         config=EngineConfig(detection=DetectionConfig(candidates="paper")))
     world = _world(big, (0.42, 0.03), seed=1)
     frame, res, obj = _propose(world, engine)
     # before: perception has no grasp for it (wider than the stroke), nothing to lift it with
