@@ -15,7 +15,7 @@ antipodality from the normals, grip, balance) and the best are returned, best fi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,22 +41,39 @@ class CandidateConfig:
             the object's centre (elsewhere along it, the first).
         pinch_tilts_deg: tilts of the edge pinch (closing axis tilted from horizontal, the
             pads on the top face and the side face of an edge); empty = none.
-        pinch_depth: how far the TCP goes past the edge along the approach (m).
+        pinch_depths: how far the TCP goes past the edge along the approach (m; the shallower
+            keeps the lower pad off the table beside a box 4 cm high).
         pinch_along: positions along each edge (fractions of its half-length).
-        pinch_below: the edge pinches are tried only when no top-down candidate reaches this
-            quality (they hold by friction at 45-60 deg: a last resort).
+        pinch_below: the edge pinches and rim grasps are tried only when no top-down
+            candidate reaches this quality (a last resort).
+        rim_directions: rim grasps are tried at this many directions around the object's
+            centre, where its observed outline lies (0 = none).
+        rim_tilts_deg: tilts of the rim grasps' closing axis (radial: 0 = top-down, the
+            pads straddling a plate's or bowl's wall, the inner pad in the cavity; tilted
+            = down and outward, the pads across a ring's tube or a rim's lip).
+        rim_depths: top-down rim grasps' TCP depths below the object's top (m).
+        rim_inset: the top-down rim grasp's TCP starts this far inside the outline (the
+            solid between the pads then recentres it).
+        back_penalty: a tilted grasp's quality falls by this much times how much its
+            approach points back toward the arm's base (see :func:`reach_factor`).
         keep: at most this many candidates are returned, best first.
         max_checks: collisions are checked for this many searched candidates per object,
-            those of highest quality before the check (twice as many more when none passes).
+            those of highest quality before the check (twice as many more when none passes;
+            twice these for the edge pinches and rim grasps, which are many more).
     """
 
     yaw_offsets_deg: tuple[float, ...] = (0.0, -20.0, 20.0, 90.0)
     along_fractions: tuple[float, ...] = (0.0, -0.4, 0.4)
     depth_offsets: tuple[float, ...] = (0.0, -0.012)
     pinch_tilts_deg: tuple[float, ...] = (45.0, 60.0)
-    pinch_depth: float = 0.018
+    pinch_depths: tuple[float, ...] = (0.018, 0.012)
     pinch_along: tuple[float, ...] = (0.0, -0.4, 0.4)
     pinch_below: float = 0.3
+    rim_directions: int = 8
+    rim_tilts_deg: tuple[float, ...] = (0.0,)
+    rim_depths: tuple[float, ...] = (0.012, 0.022, 0.035)
+    rim_inset: float = 0.012
+    back_penalty: float = 0.6
     keep: int = 4
     max_checks: int = 4
 
@@ -125,14 +142,84 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
                     if f != 0.0 and half_edge < 0.03:
                         continue
                     corner = np.r_[c + half_e * e + f * (half_edge - 0.015) * edge_dir, top_z]
-                    T = np.eye(4)
-                    T[:3, :3] = R
-                    T[:3, 3] = corner + cfg.pinch_depth * R[:, 2]
-                    out.append(T)
+                    for depth in cfg.pinch_depths:
+                        T = np.eye(4)
+                        T[:3, :3] = R
+                        T[:3, 3] = corner + depth * R[:, 2]
+                        out.append(T)
         if out:
             poses.append(np.asarray(out))
             kinds += ["pinch"] * len(out)
     return np.concatenate(poses), kinds
+
+
+def rim_poses(centre: Array, points_world: Array, top_height: float, table_z: float,
+              yaw0: float, cfg: CandidateConfig) -> Array:
+    """Rim grasps (K, 4, 4) around an object's observed outline.
+
+    For each of ``cfg.rim_directions`` directions d from the centre, the outline's distance
+    r along d is the farthest observed point within 1 cm of the ray. The closing axis is
+    radial (x = d turned down by the tilt about the tangent): top-down (tilt 0) the TCP
+    lies ``rim_inset`` inside the outline at each of ``rim_depths`` below the top, so one
+    pad passes outside the wall and the other inside the cavity (a plate, bowl or tray);
+    tilted, the TCP lies past the middle of the outermost part's cross-section (half the
+    height inside the outline, half the height up, 1 cm on along the approach), the
+    pads across a ring's tube or a rim's lip. Whether the fingers fit (in a donut's hole, a
+    bowl's cavity) is the check's to say.
+
+    Args:
+        centre: (2,) the object's centre (world x, y).
+        points_world: (N, 3) its observed points (world).
+        top_height: its top above the table (m).
+        table_z: the table's world z under it.
+        yaw0: the first direction (rad about world z).
+        cfg: what to try.
+    """
+    n = int(cfg.rim_directions)
+    if n <= 0 or points_world.shape[0] < 5:
+        return np.zeros((0, 4, 4))
+    c = np.asarray(centre, float)
+    q = np.asarray(points_world, float)[:, :2] - c
+    ang = yaw0 + 2.0 * np.pi * np.arange(n) / n
+    d = np.stack([np.cos(ang), np.sin(ang)], axis=1)  # (n, 2)
+    along = q @ d.T  # (N, n)
+    perp = q @ np.stack([-d[:, 1], d[:, 0]], axis=1).T
+    r = np.where((np.abs(perp) < 0.01) & (along > 0.0), along, -np.inf).max(axis=0)
+    top_z = table_z + top_height
+    half = min(0.5 * top_height, 0.02)
+    out = []
+    for k in np.flatnonzero(np.isfinite(r) & (r > 0.02)):
+        for tilt in cfg.rim_tilts_deg:
+            R = topdown_R(float(ang[k])) @ rot_y(-np.deg2rad(tilt))
+            if tilt == 0.0:
+                for depth in cfg.rim_depths:
+                    z = max(top_z - depth, table_z + 0.005)
+                    T = np.eye(4)
+                    T[:3, :3] = R
+                    T[:3, 3] = np.r_[c + (r[k] - cfg.rim_inset) * d[k], z]
+                    out.append(T)
+            else:
+                T = np.eye(4)
+                T[:3, :3] = R
+                T[:3, 3] = np.r_[c + (r[k] - half) * d[k], table_z + half] + 0.01 * R[:, 2]
+                out.append(T)
+    return np.asarray(out) if out else np.zeros((0, 4, 4))
+
+
+def reach_factor(T_world_tcp: Array, penalty: float) -> Array:
+    """(C,) 1 - ``penalty`` x how much each tilted approach points back toward the arm's base
+    (the world origin): the arm reaches past an object and turns its wrist back only at
+    the edge of its reach, so such grasps rank after those from the near side or across.
+
+    Args:
+        T_world_tcp: (C, 4, 4) the grasps (z = approach).
+        penalty: the factor's fall for an approach that points straight at the base.
+    """
+    T = np.asarray(T_world_tcp, np.float64).reshape(-1, 4, 4)
+    t = T[:, :2, 3]
+    radial = t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-9)
+    toward = -np.einsum("ci,ci->c", T[:, :2, 2], radial)
+    return 1.0 - penalty * np.clip(toward, 0.0, 1.0)
 
 
 def _refine(points_world: Array, T: Array, width: float,
@@ -217,6 +304,13 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         for g in which:
             it = items[g]
             P, K = candidate_poses(*args(it), topdown=topdown, pinch=not topdown)
+            if not topdown:
+                sa = np.asarray(it.info["short_axis"], float)
+                rim = rim_poses(np.asarray(it.info["rect_centre"], float), it.points_world,
+                                float(it.info["object_height"]), float(it.info["table_z"]),
+                                float(np.arctan2(sa[1], sa[0])), cfg)
+                P = np.concatenate([P, rim])
+                K = [*K, *["rim"] * len(rim)]
             w = np.full(len(K), np.nan)
             if topdown and it.paper is not None:
                 P = np.concatenate([P, it.paper.T_world_tcp[None]])
@@ -231,7 +325,10 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         gr = np.concatenate(grp)
         cen = np.stack([items[g].centre for g in gr])
         ev = evaluate(model, np.concatenate(Ts), np.concatenate(ws), qcfg, recentre=True,
-                      max_checks=cfg.max_checks, centres=cen, groups=gr)
+                      max_checks=cfg.max_checks * (1 if topdown else 2), centres=cen,
+                      groups=gr)
+        if not topdown:
+            ev = replace(ev, quality=ev.quality * reach_factor(ev.T_world_tcp, cfg.back_penalty))
         return ev, kinds, gr
 
     first = batch([g for g in range(len(items)) if ok[g]], True)
