@@ -5,6 +5,8 @@ own boxes, used only to check)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -218,3 +220,136 @@ def test_a_tool_wider_than_the_stroke_overall_is_grasped_by_its_handle() -> None
     assert g.width < 0.06 and abs(g.position[1]) < 0.006  # across the 24 mm handle
     assert g.position[0] < 0.52  # on the handle, not the head
     assert 0.0 < g.score <= 1.0
+
+
+def plate_cloud(centre: tuple[float, float] = (0.40, 0.02), r_base: float = 0.05,
+                r_rim: float = 0.075, height: float = 0.017, seed: int = 0) -> np.ndarray:
+    """A plate as a camera above sees it, (N, 3) world: a 4 mm base of radius ``r_base`` and
+    a rim rising linearly to ``height`` at ``r_rim`` (150 mm across: wider than the stroke)."""
+    rng = np.random.default_rng(seed)
+    g = np.arange(-r_rim, r_rim + 1e-9, 0.003)
+    xy = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+    r = np.linalg.norm(xy, axis=1)
+    xy, r = xy[r <= r_rim], r[r <= r_rim]
+    z = np.where(r <= r_base, 0.004,
+                 np.maximum(0.004, height * (r - r_base) / (r_rim - r_base)))
+    return np.c_[xy + np.asarray(centre), z + rng.normal(0.0, 0.0005, len(z))]
+
+
+def parts_clear_of(cloud: np.ndarray, T_world_tcp: np.ndarray, width: float) -> None:
+    """Independently of the check: no point deeper than 2 mm inside any part of the open
+    gripper, and every part above the table."""
+    T_tcp_world = inv_T(T_world_tcp)
+    p_tcp = cloud @ T_tcp_world[:3, :3].T + T_tcp_world[:3, 3]
+    geo = gripper_geometry()
+    for name, (lo, hi) in zip(geo.names, geo.boxes_at(width)):
+        inside = np.all((p_tcp > lo + 0.002) & (p_tcp < hi - 0.002), axis=1)
+        assert not inside.any(), f"observed points inside the {name}"
+        corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
+                            for c in (lo[2], hi[2])])
+        assert (corners @ T_world_tcp[:3, :3].T + T_world_tcp[:3, 3])[:, 2].min() > 0.0
+
+
+def test_a_plate_wider_than_the_stroke_gets_a_rim_grasp_across_its_wall() -> None:
+    cloud = plate_cloud()
+    c = np.array([0.40, 0.02])
+    info = {"rect_centre": c.tolist(), "short_axis": [1.0, 0.0], "extent": [0.15, 0.15],
+            "object_height": 0.017, "table_z": 0.0, "paper_depth": 0.013}
+    model = build_model(cloud, TABLE)
+    grasps, why = search_grasps(model.with_centre(np.r_[c, 0.008]), info, None, 0, cloud)
+    assert grasps, why
+    g = grasps[0]
+    assert g.info["candidate"] == "rim" and 0.0 < g.score <= 1.0
+    assert g.approach[2] < -0.999  # top-down
+    radial = (g.position[:2] - c) / np.linalg.norm(g.position[:2] - c)
+    x = g.T_world_tcp[:3, 0]
+    assert abs(x[:2] @ radial) > 0.95  # the closing axis is radial
+    # The pads straddle the rim: one outside the outline, one inside the plate.
+    pads = [g.position + s * 0.5 * g.width * x for s in (-1.0, 1.0)]
+    radii = sorted(float(np.linalg.norm(p[:2] - c)) for p in pads)
+    assert radii[0] < 0.07 and radii[1] > 0.075
+    assert g.width <= C.GRIPPER_STROKE
+    parts_clear_of(cloud, g.T_world_tcp, g.width)
+
+
+def test_a_ring_cloud_gets_no_rim_grasp_whose_finger_would_not_fit_its_hole() -> None:
+    # A ring 90 mm across, its hole 20 mm: a pad (14 x 29 mm) does not fit in the hole.
+    rng = np.random.default_rng(2)
+    g = np.arange(-0.045, 0.045 + 1e-9, 0.003)
+    xy = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+    r = np.linalg.norm(xy, axis=1)
+    xy = xy[(r <= 0.045) & (r >= 0.010)]
+    cloud = np.c_[xy + [0.4, 0.0], 0.03 + rng.normal(0.0, 0.0005, len(xy))]
+    info = {"rect_centre": [0.4, 0.0], "short_axis": [1.0, 0.0], "extent": [0.09, 0.09],
+            "object_height": 0.03, "table_z": 0.0, "paper_depth": 0.026}
+    model = build_model(cloud, TABLE)
+    grasps, _ = search_grasps(model.with_centre(np.r_[0.4, 0.0, 0.015]), info, None, 0, cloud)
+    assert all(gr.info["candidate"] != "rim" for gr in grasps)
+    for gr in grasps:
+        parts_clear_of(cloud, gr.T_world_tcp, gr.width)
+
+
+def test_rim_poses_lie_on_the_observed_outline_with_radial_closing_axes() -> None:
+    from grasping.perception.candidates import CandidateConfig, rim_poses
+
+    cloud = plate_cloud(centre=(0.0, 0.0))
+    cfg = CandidateConfig()
+    P = rim_poses(np.zeros(2), cloud, 0.017, 0.0, 0.0, cfg)
+    assert P.shape == (cfg.rim_directions * len(cfg.rim_depths), 4, 4)
+    r = np.linalg.norm(P[:, :2, 3], axis=1)
+    np.testing.assert_allclose(r, 0.075 - cfg.rim_inset, atol=0.004)
+    radial = P[:, :2, 3] / r[:, None]
+    np.testing.assert_allclose(np.einsum("ci,ci->c", P[:, :2, 0], radial), 1.0, atol=1e-6)
+    assert np.all(P[:, 2, 3] >= 0.005 - 1e-9) and np.all(P[:, 2, 2] == -1.0)
+    tilted = rim_poses(np.zeros(2), cloud, 0.017, 0.0, 0.0,
+                       CandidateConfig(rim_tilts_deg=(45.0,)))
+    assert tilted.shape[0] == cfg.rim_directions
+    np.testing.assert_allclose(tilted[:, 2, 0], -np.sqrt(0.5), atol=1e-9)  # down and out
+
+
+def test_a_4cm_box_lying_flat_gets_an_edge_pinch_whose_lower_pad_misses_the_table() -> None:
+    # A sugar box lying flat: 174 x 90 x 41 mm; the 18 mm-deep pinch puts the lower pad
+    # into the table, the shallower one does not.
+    cloud = box_top_cloud(0.087, 0.045, 0.041, centre=(0.35, 0.0))
+    info = {"rect_centre": [0.35, 0.0], "short_axis": [0.0, 1.0], "extent": [0.174, 0.09],
+            "object_height": 0.041, "table_z": 0.0, "paper_depth": 0.037}
+    model = build_model(cloud, TABLE)
+    grasps, why = search_grasps(model.with_centre(np.r_[0.35, 0.0, 0.02]), info, None, 0,
+                                cloud)
+    assert grasps, why
+    g = grasps[0]
+    assert g.info["candidate"] == "pinch" and g.approach[2] > -0.95
+    parts_clear_of(cloud, g.T_world_tcp, g.width)
+
+
+def test_tilted_grasps_whose_approach_points_back_at_the_base_rank_lower() -> None:
+    from grasping.perception.candidates import reach_factor
+
+    # At x = 0.6 m: approached from the near side (outward) vs from the far side (back).
+    out = make_T(topdown_R(0.0) @ rot_y(np.deg2rad(45.0)), [0.6, 0.0, 0.03])
+    back = make_T(topdown_R(np.pi) @ rot_y(np.deg2rad(45.0)), [0.6, 0.0, 0.03])
+    down = topdown(0.6, 0.0, 0.03)
+    assert out[0, 2] > 0.5 and back[0, 2] < -0.5
+    f = reach_factor(np.stack([out, back, down]), 0.6)
+    assert f[0] == pytest.approx(1.0) and f[2] == pytest.approx(1.0)
+    assert f[1] == pytest.approx(1.0 - 0.6 * np.sqrt(0.5))
+
+
+def test_when_no_candidate_passes_the_papers_grasp_is_kept_and_ranked_last() -> None:
+    sc = make_scene(4, 5, noise_std=0.002)
+    paper = detect(sc.frame, config=DetectionConfig(candidates="paper"))
+    # A check no grasp can pass: 30 rays between the pads.
+    strict = replace(DetectionConfig().quality, min_rays=30)
+    r = detect(sc.frame, config=DetectionConfig(quality=strict))
+    assert len(r.detections) == len(paper.detections) and paper.grasps
+    for d, dp in zip(r.detections, paper.detections):
+        assert (d.initial_grasp is None) == (dp.initial_grasp is None)
+        if dp.initial_grasp is not None:
+            g = d.initial_grasp
+            assert g is not None and g.info["candidate"] == "paper_unchecked"
+            np.testing.assert_array_equal(g.T_world_tcp, dp.initial_grasp.T_world_tcp)
+            assert g.score == pytest.approx(0.1 * dp.initial_grasp.score)
+            assert "search_rejection" in d.info
+    off = replace(DetectionConfig().search, unchecked_paper=0.0)
+    r0 = detect(sc.frame, config=DetectionConfig(quality=strict, search=off))
+    assert r0.grasps == [] and all(d.rejection for d in r0.detections)

@@ -56,6 +56,9 @@ class CandidateConfig:
             solid between the pads then recentres it).
         back_penalty: a tilted grasp's quality falls by this much times how much its
             approach points back toward the arm's base (see :func:`reach_factor`).
+        unchecked_paper: when no candidate of an object passes the check, the paper's own
+            grasp (if its rule gave one) is kept, scored this times its key-point score, so it
+            is tried after every checked grasp (0 = report "no grasp" instead).
         keep: at most this many candidates are returned, best first.
         max_checks: collisions are checked for this many searched candidates per object,
             those of highest quality before the check (twice as many more when none passes;
@@ -74,6 +77,7 @@ class CandidateConfig:
     rim_depths: tuple[float, ...] = (0.012, 0.022, 0.035)
     rim_inset: float = 0.012
     back_penalty: float = 0.6
+    unchecked_paper: float = 0.1
     keep: int = 4
     max_checks: int = 4
 

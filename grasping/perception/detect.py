@@ -177,6 +177,12 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
             info["paper_rejection"] = d.rejection
         if not found and d.rejection is not None:
             why = f"{d.rejection}; searched: {why}"
+        if not found and paper is not None and cfg.search.unchecked_paper > 0.0:
+            # Nothing passed the check, but the paper's rule gives a grasp: tried last (the
+            # check is conservative on a few millimetres of cloud: a screw, a nut).
+            info["search_rejection"] = why
+            found = [paper.with_(score=cfg.search.unchecked_paper * paper.score,
+                                 info={**paper.info, "candidate": "paper_unchecked"})]
         out.append(replace(d, initial_grasp=found[0] if found else None,
                            rejection=None if found else why, info=info,
                            candidates=tuple(found)))
