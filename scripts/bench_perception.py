@@ -76,6 +76,9 @@ class BenchArgs:
     """GeometricSegmenterConfig.wall_slope (0 = the default: colour cuts everywhere)."""
     no_fragments: bool = False
     """With --mode segmentation: the segmenter without its object-level fragment merge."""
+    candidates: tuple[Literal["search", "paper"], ...] = ("search",)
+    """With --mode latency: DetectionConfig.candidates to time, each on the same frames
+    (``--candidates search paper``: the candidate search beside the paper's grasp alone)."""
 
 
 def _frames(args: BenchArgs, n_objects: int, n_frames: int) -> list[RGBDFrame]:
@@ -193,8 +196,10 @@ def clutter_trials(args: BenchArgs, n_scenes: int) -> None:
           f"({cleared}/{objects})")
 
 
-def _config(args: BenchArgs) -> DetectionConfig:
-    return DetectionConfig(segmenter=GeometricSegmenterConfig(wall_slope=args.wall_slope))
+def _config(args: BenchArgs, candidates: Literal["search", "paper"] = "search"
+            ) -> DetectionConfig:
+    return DetectionConfig(segmenter=GeometricSegmenterConfig(wall_slope=args.wall_slope),
+                           candidates=candidates)
 
 
 def segmentation_scores(args: BenchArgs) -> int:
@@ -257,28 +262,31 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         frames = _frames(args, n, n_frames)
         t_capture = time.perf_counter() - t0
-        detect(frames[0], config=_config(args))  # warm caches (ray tables) outside the timing
-        times = {s: [] for s in STAGES}
-        cpu, dets, grasps = [], [], []
-        for f in frames:
-            c0 = time.thread_time()
-            r = detect(f, config=_config(args))
-            cpu.append(time.thread_time() - c0)
-            for s in STAGES:
-                times[s].append(r.timings[s])
-            dets.append(len(r.detections))
-            grasps.append(len(r.grasps))
-        rows.append((n, times, cpu, float(np.mean(dets)), float(np.mean(grasps)), t_capture))
+        for mode in args.candidates:
+            cfg = _config(args, mode)
+            detect(frames[0], config=cfg)  # warm caches (ray tables) outside the timing
+            times = {s: [] for s in STAGES}
+            cpu, dets, grasps = [], [], []
+            for f in frames:
+                c0 = time.thread_time()
+                r = detect(f, config=cfg)
+                cpu.append(time.thread_time() - c0)
+                for s in STAGES:
+                    times[s].append(r.timings[s])
+                dets.append(len(r.detections))
+                grasps.append(len(r.grasps))
+            rows.append((n, mode, times, cpu, float(np.mean(dets)), float(np.mean(grasps)),
+                         t_capture))
     print(f"\nperception latency, 640x480, {n_frames} frames per count, source={args.source}, "
           f"1 thread (ms)")
-    print(f"{'objects':>7} {'stage':>13} {'median':>8} {'p95':>8}")
-    for n, times, cpu, d, g, _ in rows:
+    print(f"{'objects':>7} {'candidates':>10} {'stage':>13} {'median':>8} {'p95':>8}")
+    for n, mode, times, cpu, d, g, _ in rows:
         for s in STAGES:
             a = 1000.0 * np.asarray(times[s])
-            print(f"{n:>7} {s:>13} {np.median(a):8.2f} {np.percentile(a, 95):8.2f}")
+            print(f"{n:>7} {mode:>10} {s:>13} {np.median(a):8.2f} {np.percentile(a, 95):8.2f}")
         c = 1000.0 * np.asarray(cpu)
-        print(f"{n:>7} {'total (cpu)':>13} {np.median(c):8.2f} {np.percentile(c, 95):8.2f}"
-              f"   detections/frame {d:.1f}, grasps/frame {g:.1f}")
+        print(f"{n:>7} {mode:>10} {'total (cpu)':>13} {np.median(c):8.2f} "
+              f"{np.percentile(c, 95):8.2f}   detections/frame {d:.1f}, grasps/frame {g:.1f}")
     print("\n'total (cpu)' is this thread's CPU time: on a busy machine it is the figure to "
           "compare with the one-core budget (wall time also counts waiting for the core).")
     return 0

@@ -353,3 +353,28 @@ def test_when_no_candidate_passes_the_papers_grasp_is_kept_and_ranked_last() -> 
     off = replace(DetectionConfig().search, unchecked_paper=0.0)
     r0 = detect(sc.frame, config=DetectionConfig(quality=strict, search=off))
     assert r0.grasps == [] and all(d.rejection for d in r0.detections)
+
+
+def test_a_thin_objects_paper_grasp_is_checked_and_comes_first_when_it_passes() -> None:
+    from teleograsp.core.grasp import Grasp
+
+    # A screwdriver's handle lying flat: 100 x 16 mm, 16 mm high; the paper's grasp a little
+    # off its axis and yaw (its pre-check quality ranks it out of the searched few).
+    def case(height: float) -> tuple[list[Grasp], str | None]:
+        cloud = box_top_cloud(0.05, 0.008, height, centre=(0.42, 0.05), spacing=0.0015)
+        info = {"rect_centre": [0.42, 0.05], "short_axis": [0.0, 1.0],
+                "extent": [0.1, 0.016], "object_height": height, "table_z": 0.0,
+                "paper_depth": height - 0.006}
+        paper = Grasp(topdown(0.43, 0.05, 0.006 + (height - 0.016), yaw=np.pi / 2 + 0.2),
+                      0.036, 0.95, 0, "initial")
+        model = build_model(cloud, TABLE).with_centre(np.r_[0.42, 0.05, height / 2])
+        return search_grasps(model, info, paper, 0, cloud)
+
+    grasps, why = case(0.016)
+    assert len(grasps) > 1, why
+    assert grasps[0].info["candidate"] == "paper"
+    assert grasps[0].score >= max(g.score for g in grasps[1:])
+    # Not thin (40 mm high): the ranking is the quality's alone.
+    tall, _ = case(0.04)
+    assert [g.score for g in tall] == sorted((g.score for g in tall), reverse=True)
+    assert tall[0].info["candidate"] != "paper"

@@ -59,6 +59,8 @@ class CandidateConfig:
         unchecked_paper: when no candidate of an object passes the check, the paper's own
             grasp (if its rule gave one) is kept, scored this times its key-point score, so it
             is tried after every checked grasp (0 = report "no grasp" instead).
+        thin_below: an object whose height and rectangle's short side are both at most
+            this (m) is thin: its paper grasp, when it passes the check, comes first.
         keep: at most this many candidates are returned, best first.
         max_checks: collisions are checked for this many searched candidates per object,
             those of highest quality before the check (twice as many more when none passes;
@@ -78,6 +80,7 @@ class CandidateConfig:
     rim_inset: float = 0.012
     back_penalty: float = 0.6
     unchecked_paper: float = 0.1
+    thin_below: float = 0.03
     keep: int = 4
     max_checks: int = 4
 
@@ -248,6 +251,28 @@ def _refine(points_world: Array, T: Array, width: float,
     return T2, w
 
 
+def _combine(parts: list[tuple[NDArray[np.bool_], Evaluation]]) -> Evaluation:
+    """One evaluation of all candidates from evaluations of disjoint subsets (``where``
+    masks over all of them, each with its subset's evaluation in order)."""
+    n = parts[0][0].size
+    q, w, a, g, b = (np.zeros(n) for _ in range(5))
+    T = np.zeros((n, 4, 4))
+    reason = [""] * n
+    for where, ev in parts:
+        q[where], T[where], w[where] = ev.quality, ev.T_world_tcp, ev.width
+        a[where], g[where], b[where] = ev.antipodal, ev.grip, ev.balance
+        for i, r in zip(np.flatnonzero(where), ev.reason):
+            reason[int(i)] = r
+    return Evaluation(q, T, w, tuple(reason), a, g, b)
+
+
+def _thin(info: dict, cfg: CandidateConfig) -> bool:
+    """Whether an object is thin: low and narrow (its rectangle's short side)."""
+    ext = info.get("extent", (1.0, 1.0))
+    return (float(info.get("object_height", 1.0)) <= cfg.thin_below
+            and float(min(ext)) <= cfg.thin_below)
+
+
 NEEDED = ("rect_centre", "short_axis", "extent", "object_height", "table_z", "paper_depth")
 
 
@@ -328,9 +353,14 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
             return None
         gr = np.concatenate(grp)
         cen = np.stack([items[g].centre for g in gr])
-        ev = evaluate(model, np.concatenate(Ts), np.concatenate(ws), qcfg, recentre=True,
-                      max_checks=cfg.max_checks * (1 if topdown else 2), centres=cen,
-                      groups=gr)
+        T_all, w_all = np.concatenate(Ts), np.concatenate(ws)
+        is_paper = np.array([k == "paper" for k in kinds])
+        searched = ~is_paper
+        ev = _combine([(searched, evaluate(
+            model, T_all[searched], w_all[searched], qcfg, recentre=True,
+            max_checks=cfg.max_checks * (1 if topdown else 2), centres=cen[searched],
+            groups=gr[searched])), (is_paper, evaluate(  # the paper's: always checked
+                model, T_all[is_paper], w_all[is_paper], qcfg, centres=cen[is_paper]))])
         if not topdown:
             ev = replace(ev, quality=ev.quality * reach_factor(ev.T_world_tcp, cfg.back_penalty))
         return ev, kinds, gr
@@ -358,15 +388,27 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         mine = order[lo_i:hi_i]
         grasps: list[Grasp] = []
         outside: list[str] = []
-        for c in mine[q_all[mine] > 0.0]:
+        passed = mine[q_all[mine] > 0.0]
+        top_q = float(q_all[passed[0]]) if passed.size else 0.0
+        if passed.size > 1 and _thin(it.info, cfg):
+            # A thin object (a hex key, a screw, a screwdriver): the paper's grasp first when
+            # it passes the check, at the best quality found (its fingertips sit at the
+            # table on the object's long axis, where the other candidates pinch less of it).
+            is_paper = np.array([evs[src[int(c)][0]][1][src[int(c)][1]] == "paper"
+                                 for c in passed])
+            passed = np.r_[passed[is_paper], passed[~is_paper]]
+        for c in passed:
             if len(grasps) >= cfg.keep:
                 break
             b, i = src[int(c)]
             ev, kinds, _ = evs[b]
             T_i, w_i, kind = ev.T_world_tcp[i], float(ev.width[i]), kinds[i]
+            q_i = float(q_all[c])
             if kind != "paper":
                 T_i, w_i = _refine(it.points_world, T_i, w_i, qcfg)
-            grasp = Grasp(T_i, w_i, float(q_all[c]), it.object_id, "initial",
+            elif not grasps:
+                q_i = max(q_i, top_q)
+            grasp = Grasp(T_i, w_i, q_i, it.object_id, "initial",
                           {"candidate": kind, "antipodal": round(float(ev.antipodal[i]), 4),
                            "grip": round(float(ev.grip[i]), 4),
                            "balance": round(float(ev.balance[i]), 4),
