@@ -272,7 +272,7 @@ def test_a_plate_wider_than_the_stroke_gets_a_rim_grasp_across_its_wall() -> Non
     parts_clear_of(cloud, g.T_world_tcp, g.width)
 
 
-def test_a_ring_cloud_gets_no_rim_grasp_whose_finger_would_not_fit_its_hole() -> None:
+def test_a_ring_gets_a_chord_grasp_and_no_rim_grasp_whose_finger_misses_its_hole() -> None:
     # A ring 90 mm across, its hole 20 mm: a pad (14 x 29 mm) does not fit in the hole.
     rng = np.random.default_rng(2)
     g = np.arange(-0.045, 0.045 + 1e-9, 0.003)
@@ -283,8 +283,16 @@ def test_a_ring_cloud_gets_no_rim_grasp_whose_finger_would_not_fit_its_hole() ->
     info = {"rect_centre": [0.4, 0.0], "short_axis": [1.0, 0.0], "extent": [0.09, 0.09],
             "object_height": 0.03, "table_z": 0.0, "paper_depth": 0.026}
     model = build_model(cloud, TABLE)
-    grasps, _ = search_grasps(model.with_centre(np.r_[0.4, 0.0, 0.015]), info, None, 0, cloud)
+    grasps, why = search_grasps(model.with_centre(np.r_[0.4, 0.0, 0.015]), info, None, 0,
+                                cloud)
     assert all(gr.info["candidate"] != "rim" for gr in grasps)
+    # A chord of the ring, off its centre, is narrower than the stroke: that is the grasp.
+    assert grasps, why
+    g = grasps[0]
+    assert g.info["candidate"] == "chord" and g.approach[2] < -0.999
+    x = g.T_world_tcp[:2, 0]
+    off = g.position[:2] - [0.4, 0.0]
+    assert 0.02 < abs(off @ np.array([-x[1], x[0]])) < 0.04
     for gr in grasps:
         parts_clear_of(cloud, gr.T_world_tcp, gr.width)
 

@@ -45,7 +45,8 @@ class CandidateConfig:
             keeps the lower pad off the table beside a box 4 cm high).
         pinch_along: positions along each edge (fractions of its half-length).
         pinch_below: the edge pinches and rim grasps are tried only when no top-down
-            candidate reaches this quality (a last resort).
+            candidate reaches this quality (a last resort); the chord grasps only when
+            none of those passes.
         rim_directions: rim grasps are tried at this many directions around the object's
             centre, where its observed outline lies (0 = none).
         rim_tilts_deg: tilts of the rim grasps' closing axis (radial: 0 = top-down, the
@@ -54,6 +55,12 @@ class CandidateConfig:
         rim_depths: top-down rim grasps' TCP depths below the object's top (m).
         rim_inset: the top-down rim grasp's TCP starts this far inside the outline (the
             solid between the pads then recentres it).
+        chord_yaws: chord grasps are tried at this many yaws over a half turn (0 = none):
+            top-down, the closing axis along a chord of the outline off its centre (a ring
+            or a round object wider than the stroke across, narrower along the chord).
+        chord_fractions: the chords' distances from the centre (fractions of the outline's
+            distance across the closing axis, on both sides).
+        chord_depths: the chord grasps' TCP depths below the object's top (m).
         back_penalty: a tilted grasp's quality falls by this much times how much its
             approach points back toward the arm's base (see :func:`reach_factor`).
         unchecked_paper: when no candidate of an object passes the check, the paper's own
@@ -78,6 +85,9 @@ class CandidateConfig:
     rim_tilts_deg: tuple[float, ...] = (0.0,)
     rim_depths: tuple[float, ...] = (0.012, 0.022, 0.035)
     rim_inset: float = 0.012
+    chord_yaws: int = 8
+    chord_fractions: tuple[float, ...] = (0.6, 0.7, 0.8)
+    chord_depths: tuple[float, ...] = (0.010, 0.018)
     back_penalty: float = 0.6
     unchecked_paper: float = 0.1
     thin_below: float = 0.03
@@ -213,6 +223,45 @@ def rim_poses(centre: Array, points_world: Array, top_height: float, table_z: fl
     return np.asarray(out) if out else np.zeros((0, 4, 4))
 
 
+def chord_poses(centre: Array, points_world: Array, top_height: float, table_z: float,
+                yaw0: float, cfg: CandidateConfig) -> Array:
+    """Chord grasps (K, 4, 4): top-down, the closing axis at each of ``cfg.chord_yaws`` yaws
+    over a half turn from ``yaw0``, the TCP off the centre across the closing axis by each
+    of ``chord_fractions`` (both sides) of the observed outline's distance that way, at each
+    of ``chord_depths`` below the top (a donut wider than the stroke is narrower along a
+    chord through its ring; the check says where the pads' contacts hold).
+
+    Args:
+        centre: (2,) the object's centre (world x, y).
+        points_world: (N, 3) its observed points (world).
+        top_height: its top above the table (m).
+        table_z: the table's world z under it.
+        yaw0: the first yaw (rad about world z).
+        cfg: what to try.
+    """
+    n = int(cfg.chord_yaws)
+    if n <= 0 or points_world.shape[0] < 5 or not cfg.chord_fractions:
+        return np.zeros((0, 4, 4))
+    c = np.asarray(centre, float)
+    q = np.asarray(points_world, float)[:, :2] - c
+    yaws = yaw0 + np.pi * np.arange(n) / n
+    fr = np.asarray(cfg.chord_fractions, float)
+    fr = np.r_[fr, -fr]
+    out = []
+    for yaw in yaws:
+        a = np.array([-np.sin(yaw), np.cos(yaw)])  # across the closing axis
+        proj = q @ a
+        for f in fr:
+            r = float(proj.max() if f > 0 else -proj.min())
+            for depth in cfg.chord_depths:
+                T = np.eye(4)
+                T[:3, :3] = topdown_R(float(yaw))
+                T[:3, 3] = np.r_[c + f * r * a, max(table_z + top_height - depth,
+                                                     table_z + 0.005)]
+                out.append(T)
+    return np.asarray(out)
+
+
 def reach_factor(T_world_tcp: Array, penalty: float) -> Array:
     """(C,) 1 - ``penalty`` x how much each tilted approach points back toward the arm's base
     (the world origin): the arm reaches past an object and turns its wrist back only at
@@ -327,19 +376,25 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
                 np.asarray(i["extent"]), float(i["object_height"]), float(i["table_z"]),
                 float(i["paper_depth"]), cfg)
 
-    def batch(which: list[int], topdown: bool,
+    def batch(which: list[int], tier: int,
               ) -> tuple[Evaluation, list[str], NDArray[np.intp]] | None:
+        """Tier 0: top-down and the paper's; 1: edge pinches and rim grasps; 2: chords."""
+        topdown = tier == 0
         Ts, ws, kinds, grp = [], [], [], []
         for g in which:
             it = items[g]
-            P, K = candidate_poses(*args(it), topdown=topdown, pinch=not topdown)
+            if tier == 2:
+                P, K = np.zeros((0, 4, 4)), []
+            else:
+                P, K = candidate_poses(*args(it), topdown=topdown, pinch=not topdown)
             if not topdown:
                 sa = np.asarray(it.info["short_axis"], float)
-                rim = rim_poses(np.asarray(it.info["rect_centre"], float), it.points_world,
-                                float(it.info["object_height"]), float(it.info["table_z"]),
-                                float(np.arctan2(sa[1], sa[0])), cfg)
-                P = np.concatenate([P, rim])
-                K = [*K, *["rim"] * len(rim)]
+                where = (np.asarray(it.info["rect_centre"], float), it.points_world,
+                         float(it.info["object_height"]), float(it.info["table_z"]),
+                         float(np.arctan2(sa[1], sa[0])), cfg)
+                extra = rim_poses(*where) if tier == 1 else chord_poses(*where)
+                P = np.concatenate([P, extra])
+                K = [*K, *[("rim", "chord")[tier - 1]] * len(extra)]
             w = np.full(len(K), np.nan)
             if topdown and it.paper is not None:
                 P = np.concatenate([P, it.paper.T_world_tcp[None]])
@@ -365,15 +420,16 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
             ev = replace(ev, quality=ev.quality * reach_factor(ev.T_world_tcp, cfg.back_penalty))
         return ev, kinds, gr
 
-    first = batch([g for g in range(len(items)) if ok[g]], True)
+    first = batch([g for g in range(len(items)) if ok[g]], 0)
     evs = [] if first is None else [first]
-    if cfg.pinch_tilts_deg and first is not None:
-        best = np.zeros(len(items))
-        np.maximum.at(best, first[2], first[0].quality)
-        low = [g for g in range(len(items)) if ok[g] and best[g] < cfg.pinch_below]
-        second = batch(low, False) if low else None
-        if second is not None:
-            evs.append(second)
+    best = np.zeros(len(items))
+    for tier, below in ((1, cfg.pinch_below), (2, 1e-9)):
+        for ev, _, gr in evs[-1:]:
+            np.maximum.at(best, gr, ev.quality)
+        low = [g for g in range(len(items)) if ok[g] and best[g] < below]
+        nxt = batch(low, tier) if low and evs else None
+        if nxt is not None:
+            evs.append(nxt)
     # Flatten the batches: quality, group, kind and where each candidate lies.
     q_all = np.concatenate([ev.quality for ev, _, _ in evs]) if evs else np.zeros(0)
     g_all = np.concatenate([gr for _, _, gr in evs]) if evs else np.zeros(0, np.intp)
