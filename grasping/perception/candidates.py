@@ -205,22 +205,24 @@ def rim_poses(centre: Array, points_world: Array, top_height: float, table_z: fl
     top_z = table_z + top_height
     half = min(0.5 * top_height, 0.02)
     out = []
-    for k in np.flatnonzero(np.isfinite(r) & (r > 0.02)):
-        for tilt in cfg.rim_tilts_deg:
-            R = topdown_R(float(ang[k])) @ rot_y(-np.deg2rad(tilt))
-            if tilt == 0.0:
-                for depth in cfg.rim_depths:
-                    z = max(top_z - depth, table_z + 0.005)
-                    T = np.eye(4)
-                    T[:3, :3] = R
-                    T[:3, 3] = np.r_[c + (r[k] - cfg.rim_inset) * d[k], z]
-                    out.append(T)
+    ks = np.flatnonzero(np.isfinite(r) & (r > 0.02))
+    for tilt in cfg.rim_tilts_deg:
+        R = _topdown_Rs(ang[ks])
+        if tilt != 0.0:
+            R = R @ rot_y(-np.deg2rad(tilt))
+        for depth in (cfg.rim_depths if tilt == 0.0 else (None,)):
+            T = np.zeros((ks.size, 4, 4))
+            T[:, :3, :3] = R
+            T[:, 3, 3] = 1.0
+            if depth is not None:
+                T[:, :2, 3] = c + (r[ks] - cfg.rim_inset)[:, None] * d[ks]
+                T[:, 2, 3] = max(top_z - depth, table_z + 0.005)
             else:
-                T = np.eye(4)
-                T[:3, :3] = R
-                T[:3, 3] = np.r_[c + (r[k] - half) * d[k], table_z + half] + 0.01 * R[:, 2]
-                out.append(T)
-    return np.asarray(out) if out else np.zeros((0, 4, 4))
+                T[:, :2, 3] = c + (r[ks] - half)[:, None] * d[ks]
+                T[:, 2, 3] = table_z + half
+                T[:, :3, 3] += 0.01 * R[:, :, 2]
+            out.append(T)
+    return np.concatenate(out) if out else np.zeros((0, 4, 4))
 
 
 def chord_poses(centre: Array, points_world: Array, top_height: float, table_z: float,
@@ -247,19 +249,28 @@ def chord_poses(centre: Array, points_world: Array, top_height: float, table_z: 
     yaws = yaw0 + np.pi * np.arange(n) / n
     fr = np.asarray(cfg.chord_fractions, float)
     fr = np.r_[fr, -fr]
-    out = []
-    for yaw in yaws:
-        a = np.array([-np.sin(yaw), np.cos(yaw)])  # across the closing axis
-        proj = q @ a
-        for f in fr:
-            r = float(proj.max() if f > 0 else -proj.min())
-            for depth in cfg.chord_depths:
-                T = np.eye(4)
-                T[:3, :3] = topdown_R(float(yaw))
-                T[:3, 3] = np.r_[c + f * r * a, max(table_z + top_height - depth,
-                                                     table_z + 0.005)]
-                out.append(T)
-    return np.asarray(out)
+    depth = np.asarray(cfg.chord_depths, float)
+    a = np.stack([-np.sin(yaws), np.cos(yaws)], axis=1)  # across the closing axes (n, 2)
+    proj = q @ a.T  # (N, n)
+    r = np.where(fr[None, :] > 0, proj.max(axis=0)[:, None], -proj.min(axis=0)[:, None])
+    yi, fi, di = (g.ravel() for g in np.meshgrid(np.arange(n), np.arange(fr.size),
+                                                  np.arange(depth.size), indexing="ij"))
+    T = np.zeros((yi.size, 4, 4))
+    T[:, :3, :3] = _topdown_Rs(yaws[yi])
+    T[:, :2, 3] = c + (fr[fi] * r[yi, fi])[:, None] * a[yi]
+    T[:, 2, 3] = np.maximum(table_z + top_height - depth[di], table_z + 0.005)
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def _topdown_Rs(yaws: Array) -> Array:
+    """(K, 3, 3) top-down orientations (:func:`topdown_R`) for yaws (K,), vectorised."""
+    c, s = np.cos(yaws), np.sin(yaws)
+    R = np.zeros((yaws.size, 3, 3))
+    R[:, 0, 0], R[:, 1, 0] = c, s
+    R[:, 0, 1], R[:, 1, 1] = s, -c
+    R[:, 2, 2] = -1.0
+    return R
 
 
 def reach_factor(T_world_tcp: Array, penalty: float) -> Array:
