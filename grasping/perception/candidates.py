@@ -3,14 +3,25 @@
 Around the object's minimum-area rectangle (the paper's initial grasp's measurements) the search
 tries top-down grasps over yaw (the paper's, +-20 deg, across the long side), position along the
 object (its centre, +-40% of its half-length: a tool's handle or blade when the whole outline
-is wider than the stroke) and depth (the paper's and 12 mm shallower), and edge pinches: the
-closing axis tilted 45 or 60 deg in the vertical plane across one of the rectangle's four
-edges, one pad on the top face and one on the side face (a box lying flat whose top is wider
-than the stroke while its height fits). Every candidate's width and position across the closing
-axis are set from the solid found between its pads; the paper's own grasp is checked as it is.
-All are checked and scored by :func:`grasping.perception.quality.evaluate` (collision with the
-observed points and the table with the gripper's real geometry, points between the pads,
-antipodality from the normals, grip, balance) and the best are returned, best first.
+is wider than the stroke) and depth (the paper's and 12 mm shallower). For an object none of
+whose top-down candidates reaches ``pinch_below``, it then tries
+
+- edge pinches: the closing axis tilted 45 or 60 deg in the vertical plane across one of the
+  rectangle's four edges, one pad on the top face and one on the side face (a box lying flat
+  whose top is wider than the stroke while its height fits), at two depths past the edge;
+- rim grasps: top-down, the closing axis radial at points of the observed outline around the
+  centre, one pad outside the wall and one inside the cavity (a plate, bowl or tray);
+
+and, when none of those passes either, chord grasps: top-down along chords of the outline off
+its centre (a donut wider than the stroke across is narrower along a chord of its ring). Tilted
+grasps whose approach points back toward the arm's base rank lower (:func:`reach_factor`).
+Every candidate's width and position across the closing axis are set from the solid found
+between its pads; the paper's own grasp is checked as it is, always. All are checked and scored
+by :func:`grasping.perception.quality.evaluate` (collision with the observed points and the
+table with the gripper's real geometry, points between the pads, antipodality from the normals,
+grip, balance) and the best are returned, best first. A thin object's (a screw, a hex key)
+paper grasp comes first when it passes; when nothing passes, the paper's grasp (where its rule
+gave one) is kept at a tenth of its score, to be tried last (in :mod:`.detect`).
 """
 
 from __future__ import annotations
