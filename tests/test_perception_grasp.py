@@ -95,9 +95,14 @@ def _check_heights(sc: SyntheticScene, result, mode: str) -> None:
 
 def test_too_wide_object_is_rejected_with_a_reason() -> None:
     sc = make_scene(0, 0, noise_std=0.002, extra_boxes=((0.0, 0.0, 0.3, 0.07, 0.06, 0.02),))
-    r = detect(sc.frame)
+    r = detect(sc.frame, config=DetectionConfig(candidates="paper"))
     assert len(r.detections) == 1 and r.grasps == []
     assert "stroke" in (r.detections[0].rejection or "") and r.reason
+    # The candidate search records the paper's reason; whatever it finds instead is no
+    # top-down grasp across the object (a chord across a corner, a pinch or none).
+    (d,) = detect(sc.frame).detections
+    assert "stroke" in d.info["paper_rejection"]
+    assert all(g.info["candidate"] in ("chord", "pinch", "rim") for g in d.candidates)
 
 
 def test_outside_the_workspace_is_rejected() -> None:
