@@ -137,17 +137,22 @@ def test_a_box_is_not_made_worse_by_a_plate_demonstration(encoder, tmp_path):
 
 def test_the_rim_rule_lifts_a_plate_of_another_size_given_its_similarity(tmp_path):
     """The rules and the physics without the encoder: the similarity index is the rules' input,
-    so it is given here (0.8: same kind, between t_r and t_l); the rest is the real pipeline."""
+    so it is given here (0.8: same kind, between t_r and t_l); the rest is the real pipeline,
+    with the paper's key-point grasp (the default candidate search grasps a plate's rim
+    label-free)."""
     from grasping.demos.analysis import ObjectView, adjust, similarity_index
+    from grasping.demos.engine import EngineConfig
+    from grasping.perception.detect import DetectionConfig
     from teleograsp.core.transforms import transform_points
 
+    paper = EngineConfig(detection=DetectionConfig(candidates="paper"))
     big = _world("plate_large", (0.42, 0.03), seed=1)
-    frame, res, obj = _propose(big, GraspEngine(DemoLibrary()))
+    frame, res, obj = _propose(big, GraspEngine(DemoLibrary(), config=paper))
     assert obj.grasp is None  # wider than the stroke: no initial grasp
     demo = _demonstrate(big, frame, obj, res.T_world_tcp_start, "plate", "plate",
                         np.random.default_rng(11))
     small = _world("plate_small", (0.40, -0.05), seed=2)
-    frame2, res2, obj2 = _propose(small, GraspEngine(DemoLibrary()))
+    frame2, res2, obj2 = _propose(small, GraspEngine(DemoLibrary(), config=paper))
     d = obj2.detection
     view = ObjectView(d.object_id, transform_points(frame2.T_world_camera, d.points_camera),
                       res2.T_world_tcp_start, d.initial_grasp, d.mask, frame2)
@@ -156,3 +161,14 @@ def test_the_rim_rule_lifts_a_plate_of_another_size_given_its_similarity(tmp_pat
     assert out.grasp is not None and out.rule == "orientation-only"
     assert out.grasp.info["size_ratio"] < 0.9
     assert _execute(small, out.grasp)
+
+
+@pytest.mark.parametrize("name", ["plate_large", "tray"])
+def test_the_default_search_lifts_a_wide_rimmed_object_by_its_rim_label_free(name):
+    """No demonstration: the candidate search's rim grasp (one pad outside the wall, one in
+    the cavity) lifts an object wider than the stroke, by contact physics."""
+    world = _world(name, (0.42, 0.03), seed=1)
+    _, _, obj = _propose(world, GraspEngine(DemoLibrary()))
+    assert obj.grasp is not None and obj.rule == "initial"
+    assert obj.grasp.info["candidate"] == "rim"
+    assert _execute(world, obj.grasp), f"{name} not lifted by its rim"
