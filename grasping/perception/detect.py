@@ -42,8 +42,9 @@ class DetectionConfig:
             its quality in [0, 1]; ``Detection.initial_grasp`` is the best. "paper": the
             paper's method as written: the key-point grasp alone, unchecked, scored by its key
             points' confidence (``--engine.detection.candidates paper``). The search is the
-            default since it was measured on the tuning seed 7 (Table I ``ours``, 100 objects:
-            attempt-centric 67.8% -> 94.6%, object-centric 78% -> 87%).
+            default since it was measured on the tuning seeds 0 and 7 (Table I ``ours``, 100
+            objects each, paper -> search: attempt-centric 71.1% -> 94.1% and 67.8% ->
+            92.5%, object-centric 84% -> 96% and 78% -> 97%, no category below the paper's).
         search: what the search tries.
         quality: the candidate check's settings.
     """
