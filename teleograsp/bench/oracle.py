@@ -11,14 +11,18 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from grasping.planning.planner import PickConfig
 from robots.xarm6 import constants as C
+from robots.xarm6.gripper import gripper_geometry
 from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import make_T, topdown_R
 
-FINGER_HALF_WIDTH = 0.011  # m, half the pad width across the closing axis
-FINGER_DEPTH = 0.04  # m, deepest TCP below the top (the pads' length: the necks stay above)
-PAD_CENTRE_ABOVE_TCP = 0.0175  # m, the 40 mm pads start 2.5 mm below the TCP
-MIN_TCP_Z = 0.003  # m, lowest fingertip (TCP) height above the table
+FINGER_HALF_WIDTH = 0.5 * C.PAD_WIDTH  # m, half the pad width across the closing axis
+FINGER_DEPTH = C.PAD_LENGTH  # m, deepest TCP below the top (the pads' length: the necks stay above)
+PAD_CENTRE_ABOVE_TCP = C.PAD_CENTRE_BEHIND_TCP  # m, the pads' centre behind the TCP
+# m, the lowest TCP height above the table: the pads, which swing up to 3 mm past the TCP on
+# their arc, stay the planner's clearance (plus half a millimetre) above it at any opening.
+MIN_TCP_Z = gripper_geometry().reach_beyond_tcp + PickConfig.table_clearance + 0.0005
 MAX_WIDTH = C.GRIPPER_STROKE - 0.015  # m, widest span the open fingers straddle with margin
 
 
@@ -115,7 +119,7 @@ def rim_grasp(vertices_world: NDArray, toward_xy: NDArray | None = None) -> Geom
     edge = float(s.max())
     near = strip[s > edge - 0.03]  # the outer 3 cm: the rim
     top = float(near[:, 2].max())
-    z = float(np.clip(top - 0.012, MIN_TCP_Z - 0.004, top))
+    z = float(max(MIN_TCP_Z, top - 0.012))  # the pads clear the table (a thin flat object)
     under = near[near[:, 2] >= z - 0.006]
     su = (under[:, :2] - c) @ u
     mid_s = 0.5 * (su.max() + su.min())
