@@ -199,3 +199,21 @@ def test_pseudo_choice_prefers_a_pose_on_the_object_mask(l_demo):
     assert out.grasp is not None and out.grasp.info["pseudo_index"] == 1
     on = [c["checks"]["on_mask"] for c in out.candidates]
     assert on[0] is False and on[1] is True
+
+
+def test_a_learned_grasp_the_check_rejects_never_replaces_a_checked_initial_grasp():
+    # A demonstration that closed to 5 mm in the middle of a slab: on this slab its pseudo
+    # grasps put the pads through the observed points (geometric quality 0).
+    pts = l_shape_cloud(seed=4, centre=(0.38, -0.05), yaw=0.4)
+    c = pts.mean(axis=0)
+    demo = demo_for(pts, make_T(topdown_R(0.0), [c[0], c[1], 0.012]), label="slab",
+                    opening=0.005)
+    paper = initial_for(pts)  # the paper's key-point grasp: unchecked
+    checked = paper.with_(info={"candidate": "topdown"})  # one that passed the search's check
+    learned = adjust(ObjectView(0, pts, T_START, paper), _matches(demo, 0.8))
+    assert learned.rule == "pseudo" and learned.grasp is not None
+    assert learned.grasp.info["geometric_quality"] == 0.0  # the paper's rules: it applies
+    kept = adjust(ObjectView(0, pts, T_START, checked), _matches(demo, 0.8))
+    assert kept.rule == "initial" and kept.grasp is not None
+    np.testing.assert_array_equal(kept.grasp.T_world_tcp, checked.T_world_tcp)
+    assert "geometric check" in kept.grasp.info["fallback"]

@@ -28,6 +28,10 @@ similarity index (:func:`~grasping.demos.transfer.size_mismatch`, the reasons in
 when none is, the object keeps its initial grasp (rule "initial"). See
 :mod:`grasping.demos.transfer` for why and for the bounds.
 
+Demonstrations never hurt (our addition too): a learned grasp that the geometric check of
+:mod:`grasping.perception.quality` rejects does not replace an initial grasp that passed it
+(the candidate search's; the paper's unchecked key-point grasp is replaced as the paper says).
+
 Waypoints: the initial trajectory split into M points, M = the demonstration's waypoint count,
 shaped like it (:mod:`grasping.demos.trajectory`).
 """
@@ -247,6 +251,13 @@ def _pick_pseudo(demo: Demonstration, view: ObjectView, shape: ObjectShape,
     return poses[best_k], best_k, False
 
 
+def _checked(grasp: Grasp | None) -> bool:
+    """Whether an initial grasp passed the candidate search's geometric check (its quality is
+    its score); the paper's key-point grasp (``candidates="paper"``) and the search's unchecked
+    fallback did not."""
+    return grasp is not None and grasp.info.get("candidate") not in (None, "paper_unchecked")
+
+
 def adjust(view: ObjectView, matches: dict[str, LabelMatch], config: AnalysisConfig | None = None,
            reachable: Reachability | None = None) -> Adjustment:
     """Apply the paper's rules to one object (see the module docstring).
@@ -312,6 +323,16 @@ def adjust(view: ObjectView, matches: dict[str, LabelMatch], config: AnalysisCon
     # above initial grasps of the same quality.
     score, info["geometric_quality"] = learned_grasp_score(
         view.points_world, T_final, demo.grasp_width, best.similarity, cfg.t_r, cfg.table_z)
+    if info["geometric_quality"] <= 0.0 and _checked(init):
+        # Demonstrations never hurt: a learned grasp the check rejects (the fingers would
+        # meet the observed points or the table) does not replace an initial grasp that
+        # passed the same check.
+        assert init is not None
+        g = replace(init, object_id=view.object_id, provenance="initial",
+                    info={**init.info, **info, "rule": "initial",
+                          "fallback": f"the {rule} grasp failed the geometric check"})
+        W = initial_waypoints(view.T_world_tcp_start, g.T_world_tcp, cfg.pregrasp_distance)
+        return Adjustment(view.object_id, g, W, "initial", best.label, best.similarity, log)
     g = Grasp(T_final, demo.grasp_width, score, view.object_id, rule, info)
     W = shaped_waypoints(view.T_world_tcp_start, T_final, demo.waypoints)
     return Adjustment(view.object_id, g, W, rule, best.label, best.similarity, log)
