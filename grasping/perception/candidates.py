@@ -322,21 +322,6 @@ def _refine(points_world: Array, T: Array, width: float,
     return T2, w
 
 
-def _combine(parts: list[tuple[NDArray[np.bool_], Evaluation]]) -> Evaluation:
-    """One evaluation of all candidates from evaluations of disjoint subsets (``where``
-    masks over all of them, each with its subset's evaluation in order)."""
-    n = parts[0][0].size
-    q, w, a, g, b = (np.zeros(n) for _ in range(5))
-    T = np.zeros((n, 4, 4))
-    reason = [""] * n
-    for where, ev in parts:
-        q[where], T[where], w[where] = ev.quality, ev.T_world_tcp, ev.width
-        a[where], g[where], b[where] = ev.antipodal, ev.grip, ev.balance
-        for i, r in zip(np.flatnonzero(where), ev.reason):
-            reason[int(i)] = r
-    return Evaluation(q, T, w, tuple(reason), a, g, b)
-
-
 def _thin(info: dict, cfg: CandidateConfig) -> bool:
     """Whether an object is thin: low and narrow (its rectangle's short side)."""
     ext = info.get("extent", (1.0, 1.0))
@@ -432,12 +417,11 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         cen = np.stack([items[g].centre for g in gr])
         T_all, w_all = np.concatenate(Ts), np.concatenate(ws)
         is_paper = np.array([k == "paper" for k in kinds])
-        searched = ~is_paper
-        ev = _combine([(searched, evaluate(
-            model, T_all[searched], w_all[searched], qcfg, recentre=True,
-            max_checks=cfg.max_checks * (1 if topdown else 2), centres=cen[searched],
-            groups=gr[searched])), (is_paper, evaluate(  # the paper's: always checked
-                model, T_all[is_paper], w_all[is_paper], qcfg, centres=cen[is_paper]))])
+        # The paper's grasp is always checked: a group of its own, never ranked out of the
+        # check's budget by the searched candidates.
+        ev = evaluate(model, T_all, w_all, qcfg, recentre=True,
+                      max_checks=cfg.max_checks * (1 if topdown else 2), centres=cen,
+                      groups=np.where(is_paper, gr + len(items), gr))
         if not topdown:
             ev = replace(ev, quality=ev.quality * reach_factor(ev.T_world_tcp, cfg.back_penalty))
         return ev, kinds, gr
