@@ -59,9 +59,16 @@ def test_empty_library_gives_the_initial_grasps_without_loading_an_encoder(scene
 
 
 def test_a_demonstrated_object_gets_its_demonstrated_grasp(scene_frame):
+    # The paper's key-point grasp (unchecked): the made-up demonstrated grasp replaces it as
+    # the paper's rule says (the candidate search's checked grasp would stand against a
+    # learned grasp its check rejects: test_demos_analysis).
+    from grasping.demos.engine import EngineConfig
+    from grasping.perception.detect import DetectionConfig
+
     enc = CountingEncoder()
     lib = DemoLibrary()
-    engine = GraspEngine(lib, encoder=enc)
+    engine = GraspEngine(lib, encoder=enc,
+                         config=EngineConfig(detection=DetectionConfig(candidates="paper")))
     first = engine.propose(scene_frame)
     assert enc.calls == []  # empty library: no encoder work at all
     target = first.objects[1].detection
