@@ -43,8 +43,9 @@ class DetectionConfig:
             paper's method as written: the key-point grasp alone, unchecked, scored by its key
             points' confidence (``--engine.detection.candidates paper``). The search is the
             default since it was measured on the tuning seeds 0 and 7 (Table I ``ours``, 100
-            objects each, paper -> search: attempt-centric 71.1% -> 94.1% and 67.8% ->
-            92.5%, object-centric 84% -> 96% and 78% -> 97%, no category below the paper's).
+            objects each, paper -> search: attempt-centric 72.6% -> 97.0% and 77.1% ->
+            95.1%, object-centric 83% -> 98% and 83% -> 96%; per category never below the
+            paper's but seed 7's toys, 33/34 against 34/34).
         search: what the search tries.
         quality: the candidate check's settings.
     """
