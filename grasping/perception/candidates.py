@@ -3,19 +3,30 @@
 Around the object's minimum-area rectangle (the paper's initial grasp's measurements) the search
 tries top-down grasps over yaw (the paper's, +-20 deg, across the long side), position along the
 object (its centre, +-40% of its half-length: a tool's handle or blade when the whole outline
-is wider than the stroke) and depth (the paper's and 12 mm shallower), and edge pinches: the
-closing axis tilted 45 or 60 deg in the vertical plane across one of the rectangle's four
-edges, one pad on the top face and one on the side face (a box lying flat whose top is wider
-than the stroke while its height fits). Every candidate's width and position across the closing
-axis are set from the solid found between its pads; the paper's own grasp is checked as it is.
-All are checked and scored by :func:`grasping.perception.quality.evaluate` (collision with the
-observed points and the table with the gripper's real geometry, points between the pads,
-antipodality from the normals, grip, balance) and the best are returned, best first.
+is wider than the stroke) and depth (the paper's and 12 mm shallower). For an object none of
+whose top-down candidates reaches ``pinch_below``, it then tries
+
+- edge pinches: the closing axis tilted 45 or 60 deg in the vertical plane across one of the
+  rectangle's four edges, one pad on the top face and one on the side face (a box lying flat
+  whose top is wider than the stroke while its height fits), at two depths past the edge;
+- rim grasps: top-down, the closing axis radial at points of the observed outline around the
+  centre, one pad outside the wall and one inside the cavity (a plate, bowl or tray);
+
+and, when none of those passes either, chord grasps: top-down along chords of the outline off
+its centre (a donut wider than the stroke across is narrower along a chord of its ring). Tilted
+grasps whose approach points back toward the arm's base rank lower (:func:`reach_factor`).
+Every candidate's width and position across the closing axis are set from the solid found
+between its pads; the paper's own grasp is checked as it is, always. All are checked and scored
+by :func:`grasping.perception.quality.evaluate` (collision with the observed points and the
+table with the gripper's real geometry, points between the pads, antipodality from the normals,
+grip, balance) and the best are returned, best first. A thin object's (a screw, a hex key)
+paper grasp comes first when it passes; when nothing passes, the paper's grasp (where its rule
+gave one) is kept at a tenth of its score, to be tried last (in :mod:`.detect`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,22 +52,56 @@ class CandidateConfig:
             the object's centre (elsewhere along it, the first).
         pinch_tilts_deg: tilts of the edge pinch (closing axis tilted from horizontal, the
             pads on the top face and the side face of an edge); empty = none.
-        pinch_depth: how far the TCP goes past the edge along the approach (m).
+        pinch_depths: how far the TCP goes past the edge along the approach (m; the shallower
+            keeps the lower pad off the table beside a box 4 cm high).
         pinch_along: positions along each edge (fractions of its half-length).
-        pinch_below: the edge pinches are tried only when no top-down candidate reaches this
-            quality (they hold by friction at 45-60 deg: a last resort).
+        pinch_below: the edge pinches and rim grasps are tried only when no top-down
+            candidate reaches this quality (a last resort); the chord grasps only when
+            none of those passes.
+        rim_directions: rim grasps are tried at this many directions around the object's
+            centre, where its observed outline lies (0 = none).
+        rim_tilts_deg: tilts of the rim grasps' closing axis (radial: 0 = top-down, the
+            pads straddling a plate's or bowl's wall, the inner pad in the cavity; tilted
+            = down and outward, the pads across a ring's tube or a rim's lip).
+        rim_depths: top-down rim grasps' TCP depths below the object's top (m).
+        rim_inset: the top-down rim grasp's TCP starts this far inside the outline (the
+            solid between the pads then recentres it).
+        chord_yaws: chord grasps are tried at this many yaws over a half turn (0 = none):
+            top-down, the closing axis along a chord of the outline off its centre (a ring
+            or a round object wider than the stroke across, narrower along the chord).
+        chord_fractions: the chords' distances from the centre (fractions of the outline's
+            distance across the closing axis, on both sides).
+        chord_depths: the chord grasps' TCP depths below the object's top (m).
+        back_penalty: a tilted grasp's quality falls by this much times how much its
+            approach points back toward the arm's base (see :func:`reach_factor`).
+        unchecked_paper: when no candidate of an object passes the check, the paper's own
+            grasp (if its rule gave one) is kept, scored this times its key-point score, so it
+            is tried after every checked grasp (0 = report "no grasp" instead).
+        thin_below: an object whose height and rectangle's short side are both at most
+            this (m) is thin: its paper grasp, when it passes the check, comes first.
         keep: at most this many candidates are returned, best first.
         max_checks: collisions are checked for this many searched candidates per object,
-            those of highest quality before the check (twice as many more when none passes).
+            those of highest quality before the check (twice as many more when none passes;
+            twice these for the edge pinches and rim grasps, which are many more).
     """
 
     yaw_offsets_deg: tuple[float, ...] = (0.0, -20.0, 20.0, 90.0)
     along_fractions: tuple[float, ...] = (0.0, -0.4, 0.4)
     depth_offsets: tuple[float, ...] = (0.0, -0.012)
     pinch_tilts_deg: tuple[float, ...] = (45.0, 60.0)
-    pinch_depth: float = 0.018
+    pinch_depths: tuple[float, ...] = (0.018, 0.012)
     pinch_along: tuple[float, ...] = (0.0, -0.4, 0.4)
     pinch_below: float = 0.3
+    rim_directions: int = 8
+    rim_tilts_deg: tuple[float, ...] = (0.0,)
+    rim_depths: tuple[float, ...] = (0.012, 0.022, 0.035)
+    rim_inset: float = 0.012
+    chord_yaws: int = 8
+    chord_fractions: tuple[float, ...] = (0.6, 0.7, 0.8)
+    chord_depths: tuple[float, ...] = (0.010, 0.018)
+    back_penalty: float = 0.6
+    unchecked_paper: float = 0.1
+    thin_below: float = 0.03
     keep: int = 4
     max_checks: int = 4
 
@@ -125,14 +170,134 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
                     if f != 0.0 and half_edge < 0.03:
                         continue
                     corner = np.r_[c + half_e * e + f * (half_edge - 0.015) * edge_dir, top_z]
-                    T = np.eye(4)
-                    T[:3, :3] = R
-                    T[:3, 3] = corner + cfg.pinch_depth * R[:, 2]
-                    out.append(T)
+                    for depth in cfg.pinch_depths:
+                        T = np.eye(4)
+                        T[:3, :3] = R
+                        T[:3, 3] = corner + depth * R[:, 2]
+                        out.append(T)
         if out:
             poses.append(np.asarray(out))
             kinds += ["pinch"] * len(out)
     return np.concatenate(poses), kinds
+
+
+def rim_poses(centre: Array, points_world: Array, top_height: float, table_z: float,
+              yaw0: float, cfg: CandidateConfig) -> Array:
+    """Rim grasps (K, 4, 4) around an object's observed outline.
+
+    For each of ``cfg.rim_directions`` directions d from the centre, the outline's distance
+    r along d is the farthest observed point within 1 cm of the ray. The closing axis is
+    radial (x = d turned down by the tilt about the tangent): top-down (tilt 0) the TCP
+    lies ``rim_inset`` inside the outline at each of ``rim_depths`` below the top, so one
+    pad passes outside the wall and the other inside the cavity (a plate, bowl or tray);
+    tilted, the TCP lies past the middle of the outermost part's cross-section (half the
+    height inside the outline, half the height up, 1 cm on along the approach), the
+    pads across a ring's tube or a rim's lip. Whether the fingers fit (in a donut's hole, a
+    bowl's cavity) is the check's to say.
+
+    Args:
+        centre: (2,) the object's centre (world x, y).
+        points_world: (N, 3) its observed points (world).
+        top_height: its top above the table (m).
+        table_z: the table's world z under it.
+        yaw0: the first direction (rad about world z).
+        cfg: what to try.
+    """
+    n = int(cfg.rim_directions)
+    if n <= 0 or points_world.shape[0] < 5:
+        return np.zeros((0, 4, 4))
+    c = np.asarray(centre, float)
+    q = np.asarray(points_world, float)[:, :2] - c
+    ang = yaw0 + 2.0 * np.pi * np.arange(n) / n
+    d = np.stack([np.cos(ang), np.sin(ang)], axis=1)  # (n, 2)
+    along = q @ d.T  # (N, n)
+    perp = q @ np.stack([-d[:, 1], d[:, 0]], axis=1).T
+    r = np.where((np.abs(perp) < 0.01) & (along > 0.0), along, -np.inf).max(axis=0)
+    top_z = table_z + top_height
+    half = min(0.5 * top_height, 0.02)
+    out = []
+    ks = np.flatnonzero(np.isfinite(r) & (r > 0.02))
+    for tilt in cfg.rim_tilts_deg:
+        R = _topdown_Rs(ang[ks])
+        if tilt != 0.0:
+            R = R @ rot_y(-np.deg2rad(tilt))
+        for depth in (cfg.rim_depths if tilt == 0.0 else (None,)):
+            T = np.zeros((ks.size, 4, 4))
+            T[:, :3, :3] = R
+            T[:, 3, 3] = 1.0
+            if depth is not None:
+                T[:, :2, 3] = c + (r[ks] - cfg.rim_inset)[:, None] * d[ks]
+                T[:, 2, 3] = max(top_z - depth, table_z + 0.005)
+            else:
+                T[:, :2, 3] = c + (r[ks] - half)[:, None] * d[ks]
+                T[:, 2, 3] = table_z + half
+                T[:, :3, 3] += 0.01 * R[:, :, 2]
+            out.append(T)
+    return np.concatenate(out) if out else np.zeros((0, 4, 4))
+
+
+def chord_poses(centre: Array, points_world: Array, top_height: float, table_z: float,
+                yaw0: float, cfg: CandidateConfig) -> Array:
+    """Chord grasps (K, 4, 4): top-down, the closing axis at each of ``cfg.chord_yaws`` yaws
+    over a half turn from ``yaw0``, the TCP off the centre across the closing axis by each
+    of ``chord_fractions`` (both sides) of the observed outline's distance that way, at each
+    of ``chord_depths`` below the top (a donut wider than the stroke is narrower along a
+    chord through its ring; the check says where the pads' contacts hold).
+
+    Args:
+        centre: (2,) the object's centre (world x, y).
+        points_world: (N, 3) its observed points (world).
+        top_height: its top above the table (m).
+        table_z: the table's world z under it.
+        yaw0: the first yaw (rad about world z).
+        cfg: what to try.
+    """
+    n = int(cfg.chord_yaws)
+    if n <= 0 or points_world.shape[0] < 5 or not cfg.chord_fractions:
+        return np.zeros((0, 4, 4))
+    c = np.asarray(centre, float)
+    q = np.asarray(points_world, float)[:, :2] - c
+    yaws = yaw0 + np.pi * np.arange(n) / n
+    fr = np.asarray(cfg.chord_fractions, float)
+    fr = np.r_[fr, -fr]
+    depth = np.asarray(cfg.chord_depths, float)
+    a = np.stack([-np.sin(yaws), np.cos(yaws)], axis=1)  # across the closing axes (n, 2)
+    proj = q @ a.T  # (N, n)
+    r = np.where(fr[None, :] > 0, proj.max(axis=0)[:, None], -proj.min(axis=0)[:, None])
+    yi, fi, di = (g.ravel() for g in np.meshgrid(np.arange(n), np.arange(fr.size),
+                                                  np.arange(depth.size), indexing="ij"))
+    T = np.zeros((yi.size, 4, 4))
+    T[:, :3, :3] = _topdown_Rs(yaws[yi])
+    T[:, :2, 3] = c + (fr[fi] * r[yi, fi])[:, None] * a[yi]
+    T[:, 2, 3] = np.maximum(table_z + top_height - depth[di], table_z + 0.005)
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def _topdown_Rs(yaws: Array) -> Array:
+    """(K, 3, 3) top-down orientations (:func:`topdown_R`) for yaws (K,), vectorised."""
+    c, s = np.cos(yaws), np.sin(yaws)
+    R = np.zeros((yaws.size, 3, 3))
+    R[:, 0, 0], R[:, 1, 0] = c, s
+    R[:, 0, 1], R[:, 1, 1] = s, -c
+    R[:, 2, 2] = -1.0
+    return R
+
+
+def reach_factor(T_world_tcp: Array, penalty: float) -> Array:
+    """(C,) 1 - ``penalty`` x how much each tilted approach points back toward the arm's base
+    (the world origin): the arm reaches past an object and turns its wrist back only at
+    the edge of its reach, so such grasps rank after those from the near side or across.
+
+    Args:
+        T_world_tcp: (C, 4, 4) the grasps (z = approach).
+        penalty: the factor's fall for an approach that points straight at the base.
+    """
+    T = np.asarray(T_world_tcp, np.float64).reshape(-1, 4, 4)
+    t = T[:, :2, 3]
+    radial = t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-9)
+    toward = -np.einsum("ci,ci->c", T[:, :2, 2], radial)
+    return 1.0 - penalty * np.clip(toward, 0.0, 1.0)
 
 
 def _refine(points_world: Array, T: Array, width: float,
@@ -155,6 +320,13 @@ def _refine(points_world: Array, T: Array, width: float,
     T2 = T.copy()
     T2[:3, 3] = t + shift * R[:, 0]
     return T2, w
+
+
+def _thin(info: dict, cfg: CandidateConfig) -> bool:
+    """Whether an object is thin: low and narrow (its rectangle's short side)."""
+    ext = info.get("extent", (1.0, 1.0))
+    return (float(info.get("object_height", 1.0)) <= cfg.thin_below
+            and float(min(ext)) <= cfg.thin_below)
 
 
 NEEDED = ("rect_centre", "short_axis", "extent", "object_height", "table_z", "paper_depth")
@@ -211,12 +383,25 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
                 np.asarray(i["extent"]), float(i["object_height"]), float(i["table_z"]),
                 float(i["paper_depth"]), cfg)
 
-    def batch(which: list[int], topdown: bool,
+    def batch(which: list[int], tier: int,
               ) -> tuple[Evaluation, list[str], NDArray[np.intp]] | None:
+        """Tier 0: top-down and the paper's; 1: edge pinches and rim grasps; 2: chords."""
+        topdown = tier == 0
         Ts, ws, kinds, grp = [], [], [], []
         for g in which:
             it = items[g]
-            P, K = candidate_poses(*args(it), topdown=topdown, pinch=not topdown)
+            if tier == 2:
+                P, K = np.zeros((0, 4, 4)), []
+            else:
+                P, K = candidate_poses(*args(it), topdown=topdown, pinch=not topdown)
+            if not topdown:
+                sa = np.asarray(it.info["short_axis"], float)
+                where = (np.asarray(it.info["rect_centre"], float), it.points_world,
+                         float(it.info["object_height"]), float(it.info["table_z"]),
+                         float(np.arctan2(sa[1], sa[0])), cfg)
+                extra = rim_poses(*where) if tier == 1 else chord_poses(*where)
+                P = np.concatenate([P, extra])
+                K = [*K, *[("rim", "chord")[tier - 1]] * len(extra)]
             w = np.full(len(K), np.nan)
             if topdown and it.paper is not None:
                 P = np.concatenate([P, it.paper.T_world_tcp[None]])
@@ -230,19 +415,27 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
             return None
         gr = np.concatenate(grp)
         cen = np.stack([items[g].centre for g in gr])
-        ev = evaluate(model, np.concatenate(Ts), np.concatenate(ws), qcfg, recentre=True,
-                      max_checks=cfg.max_checks, centres=cen, groups=gr)
+        T_all, w_all = np.concatenate(Ts), np.concatenate(ws)
+        is_paper = np.array([k == "paper" for k in kinds])
+        # The paper's grasp is always checked: a group of its own, never ranked out of the
+        # check's budget by the searched candidates.
+        ev = evaluate(model, T_all, w_all, qcfg, recentre=True,
+                      max_checks=cfg.max_checks * (1 if topdown else 2), centres=cen,
+                      groups=np.where(is_paper, gr + len(items), gr))
+        if not topdown:
+            ev = replace(ev, quality=ev.quality * reach_factor(ev.T_world_tcp, cfg.back_penalty))
         return ev, kinds, gr
 
-    first = batch([g for g in range(len(items)) if ok[g]], True)
+    first = batch([g for g in range(len(items)) if ok[g]], 0)
     evs = [] if first is None else [first]
-    if cfg.pinch_tilts_deg and first is not None:
-        best = np.zeros(len(items))
-        np.maximum.at(best, first[2], first[0].quality)
-        low = [g for g in range(len(items)) if ok[g] and best[g] < cfg.pinch_below]
-        second = batch(low, False) if low else None
-        if second is not None:
-            evs.append(second)
+    best = np.zeros(len(items))
+    for tier, below in ((1, cfg.pinch_below), (2, 1e-9)):
+        for ev, _, gr in evs[-1:]:
+            np.maximum.at(best, gr, ev.quality)
+        low = [g for g in range(len(items)) if ok[g] and best[g] < below]
+        nxt = batch(low, tier) if low and evs else None
+        if nxt is not None:
+            evs.append(nxt)
     # Flatten the batches: quality, group, kind and where each candidate lies.
     q_all = np.concatenate([ev.quality for ev, _, _ in evs]) if evs else np.zeros(0)
     g_all = np.concatenate([gr for _, _, gr in evs]) if evs else np.zeros(0, np.intp)
@@ -257,15 +450,27 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         mine = order[lo_i:hi_i]
         grasps: list[Grasp] = []
         outside: list[str] = []
-        for c in mine[q_all[mine] > 0.0]:
+        passed = mine[q_all[mine] > 0.0]
+        top_q = float(q_all[passed[0]]) if passed.size else 0.0
+        if passed.size > 1 and _thin(it.info, cfg):
+            # A thin object (a hex key, a screw, a screwdriver): the paper's grasp first when
+            # it passes the check, at the best quality found (its fingertips sit at the
+            # table on the object's long axis, where the other candidates pinch less of it).
+            is_paper = np.array([evs[src[int(c)][0]][1][src[int(c)][1]] == "paper"
+                                 for c in passed])
+            passed = np.r_[passed[is_paper], passed[~is_paper]]
+        for c in passed:
             if len(grasps) >= cfg.keep:
                 break
             b, i = src[int(c)]
             ev, kinds, _ = evs[b]
             T_i, w_i, kind = ev.T_world_tcp[i], float(ev.width[i]), kinds[i]
+            q_i = float(q_all[c])
             if kind != "paper":
                 T_i, w_i = _refine(it.points_world, T_i, w_i, qcfg)
-            grasp = Grasp(T_i, w_i, float(q_all[c]), it.object_id, "initial",
+            elif not grasps:
+                q_i = max(q_i, top_q)
+            grasp = Grasp(T_i, w_i, q_i, it.object_id, "initial",
                           {"candidate": kind, "antipodal": round(float(ev.antipodal[i]), 4),
                            "grip": round(float(ev.grip[i]), 4),
                            "balance": round(float(ev.balance[i]), 4),

@@ -35,15 +35,17 @@ class DetectionConfig:
         segmenter: the default (geometric) segmenter's settings, used when none is passed.
         grasp: the initial grasp's settings.
         min_score: detections whose mask score is below this are dropped.
-        candidates: "paper" (default for now, see below) or "search": the paper's initial grasp
-            is one candidate among those
+        candidates: "search" (default) or "paper": the paper's initial grasp is one candidate
+            among those
             searched on the observed cloud (:mod:`grasping.perception.candidates`), every one
             checked against the cloud and the table with the gripper's geometry and scored by
             its quality in [0, 1]; ``Detection.initial_grasp`` is the best. "paper": the
             paper's method as written: the key-point grasp alone, unchecked, scored by its key
-            points' confidence. The search stays opt-in until the benchmark measures it: with it
-            on, a large bowl gets a tilted edge pinch that was never executed on the twin
-            (``tests/test_demos_twin.py`` expects the paper's "no grasp" there).
+            points' confidence (``--engine.detection.candidates paper``). The search is the
+            default since it was measured on the tuning seeds 0 and 7 (Table I ``ours``, 100
+            objects each, paper -> search: attempt-centric 72.6% -> 97.0% and 77.1% ->
+            95.1%, object-centric 83% -> 98% and 83% -> 96%; per category never below the
+            paper's but seed 7's toys, 33/34 against 34/34).
         search: what the search tries.
         quality: the candidate check's settings.
     """
@@ -51,7 +53,7 @@ class DetectionConfig:
     segmenter: GeometricSegmenterConfig = field(default_factory=GeometricSegmenterConfig)
     grasp: InitialGraspConfig = field(default_factory=InitialGraspConfig)
     min_score: float = 0.0
-    candidates: Literal["search", "paper"] = "paper"
+    candidates: Literal["search", "paper"] = "search"
     search: CandidateConfig = field(default_factory=CandidateConfig)
     quality: QualityConfig = field(default_factory=QualityConfig)
 
@@ -177,6 +179,12 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
             info["paper_rejection"] = d.rejection
         if not found and d.rejection is not None:
             why = f"{d.rejection}; searched: {why}"
+        if not found and paper is not None and cfg.search.unchecked_paper > 0.0:
+            # Nothing passed the check, but the paper's rule gives a grasp: tried last (the
+            # check is conservative on a few millimetres of cloud: a screw, a nut).
+            info["search_rejection"] = why
+            found = [paper.with_(score=cfg.search.unchecked_paper * paper.score,
+                                 info={**paper.info, "candidate": "paper_unchecked"})]
         out.append(replace(d, initial_grasp=found[0] if found else None,
                            rejection=None if found else why, info=info,
                            candidates=tuple(found)))
