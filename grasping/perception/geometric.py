@@ -3,9 +3,11 @@
 Steps, all vectorised (OpenCV / numpy, no loop over pixels):
 
 1. fit the table plane (RANSAC on a downsampled cloud, :mod:`grasping.perception.plane`);
-2. foreground = pixels standing between ``min_height`` and ``max_height`` above it and farther
-   than ``min_range`` from the camera (the gripper's own fingers, if in view, are nearer than
-   that and dropped);
+2. foreground = pixels standing above the table's depth noise (``noise_k`` times its standard
+   deviation, measured on the table in this frame and grown as depth squared, as a stereo
+   camera's does; at most ``min_height``) and below ``max_height``, and farther than
+   ``min_range`` from the camera (the gripper's own fingers, if in view, are nearer than that
+   and dropped);
 3. cut the foreground along depth discontinuities (height jumps between neighbours) and colour
    edges (chromaticity), so that touching objects of different height or colour part;
 4. connected components of what is left (the cores); the cut pixels are handed to the
@@ -16,8 +18,10 @@ Steps, all vectorised (OpenCV / numpy, no loop over pixels):
    (:func:`grasping.perception.regions.merge_fragments`: a container's inside, a tool's shaft at
    its handle, a boundary the surface runs on across, a convex union; two flat blocks side by
    side stay apart);
-7. back at full resolution, re-test every pixel with depth against the plane, and score each
-   instance from its quality (share with depth, fill of its box, cut by the border).
+7. back at full resolution, re-test every pixel with depth against the plane, drop instances
+   whose metric area (pixels times their footprint at the instance's depth) is below
+   ``min_object_area``, and score each instance from its quality (share with depth, fill of its
+   box, cut by the border).
 """
 
 from __future__ import annotations
@@ -47,7 +51,18 @@ class GeometricSegmenterConfig:
 
     Attributes:
         plane: the table-plane fit.
-        min_height: least height above the plane of an object pixel (keeps 1.5 cm screws).
+        min_height: greatest least height above the plane of an object pixel: the noise-aware
+            threshold (``noise_k``) is never stricter than this.
+        noise_k: an object pixel stands more than this many standard deviations of the
+            table's depth noise above the plane (the noise measured in this frame, on the
+            table's pixels of the 1 / ``stride`` image, as ``sigma = c z^2``); 0 = the fixed
+            ``min_height`` alone. A lying 2.4 mm screw stands about 2 mm above the table at
+            0.45 m, where the D435i's noise is about 0.3 mm on a 2 x 2 block.
+        noise_k_low: pixels more than this many deviations above the plane are object pixels
+            too when connected to one above ``noise_k`` (hysteresis: noise pulls some pixels of
+            a thin object below the high threshold; alone, on the table, they stay out).
+        min_height_floor: least threshold, whatever the measured noise (a frame without
+            noise, a rendered one, would otherwise take every pixel above the plane).
         max_height: greatest height (taller is the robot, not an object on the table).
         min_range: pixels nearer the camera than this are the robot's own parts (the xArm
             fingertips are about 0.14 m in front of the wrist camera).
@@ -59,8 +74,11 @@ class GeometricSegmenterConfig:
         intensity_edge: intensity step (0..255 per pixel) that cuts two regions apart; 0 = off
             (the default: the shaded side and the lit top of one object differ in intensity,
             not in chromaticity).
-        min_area: instances smaller than this (pixels, scaled by image area) are dropped;
-            cores smaller than it are merged into their neighbour.
+        min_area: cores smaller than this (pixels, scaled by image area) are merged into their
+            neighbour (a sliver cut off by edges).
+        min_object_area: instances whose area on the image, seen at their median depth, is
+            smaller than this (m^2) are dropped (at 0.45 m from a 640x480 D435i about 27
+            pixels; a camera moved nearer asks for more pixels of the same object).
         open_kernel: size of the morphological opening that removes speckle from the foreground.
         wall_slope: surfaces steeper than this (height over horizontal run) are walls, where
             colour edges do not cut (see :func:`_edge_maps`); 0 (default) = colour cuts
@@ -85,6 +103,9 @@ class GeometricSegmenterConfig:
 
     plane: PlaneFitConfig = field(default_factory=PlaneFitConfig)
     min_height: float = 0.0025
+    noise_k: float = 5.0
+    noise_k_low: float = 3.0
+    min_height_floor: float = 0.0005
     max_height: float = 0.32
     min_range: float = 0.16
     depth_jump: float = 0.008
@@ -92,6 +113,7 @@ class GeometricSegmenterConfig:
     chroma_edge: float = 0.05
     intensity_edge: float = 0.0
     min_area: int = 60
+    min_object_area: float = 1.5e-5
     open_kernel: int = 1
     wall_slope: float = 0.0
     merge_chroma: float = 0.03
@@ -179,8 +201,9 @@ class GeometricSegmenter(Segmenter):
         depth_s, rgb_s, k_s = _downsample(frame, s)
         valid_s = depth_s > 0
         height_s = height_map(depth_s, k_s, plane)
-        fg = valid_s & (height_s > cfg.min_height) & (height_s < cfg.max_height) & (
-            depth_s > cfg.min_range)
+        noise_c = table_noise(height_s, depth_s, valid_s, cfg.min_height)
+        info["table_noise_sigma_per_m2"] = noise_c
+        fg = _foreground(height_s, depth_s, valid_s, noise_c, cfg)
         if cfg.open_kernel > 1:
             ker = np.ones((cfg.open_kernel, cfg.open_kernel), np.uint8)
             fg = cv2.morphologyEx(fg.view(np.uint8), cv2.MORPH_OPEN, ker).view(bool)
@@ -199,6 +222,7 @@ class GeometricSegmenter(Segmenter):
         tiny = stats[:, cv2.CC_STAT_AREA] < 2  # single pixels: noise
         tiny[0] = True
         lab[tiny[lab]] = 0
+        lab = _with_coreless(lab, fg)
         if not (lab > 0).any():
             return Segmentation.empty(hw, "no object region large enough above the table", info)
         lab = grow_labels(lab, fg)
@@ -215,19 +239,23 @@ class GeometricSegmenter(Segmenter):
         up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)
         lab_full[: up.shape[0], : up.shape[1]] = up[: hw[0], : hw[1]]
         height = height_map(depth, k, plane)
-        not_fg = valid & ((height <= cfg.min_height) | (height >= cfg.max_height))
+        not_fg = valid & ((height <= _min_height(depth, noise_c, cfg.noise_k_low, cfg))
+                          | (height >= cfg.max_height))
         lab_full[not_fg] = 0
         # Boxes from the low-resolution labels (scaled, then tightened per crop).
         slices = [None if sl is None else
                   (slice(sl[0].start * s, min(hw[0], sl[0].stop * s)),
                    slice(sl[1].start * s, min(hw[1], sl[1].stop * s)))
                   for sl in ndimage.find_objects(lab)]
-        return self._instances(lab_full, slices, valid,
-                               int(cfg.min_area * depth.size / (640 * 480)), info)
+        # Least pixels of an instance: min_object_area seen at depth z covers
+        # min_object_area (f / z)^2 pixels.
+        px_per_m2 = float(k.fx * k.fy)
+        return self._instances(lab_full, slices, valid, depth,
+                               cfg.min_object_area * px_per_m2, info)
 
     @staticmethod
     def _instances(lab: NDArray[np.integer], slices: list, valid: NDArray[np.bool_],
-                   min_area: int, info: dict) -> Segmentation:
+                   depth: NDArray[np.float32], min_area_z2: float, info: dict) -> Segmentation:
         hw = lab.shape
         keep_l, boxes_l, masks_l, area_l, valid_l = [], [], [], [], []
         for i, sl in enumerate(slices, start=1):
@@ -235,7 +263,10 @@ class GeometricSegmenter(Segmenter):
                 continue
             m = lab[sl] == i  # one box crop per instance, not the whole image
             area = int(np.count_nonzero(m))
-            if area < max(1, min_area):
+            d = depth[sl][m]
+            d = d[d > 0]
+            z = float(np.median(d)) if d.size else 0.0
+            if area < max(1.0, min_area_z2 / max(z * z, 1e-6)) or not d.size:
                 continue
             rows = np.flatnonzero(m.any(axis=1))
             cols = np.flatnonzero(m.any(axis=0))
@@ -266,6 +297,86 @@ class GeometricSegmenter(Segmenter):
         scores = 0.5 + 0.5 * valid_frac
         box_scores = (0.5 + 0.5 * np.minimum(1.0, fill / 0.785)) * np.where(border, 0.5, 1.0)
         return Segmentation(masks, boxes, scores, box_scores, None, info)
+
+
+def _with_coreless(lab: NDArray[np.int32], fg: NDArray[np.bool_]) -> NDArray[np.int32]:
+    """``lab`` plus, as new labels, the connected parts of ``fg`` that hold no label: an object
+    so thin that colour edges cover all of it (a lying screw's shaft is 1 to 2 pixels wide at
+    the instance split's resolution) has no core, yet it stands above the table."""
+    n, cc = cv2.connectedComponents(fg.view(np.uint8), connectivity=4)
+    if n <= 1:
+        return lab
+    cc = np.asarray(cc, np.int32)
+    held = np.zeros(n, bool)
+    held[cc[lab > 0]] = True
+    held[0] = True
+    if held.all():
+        return lab
+    new_id = np.zeros(n, np.int32)
+    free = np.flatnonzero(~held)
+    new_id[free] = int(lab.max()) + 1 + np.arange(free.size, dtype=np.int32)
+    return np.where(lab > 0, lab, new_id[cc]).astype(np.int32)
+
+
+def table_noise(height: NDArray[np.float32], depth: NDArray[np.float32],
+                valid: NDArray[np.bool_], band: float, step: int = 3) -> float:
+    """The table's depth noise in this frame, as ``c`` in ``sigma(z) = c z^2`` (1/m).
+
+    Measured on the pixels within ``band`` of the plane (the table; objects stand higher) on
+    every ``step``-th pixel, robustly: ``c = 1.4826 median(|h| / z^2)``, the standard deviation
+    of a normal distribution with that median absolute deviation. The heights already hold the
+    plane fit's own error, which the threshold must clear too.
+
+    Args:
+        height: (H, W) heights above the plane (m).
+        depth: (H, W) depth (m), 0 = none.
+        valid: (H, W) pixels with depth.
+        band: heights within this of the plane count as the table.
+        step: subsampling of the image for the estimate.
+
+    Returns:
+        ``c`` (1/m); 0 when no pixel is on the table.
+    """
+    h = height[::step, ::step]
+    z = depth[::step, ::step]
+    on = valid[::step, ::step] & (np.abs(h) < band)
+    if not on.any():
+        return 0.0
+    zz = z[on]
+    return float(1.4826 * np.median(np.abs(h[on]) / (zz * zz)))
+
+
+def _min_height(depth: NDArray[np.float32], noise_c: float, k: float,
+                cfg: GeometricSegmenterConfig) -> NDArray[np.float32] | float:
+    """Least height of an object pixel at each depth: ``k`` standard deviations of the table's
+    noise there (``noise_c z^2``), between ``min_height_floor`` and ``min_height``."""
+    if k <= 0:
+        return cfg.min_height
+    thr = np.float32(k * noise_c) * depth * depth
+    return np.clip(thr, np.float32(cfg.min_height_floor), np.float32(cfg.min_height))
+
+
+def _foreground(height: NDArray[np.float32], depth: NDArray[np.float32],
+                valid: NDArray[np.bool_], noise_c: float,
+                cfg: GeometricSegmenterConfig) -> NDArray[np.bool_]:
+    """(H, W) bool: the object pixels, by hysteresis on the height above the plane.
+
+    A pixel is foreground when it stands more than ``noise_k_low`` noise deviations above the
+    table and is connected (4-neighbours) to one standing more than ``noise_k`` above it (and
+    is below ``max_height``, farther than ``min_range``). The table's own noise rarely passes
+    the high threshold and never as a connected patch of ``min_object_area``; the low one
+    keeps a thin object's pixels that noise pulled down together (a lying screw's shaft
+    would break into pieces)."""
+    base = valid & (height < cfg.max_height) & (depth > cfg.min_range)
+    low = base & (height > _min_height(depth, noise_c, cfg.noise_k_low, cfg))
+    high = low & (height > _min_height(depth, noise_c, cfg.noise_k, cfg))
+    if cfg.noise_k <= 0 or cfg.noise_k_low >= cfg.noise_k:
+        return high
+    n, cc = cv2.connectedComponents(low.view(np.uint8), connectivity=4)
+    seeded = np.zeros(n, bool)
+    seeded[np.asarray(cc)[high]] = True
+    seeded[0] = False
+    return seeded[cc]
 
 
 def _merge_params(cfg: GeometricSegmenterConfig) -> MergeParams:
