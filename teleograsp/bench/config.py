@@ -67,6 +67,9 @@ class BenchConfig:
         rules: the demonstration analysis: ``default`` (with the size and proportion gate),
             ``paper`` (the paper's rules as written; methods named ``.../paper``) or ``both``.
         quiet: no progress output.
+        kinds: the hard kinds Tables II and III run (default: all the size's); the
+            demonstrations stay those of every kind and each trial keeps the scene it has in
+            the full run, so a kind's figures are the full run's.
         engine: the grasp engine's settings (``--engine.detection.*``, ``--engine.analysis.*``)
             for ``ours`` (its detection settings), ``ours+demos`` and Tables II and III;
             ``--rules paper`` turns the analysis's size gate off on top of them.
@@ -87,6 +90,7 @@ class BenchConfig:
     render_width: int = 640
     rules: Rules = "default"
     quiet: bool = False
+    kinds: tuple[str, ...] | None = None
     engine: Annotated[EngineConfig, tyro.conf.AvoidSubcommands] = EngineConfig()
 
     def __post_init__(self) -> None:
@@ -100,6 +104,9 @@ class BenchConfig:
         unknown = [m for m in self.methods if m not in NORMAL_METHODS]
         if unknown:
             raise InvalidInputError(f"unknown methods {unknown}; known: {list(NORMAL_METHODS)}")
+        bad = [k for k in self.kinds or () if k not in HARD_KINDS]
+        if bad:
+            raise InvalidInputError(f"unknown --kinds {bad}; known: {list(HARD_KINDS)}")
         if self.objects is not None and not Path(self.objects).is_dir():
             raise InvalidInputError(f"--objects {self.objects} is not a folder")
         if not 0.0 <= self.placement_error <= 0.05:

@@ -40,6 +40,12 @@ def demo_kinds(cfg: BenchConfig) -> tuple[str, ...]:
     return tuple(k for k in cfg.defaults.demo_kinds if any(kind_of(n) == k for n in names))
 
 
+def table_kinds(cfg: BenchConfig) -> list[tuple[int, str]]:
+    """(index, kind) of the hard kinds Tables II and III run: ``--kinds`` of
+    :func:`demo_kinds`, each with its index there (its trials' scenes)."""
+    return [(i, k) for i, k in enumerate(demo_kinds(cfg)) if cfg.kinds is None or k in cfg.kinds]
+
+
 def max_demos(cfg: BenchConfig) -> int:
     return max([TABLE3_DEMOS, *cfg.defaults.demo_counts])
 
@@ -92,7 +98,7 @@ def normal_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
 
 def demos_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
     tasks = []
-    kinds = demo_kinds(cfg)
+    kinds = table_kinds(cfg)
     cells = [(k, "transfer") for k in cfg.defaults.demo_counts]
     if SEEN_DEMOS in cfg.defaults.demo_counts:
         cells.append((SEEN_DEMOS, "seen"))
@@ -104,7 +110,7 @@ def demos_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
         paper_too = k in PAPER_RULE_COUNTS and test_set == "transfer"
         variants = rule_variants(cfg, base) if paper_too else [(base, "default")]
         for name, rules in variants:
-            for ki, kind in enumerate(kinds):
+            for ki, kind in kinds:
                 for t in range(cfg.demo_trials):
                     tasks.append(TrialTask("demos", name, cfg.seed, ki * 1000 + t,
                                            replace(_common(cfg), kind=kind, num_demos=k,
@@ -118,8 +124,9 @@ def ablation_tasks(cfg: BenchConfig, store: ResultsStore) -> list[TrialTask]:
     tasks = []
     kinds = [k for k in demo_kinds(cfg) if k in cfg.defaults.ablation_kinds] or list(
         demo_kinds(cfg))
+    chosen = [(ki, k) for ki, k in enumerate(kinds) if cfg.kinds is None or k in cfg.kinds]
     for name in ABLATION_INPUTS:
-        for ki, kind in enumerate(kinds):
+        for ki, kind in chosen:
             for t in range(cfg.ablation_trials):
                 tasks.append(TrialTask("ablation", f"ablation-{name}", cfg.seed, ki * 1000 + t,
                                        replace(_common(cfg), kind=kind, num_demos=TABLE3_DEMOS,
