@@ -229,7 +229,8 @@ def segmentation_scores(args: BenchArgs) -> int:
           f"{float(sc.ious[sc.ious > 0.5].mean()) if (sc.ious > 0.5).any() else 0.0:.3f}")
     print(f"  objects split into >= 2 masks {sc.split_fraction:.3f} "
           f"({int((sc.parts >= 2).sum())}/{sc.parts.size})   masks covering two objects "
-          f"{sc.merged_fraction:.3f} ({int(sc.merged.sum())}/{sc.merged.size})")
+          f"{sc.merged_fraction:.3f} ({int(sc.merged.sum())}/{sc.merged.size})   masks on no "
+          f"object {int(sc.stray.sum())}/{sc.stray.size}")
     print(f"  segmentation median {1000 * float(np.median(t_seg)):.1f} ms")
     missed = sorted({nm for nm, v in zip(names, sc.ious) if v <= 0.5})
     split = sorted({f"{nm}({p})" for nm, p in zip(names, sc.parts) if p >= 2})

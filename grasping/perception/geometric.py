@@ -5,9 +5,10 @@ Steps, all vectorised (OpenCV / numpy, no loop over pixels):
 1. fit the table plane (RANSAC on a downsampled cloud, :mod:`grasping.perception.plane`);
 2. foreground = pixels standing above the table's depth noise (``noise_k`` times its standard
    deviation, measured on the table in this frame and grown as depth squared, as a stereo
-   camera's does; at most ``min_height``) and below ``max_height``, and farther than
-   ``min_range`` from the camera (the gripper's own fingers, if in view, are nearer than that
-   and dropped);
+   camera's does; at most ``min_height``), with the pixels above ``noise_k_low`` deviations
+   that touch them (hysteresis), below ``max_height`` and farther than ``min_range`` from the
+   camera (the gripper's own fingers, if in view, are nearer than that and dropped); an
+   object so thin that colour edges cover all of it keeps its pixels as its own region;
 3. cut the foreground along depth discontinuities (height jumps between neighbours) and colour
    edges (chromaticity), so that touching objects of different height or colour part;
 4. connected components of what is left (the cores); the cut pixels are handed to the
@@ -323,9 +324,11 @@ def table_noise(height: NDArray[np.float32], depth: NDArray[np.float32],
     """The table's depth noise in this frame, as ``c`` in ``sigma(z) = c z^2`` (1/m).
 
     Measured on the pixels within ``band`` of the plane (the table; objects stand higher) on
-    every ``step``-th pixel, robustly: ``c = 1.4826 median(|h| / z^2)``, the standard deviation
-    of a normal distribution with that median absolute deviation. The heights already hold the
-    plane fit's own error, which the threshold must clear too.
+    every ``step``-th pixel, as the root mean square of ``h / z^2``, then again within four
+    times that (so an object's foot inside the band weighs little). Not a median: depth
+    quantised to 1 mm puts most pixels of a table seen square-on at one exact height, where a
+    median absolute deviation reads almost no noise. The heights already hold the plane fit's
+    own error, which the threshold must clear too.
 
     Args:
         height: (H, W) heights above the plane (m).
@@ -342,8 +345,13 @@ def table_noise(height: NDArray[np.float32], depth: NDArray[np.float32],
     on = valid[::step, ::step] & (np.abs(h) < band)
     if not on.any():
         return 0.0
-    zz = z[on]
-    return float(1.4826 * np.median(np.abs(h[on]) / (zz * zz)))
+    r = h[on] / np.square(z[on])
+    c = float(np.sqrt(np.mean(np.square(r))))
+    z2 = float(np.median(np.square(z[on])))
+    if 4.0 * c * z2 < band:
+        r = r[np.abs(r) < 4.0 * c]
+        c = float(np.sqrt(np.mean(np.square(r)))) if r.size else c
+    return c
 
 
 def _min_height(depth: NDArray[np.float32], noise_c: float, k: float,

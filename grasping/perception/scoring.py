@@ -6,7 +6,7 @@ the detection pipeline imports it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -105,12 +105,15 @@ class InstanceScore:
             1 = one mask, >= 2 = split).
         merged: (M,) per predicted mask, whether it covers two objects.
         names: the scored objects' names, as ``ious``.
+        stray: (M,) per predicted mask, whether less than half of it lies on any object (a
+            false detection: the table, noise, a shadow).
     """
 
     ious: NDArray[np.float64]
     parts: NDArray[np.int64]
     merged: NDArray[np.bool_]
     names: tuple[str, ...] = ()
+    stray: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
 
     @staticmethod
     def concat(scores: list[InstanceScore]) -> InstanceScore:
@@ -119,7 +122,8 @@ class InstanceScore:
                              np.concatenate([s.parts for s in scores]
                                             or [np.zeros(0, np.int64)]),
                              np.concatenate([s.merged for s in scores] or [np.zeros(0, bool)]),
-                             tuple(n for s in scores for n in s.names))
+                             tuple(n for s in scores for n in s.names),
+                             np.concatenate([s.stray for s in scores] or [np.zeros(0, bool)]))
 
     @property
     def recall(self) -> float:
@@ -161,7 +165,8 @@ def score_labels(gt: NDArray[np.integer], scored: NDArray[np.bool_], names: list
     and it covers at least ``part_cover`` of the object's pixels (and 30 pixels): an object with
     two or more parts is *split*. A mask *covers two objects* when it covers at least
     ``merge_cover`` of the pixels (and ``min_pixels``) of each of two ground-truth objects.
-    Objects with ``scored`` set are scored (recall, split); every mask is scored for merging.
+    Objects with ``scored`` set are scored (recall, split); every mask is scored for merging,
+    and is *stray* when less than ``part_share`` of it lies on objects at all.
 
     Args:
         gt: (H, W) object index per pixel (-1 = none).
@@ -190,5 +195,6 @@ def score_labels(gt: NDArray[np.integer], scored: NDArray[np.bool_], names: list
         ious.append(float((inter[:, i] / np.maximum(union, 1.0)).max(initial=0.0)))
         parts.append(int(np.count_nonzero(is_part[:, i])))
         out_names.append(name)
+    stray = inter.sum(axis=1) / areas < part_share
     return InstanceScore(np.asarray(ious, np.float64), np.asarray(parts, np.int64),
-                         np.asarray(merged, bool), tuple(out_names))
+                         np.asarray(merged, bool), tuple(out_names), np.asarray(stray, bool))
