@@ -190,3 +190,18 @@ def test_table_iii_rows_differ_only_in_the_encoder(monkeypatch) -> None:
     assert [c for _, c in made] == [cfg, cfg, cfg]
     assert made[0][0] is None and str(made[1][0]).endswith("rgb.pt")
     assert str(made[2][0]).endswith("rgbd.pt")
+
+
+def test_kinds_run_some_hard_kinds_on_the_full_runs_scenes(tmp_path: Path) -> None:
+    from teleograsp.bench.experiments import demonstration_tasks, demos_tasks
+
+    with pytest.raises(InvalidInputError, match="--kinds"):
+        BenchConfig(kinds=("screws",))
+    full = BenchConfig(size="full", out=tmp_path)
+    only = full.with_(kinds=("screw",))
+    store = ResultsStore(tmp_path / "results.jsonl")
+    every = [(t.method, t.trial) for t in demos_tasks(full, store) if t.params.kind == "screw"]
+    some = demos_tasks(only, store)
+    assert {t.params.kind for t in some} == {"screw"}
+    assert [(t.method, t.trial) for t in some] == every  # same trials, same scenes
+    assert len(demonstration_tasks(only)) == len(demonstration_tasks(full))

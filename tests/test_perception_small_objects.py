@@ -91,3 +91,25 @@ def test_least_area_is_metric() -> None:
     for height in (0.45, 0.25):
         sc = make_scene(1, 0, height=height, extra_boxes=cube)
         assert len(GeometricSegmenter(big).segment(_d435i(sc.frame, 1))) == 0
+
+
+def test_twin_lying_small_screw_is_detected_once() -> None:
+    """The twin: Table II's never-demonstrated x0.8 M3x15 screw lying on the table, seen from
+    the detection pose with the D435i noise model, is one detection in every picture."""
+    from grasping.perception import detect
+    from scenes.tabletop import TabletopConfig
+    from teleograsp.bench.world import HARD_AREA, World, hard_library_for
+
+    cfg = TabletopConfig(objects=("screw_m3_15mm_x080",), seed=424242,
+                         x_range=HARD_AREA[0], y_range=HARD_AREA[1])
+    world = World.build(cfg, hard_library_for(None))
+    try:
+        for _ in range(3):
+            frame, _ = world.capture()
+            gt = world.camera.segmentation() >= 0
+            res = detect(frame)
+            assert len(res.detections) == 1, res.reason
+            m = np.asarray(res.detections[0].mask, bool)
+            assert (m & gt).sum() / m.sum() > 0.7
+    finally:
+        world.close()
