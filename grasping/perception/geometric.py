@@ -240,9 +240,12 @@ class GeometricSegmenter(Segmenter):
         up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)
         lab_full[: up.shape[0], : up.shape[1]] = up[: hw[0], : hw[1]]
         height = height_map(depth, k, plane)
-        not_fg = valid & ((height <= _min_height(depth, noise_c, cfg.noise_k_low, cfg))
-                          | (height >= cfg.max_height))
-        lab_full[not_fg] = 0
+        flat = lab_full.reshape(-1)
+        sel = np.flatnonzero(flat)  # the test runs on the labelled pixels only
+        d_sel, h_sel = depth.reshape(-1)[sel], height.reshape(-1)[sel]
+        not_fg = (d_sel > 0) & ((h_sel <= _min_height(d_sel, noise_c, cfg.noise_k_low, cfg))
+                                | (h_sel >= cfg.max_height))
+        flat[sel[not_fg]] = 0
         # Boxes from the low-resolution labels (scaled, then tightened per crop).
         slices = [None if sl is None else
                   (slice(sl[0].start * s, min(hw[0], sl[0].stop * s)),
@@ -376,10 +379,10 @@ def _foreground(height: NDArray[np.float32], depth: NDArray[np.float32],
     keeps a thin object's pixels that noise pulled down together (a lying screw's shaft
     would break into pieces)."""
     base = valid & (height < cfg.max_height) & (depth > cfg.min_range)
-    low = base & (height > _min_height(depth, noise_c, cfg.noise_k_low, cfg))
-    high = low & (height > _min_height(depth, noise_c, cfg.noise_k, cfg))
+    high = base & (height > _min_height(depth, noise_c, cfg.noise_k, cfg))
     if cfg.noise_k <= 0 or cfg.noise_k_low >= cfg.noise_k:
         return high
+    low = base & (height > _min_height(depth, noise_c, cfg.noise_k_low, cfg))
     n, cc = cv2.connectedComponents(low.view(np.uint8), connectivity=4)
     seeded = np.zeros(n, bool)
     seeded[np.asarray(cc)[high]] = True
