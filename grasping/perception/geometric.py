@@ -19,7 +19,8 @@ Steps, all vectorised (OpenCV / numpy, no loop over pixels):
    (:func:`grasping.perception.regions.merge_fragments`: a container's inside, a tool's shaft at
    its handle, a boundary the surface runs on across, a convex union; two flat blocks side by
    side stay apart);
-7. back at full resolution, re-test every pixel with depth against the plane, drop instances
+7. back at full resolution, re-test every pixel with depth against the plane (at the noise
+   of one pixel, measured the same way: noisier than a block), drop instances
    whose metric area (pixels times their footprint at the instance's depth) is below
    ``min_object_area``, and score each instance from its quality (share with depth, fill of its
    box, cut by the border).
@@ -243,7 +244,9 @@ class GeometricSegmenter(Segmenter):
         flat = lab_full.reshape(-1)
         sel = np.flatnonzero(flat)  # the test runs on the labelled pixels only
         d_sel, h_sel = depth.reshape(-1)[sel], height.reshape(-1)[sel]
-        not_fg = (d_sel > 0) & ((h_sel <= _min_height(d_sel, noise_c, cfg.noise_k_low, cfg))
+        # One pixel is noisier than a block: its own noise, measured the same way, decides.
+        noise_px = table_noise(height, depth, valid, cfg.min_height, step=3 * s)
+        not_fg = (d_sel > 0) & ((h_sel <= _min_height(d_sel, noise_px, cfg.noise_k_low, cfg))
                                 | (h_sel >= cfg.max_height))
         flat[sel[not_fg]] = 0
         # Boxes from the low-resolution labels (scaled, then tightened per crop).
