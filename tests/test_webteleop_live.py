@@ -61,7 +61,9 @@ def test_the_arm_follows_the_controllers_gizmo_and_stop_ends_it(rig, session):
     assert not session.live and not rig.arm.servo_running
     T0 = tcp(rig.arm)
     assert op.set_live(True) and session.live and rig.arm.servo_running
-    np.testing.assert_allclose(session.q_preview, rig.arm.get_state().q)  # nothing jumped
+    # Nothing jumped: the stream starts from where the arm is (read a moment later, the arm
+    # still settles by ~1e-4 rad under physics, so not to the last digit).
+    np.testing.assert_allclose(session.q_preview, rig.arm.get_state().q, atol=2e-3)
     T1 = T0.copy()
     T1[:3, 3] += [0.03, -0.04, -0.05]
     assert drag_until(op, rig.arm, T1) < 3e-3  # real physics, under the caps
