@@ -89,16 +89,11 @@ def test_detect_scene_seed_3_reaches_the_pose_and_sees_objects(tmp_path) -> None
 
 
 def test_an_object_on_the_arm_at_the_detection_pose_raises() -> None:
-    from grasping.perception.scene_capture import check_reached
-    from robots.xarm6.twin import MujocoArm, detection_pose_joints
-    from scenes.tabletop import TabletopConfig, TabletopScene
+    from scenes.rig import TwinCell
+    from scenes.tabletop import TabletopConfig
     from teleograsp.core.errors import ArmError
 
     # Seed 3's scene as it was without the keep-out (arm_clearance=1 switches it off).
-    scene = TabletopScene.build(TabletopConfig(n_objects=5, seed=3, arm_clearance=1.0))
-    arm = MujocoArm(scene.model, scene.data)
-    arm.connect()
-    q = detection_pose_joints(arm.kin)
-    arm.move_to_joints(q)
+    cell = TwinCell.build(TabletopConfig(n_objects=5, seed=3, arm_clearance=1.0))
     with pytest.raises(ArmError, match="storage_box"):
-        check_reached(scene, arm, q, "the detection pose")
+        cell.go_to_detection_pose()

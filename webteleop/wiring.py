@@ -70,24 +70,20 @@ def build_twin_rig(seed: int = 0, num_objects: int = 5, demos_dir: Path | None =
     from grasping.demos import DemoLibrary
     from grasping.demos.engine import GraspEngine
     from robots.xarm6.kinematics import XArm6Kinematics
-    from robots.xarm6.twin import MujocoArm, TwinConfig
-    from scenes.cameras import RenderThread, SnapshotCamera, UserCamera, WristCamera
-    from scenes.tabletop import TabletopConfig, TabletopScene
+    from robots.xarm6.twin import TwinConfig
+    from scenes.cameras import RenderThread
+    from scenes.config import TabletopConfig
+    from scenes.rig import TwinCell
     from webteleop.search import engine_searcher
 
-    scene = TabletopScene.build(TabletopConfig(n_objects=num_objects, seed=seed))
-    arm = MujocoArm(scene.model, scene.data, TwinConfig(realtime=realtime))
-    arm.connect()
-    lock = arm.lock  # the twin steps physics under it; snapshots take it
-    render = RenderThread()
-    m, d = scene.model, scene.data
-    wrist = SnapshotCamera(lambda m, d: WristCamera(m, d, noise=noise, seed=seed), m, d, lock,
-                           render)
-    user = SnapshotCamera(lambda m, d: UserCamera(m, d, noise=noise, seed=seed + 1), m, d, lock,
-                          render)
+    cell = TwinCell.build(TabletopConfig(n_objects=num_objects, seed=seed),
+                          twin=TwinConfig(realtime=realtime))
+    render = RenderThread()  # owns both cameras' GL contexts
+    wrist, user = cell.snapshot_cameras(noise=noise, render=render)
     library = DemoLibrary(demos_dir)
     grasp_engine = GraspEngine(library, kinematics=XArm6Kinematics(), config=engine)
-    return TwinRig(scene, arm, XArm6Kinematics(), wrist, user, engine_searcher(grasp_engine),
+    return TwinRig(cell.scene, cell.arm, XArm6Kinematics(), wrist, user,
+                   engine_searcher(grasp_engine),
                    LibraryDemoStore(library), render)
 
 

@@ -11,10 +11,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from scenes.view import detection_view_area
-from teleograsp.core.errors import ArmError
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.grasp import Grasp
 
@@ -22,10 +20,6 @@ from teleograsp.core.grasp import Grasp
 # detection pose (objects near the edge may be partly out of view: the perception tests and
 # benchmark want those too; the app's scenes keep 5 cm, scenes.config.VIEW_AREA).
 CAPTURE_AREA = detection_view_area(0.03)
-# The arm must end this close to the detection pose (rad per joint, m of TCP position), or
-# something stopped it (an object wedged against the gripper) and the frame would be wrong.
-POSE_JOINT_TOL = 0.02
-POSE_POSITION_TOL = 0.005
 
 
 @dataclass
@@ -71,64 +65,16 @@ def capture_at_detection_pose(seed: int, num_objects: int, *, noise: bool = True
         TeleograspError: the scene cannot be built or the pose not reached.
         ArmError: the arm stopped short of the detection pose (an object in its way).
     """
-    from robots.xarm6.twin import MujocoArm, detection_pose_joints
-    from scenes.cameras import WristCamera
-    from scenes.tabletop import TabletopConfig, TabletopScene
+    from scenes.config import TabletopConfig
+    from scenes.rig import TwinCell
 
-    scene = TabletopScene.build(TabletopConfig(n_objects=num_objects, seed=seed, objects=objects,
-                                               categories=categories,
-                                               graspable_only=graspable_only,
-                                               x_range=x_range, y_range=y_range))
-    arm = MujocoArm(scene.model, scene.data)
-    arm.connect()
-    q_goal = detection_pose_joints(arm.kin)
-    arm.move_to_joints(q_goal)
-    check_reached(scene, arm, q_goal, f"the detection pose (scene seed {seed})")
-    camera = WristCamera(scene.model, scene.data, noise=noise, seed=seed,
-                         geom_object=scene.geom_object)
+    cell = TwinCell.build(TabletopConfig(n_objects=num_objects, seed=seed, objects=objects,
+                                         categories=categories, graspable_only=graspable_only,
+                                         x_range=x_range, y_range=y_range))
+    cell.go_to_detection_pose()
+    scene, arm = cell.scene, cell.arm
+    camera = cell.wrist_camera(noise=noise)
     return DetectionCapture(scene, arm, camera, camera.capture())
-
-
-def check_reached(scene: Any, arm: Any, q_goal: NDArray[np.float64], what: str) -> None:
-    """Raise unless ``arm`` stands at ``q_goal`` (6,) rad within :data:`POSE_JOINT_TOL` per joint
-    and :data:`POSE_POSITION_TOL` of TCP position, with no object of ``scene`` touching it (an
-    object wedged on the gripper rides along and blinds the wrist camera).
-
-    Args:
-        scene: the :class:`scenes.tabletop.TabletopScene` the arm is in.
-        arm: its :class:`robots.xarm6.twin.MujocoArm`.
-        q_goal: (6,) the pose's joints (rad).
-        what: the pose's name, for the message.
-
-    Raises:
-        ArmError: it does not; the message names the pose and the error or the objects.
-    """
-    state = arm.get_state()
-    joint_err = float(np.max(np.abs(state.q - q_goal)))
-    T_goal = arm.T_world_base @ arm.kin.fk(q_goal)
-    tcp_err = float(np.linalg.norm(state.T_world_tcp[:3, 3] - T_goal[:3, 3]))
-    if joint_err > POSE_JOINT_TOL or tcp_err > POSE_POSITION_TOL:
-        raise ArmError(f"the arm did not reach {what}: joints off by up to {joint_err:.3f} rad, "
-                       f"TCP {1000 * tcp_err:.1f} mm away (something is in its way?)")
-    touching = sorted({scene.object_names[i] for i in arm_contacts(scene)})
-    if touching:
-        raise ArmError(f"at {what} the arm touches {', '.join(touching)}: the object is in the "
-                       "arm's way and the wrist camera's view would be wrong")
-
-
-def arm_contacts(scene: Any) -> list[int]:
-    """Indices of ``scene``'s objects in contact with the arm (gripper included) now."""
-    m, d = scene.model, scene.data
-    obj = scene.geom_object
-    is_arm = (m.geom_bodyid != 0) & (obj < 0)
-    out = []
-    for c in d.contact[: d.ncon]:
-        g1, g2 = int(c.geom1), int(c.geom2)
-        if is_arm[g1] and obj[g2] >= 0:
-            out.append(int(obj[g2]))
-        elif is_arm[g2] and obj[g1] >= 0:
-            out.append(int(obj[g1]))
-    return out
 
 
 def capture_detection_frame(seed: int, num_objects: int, *, noise: bool = True) -> RGBDFrame:

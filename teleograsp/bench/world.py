@@ -19,6 +19,7 @@ from robots.xarm6.kinematics import XArm6Kinematics
 from robots.xarm6.twin import MujocoArm, detection_pose_joints
 from scenes.cameras import WristCamera
 from scenes.library import ObjectLibrary
+from scenes.rig import TwinCell
 from scenes.tabletop import TabletopConfig, TabletopScene
 from scenes.view import detection_view_area
 from teleograsp.core.frame import RGBDFrame
@@ -81,20 +82,18 @@ class World:
     def build(cls, config: TabletopConfig, library: ObjectLibrary, noise: bool = True,
               width: int = 640) -> World:
         os.environ.setdefault("MUJOCO_GL", "egl")
-        scene = TabletopScene.build(config, library)
         kin = _kinematics()
-        arm = MujocoArm(scene.model, scene.data, kinematics=kin)
-        arm.connect()
+        cell = TwinCell.build(config, library, kinematics=kin)
         q = detection_joints()
-        arm.move_to_joints(q)
-        arm.open_gripper()
+        cell.go_to_detection_pose(q, check=False)  # a blocked arm shows in the trial's outcome
+        cell.arm.open_gripper()
         from teleograsp.core.frame import D435I_640x480
 
         K = D435I_640x480
         if width != K.width:
             K = K.scaled(width / K.width, width)
-        cam = WristCamera(scene.model, scene.data, noise=noise, seed=config.seed,
-                          geom_object=scene.geom_object, intrinsics=K)
+        cam = cell.wrist_camera(noise=noise, seed=config.seed, intrinsics=K)
+        scene, arm = cell.scene, cell.arm
         return cls(scene, arm, cam, GraspPlanner(kin), q)
 
     def capture(self) -> tuple[RGBDFrame, float]:

@@ -74,25 +74,28 @@ def _twin(cli: RobotServerCli) -> tuple[Arm, dict[str, Camera]]:
     import mujoco
 
     from robots.xarm6.twin import MujocoArm, TwinConfig
-
-    if cli.scene_objects > 0:
-        from scenes.tabletop import TabletopConfig, TabletopScene
-        scene = TabletopScene.build(TabletopConfig(n_objects=cli.scene_objects, seed=cli.seed))
-        model, data = scene.model, scene.data
-    else:
-        from robots.xarm6.model import load_scene_model
-
-        model = load_scene_model()
-        data = mujoco.MjData(model)
-        mujoco.mj_resetDataKeyframe(model, data, model.keyframe("home").id)
-        mujoco.mj_forward(model, data)
-    workspace = _calibration(cli).workspace()
-    arm = MujocoArm(model, data, TwinConfig(realtime=cli.realtime, workspace=workspace))
-    if cli.frames:
-        return arm, {}
     from scenes.cameras import SnapshotCamera, UserCamera, WristCamera
 
-    # Each renders on its own thread from snapshots of the twin's state: physics runs on.
+    twin = TwinConfig(realtime=cli.realtime, workspace=_calibration(cli).workspace())
+    if cli.scene_objects > 0:
+        from scenes.config import TabletopConfig
+        from scenes.rig import TwinCell
+
+        cell = TwinCell.build(TabletopConfig(n_objects=cli.scene_objects, seed=cli.seed),
+                              twin=twin)
+        if cli.frames:
+            return cell.arm, {}
+        wrist, user = cell.snapshot_cameras()  # each renders on its own thread: physics runs on
+        return cell.arm, {"wrist": wrist, "user": user}
+    from robots.xarm6.model import load_scene_model
+
+    model = load_scene_model()  # the bare robot scene
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.keyframe("home").id)
+    mujoco.mj_forward(model, data)
+    arm = MujocoArm(model, data, twin)
+    if cli.frames:
+        return arm, {}
     cams: dict[str, Camera] = {"wrist": SnapshotCamera(
         lambda m, d: WristCamera(m, d, seed=cli.seed), model, data, arm.lock)}
     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "user_camera") >= 0:
