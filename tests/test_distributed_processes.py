@@ -201,7 +201,11 @@ def test_a_demo_saved_in_the_app_reaches_the_grasp_service_and_changes_the_next_
     ep, gep = endpoint(free_port()), endpoint(free_port())
     procs.start("teleograsp.cli.robot_server", "--twin", "--listen", ep, "--frame-hz", "0",
                 "--scene-objects", "1", "--seed", "5")
-    procs.start("grasping.service", "--listen", gep, "--handler", "engine")
+    # The paper's key-point grasp (unchecked), which a demonstration replaces as the paper says
+    # (the default search keeps a checked grasp over a learned one the check rejects, and this
+    # made-up demonstration, turned 60 degrees, is not meant to pass it).
+    procs.start("grasping.service", "--listen", gep, "--handler", "engine",
+                "--engine.detection.candidates", "paper")
     rig = build_remote_rig(ep, gep, timeout=20.0)
     try:
         assert rig.grasp_service is not None and isinstance(rig.demos, ServiceDemoStore)

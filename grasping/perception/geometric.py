@@ -387,10 +387,11 @@ def _foreground(height: NDArray[np.float32], depth: NDArray[np.float32],
         return high
     low = base & (height > _min_height(depth, noise_c, cfg.noise_k_low, cfg))
     n, cc = cv2.connectedComponents(low.view(np.uint8), connectivity=4)
+    labels = np.asarray(cc, dtype=np.int64)
     seeded = np.zeros(n, bool)
-    seeded[np.asarray(cc)[high]] = True
+    seeded[labels[high]] = True
     seeded[0] = False
-    return seeded[cc]
+    return seeded[labels]
 
 
 def _merge_params(cfg: GeometricSegmenterConfig) -> MergeParams:
