@@ -146,12 +146,16 @@ def test_camera_pose_moves_the_grasps_with_it() -> None:
 
 
 def test_no_grasp_below_the_table_on_a_thin_sheet() -> None:
-    # A 2 mm sheet is not an object at this range; a 5 mm one is, and its grasp stays above the
-    # table (or is rejected).
+    # A 2 mm and a 5 mm sheet: the noise-aware foreground sees both (it finds 2.4 mm screws),
+    # the 2 mm one gets no grasp (the pads would hit the table) and every grasp stays above it.
     sc = make_scene(0, 0, noise_std=0.002, extra_boxes=(
         (0.06, 0.0, 0.0, 0.04, 0.03, 0.001), (-0.06, 0.0, 0.0, 0.03, 0.02, 0.0025)))
     r = detect(sc.frame)
-    assert len(r.detections) <= 1
+    assert len(r.detections) <= 2
+    for d in r.detections:
+        if d.info.get("object_height", 1.0) < 0.003:
+            assert d.initial_grasp is None and "collide with the table" in (d.rejection or "")
+    assert r.grasps
     for g in r.grasps:
         assert g.position[2] >= 0.003
 
