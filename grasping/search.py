@@ -74,7 +74,8 @@ Searcher = Callable[[RGBDFrame, NDArray[np.float64]], SearchResult]
 BORDER_PX = 2
 SECOND_LOOKS = 2  # most second pictures per Search
 LOOK_MIN_POINTS = 60
-LOOK_RADIUS = 0.06  # m: the second view's detections this close to the looked-at point count
+LOOK_RADIUS = 0.06  # m: a second-view detection with a grasp this close to the looked-at point
+LOOK_TOUCH = 0.015  # m: ... or with observed points this close to it (xy) counts as the object
 LookOver = Callable[[NDArray[np.float64]], "tuple[RGBDFrame, NDArray[np.float64]] | None"]
 
 
@@ -107,16 +108,27 @@ def look_targets(result: SearchResult, frame: RGBDFrame, table_z: float = 0.0
 
 
 def merge_view(first: SearchResult, second: SearchResult, centre: NDArray,
-               radius: float = LOOK_RADIUS) -> SearchResult:
-    """``first`` plus the detections of ``second`` (another view) that have a grasp within
-    ``radius`` (world xy) of ``centre``, renumbered after ``first``'s."""
+               radius: float = LOOK_RADIUS, touch: float = LOOK_TOUCH) -> SearchResult:
+    """``first`` plus the detections of ``second`` (another view) that have a grasp and are
+    the looked-at object: a grasp within ``radius`` (world xy) of ``centre``, or observed
+    points within ``touch`` of it (a plate's rim grasp lies its radius away from the point
+    looked at), renumbered after ``first``'s."""
     frames = first.frames or []
     view = len(frames)
     dets, grasps = list(first.detections), list(first.grasps)
     view_of = list(first.view_of) or [0] * len(dets)
     c = np.asarray(centre, dtype=np.float64)[:2]
-    keep = sorted({g.object_id for g in second.grasps
-                   if np.linalg.norm(g.position[:2] - c) <= radius})
+    T_world_camera = second.frames[0].T_world_camera if second.frames else None
+
+    def touches(k: int) -> bool:
+        pts = np.asarray(getattr(second.detections[k], "points_camera", np.zeros((0, 3))))
+        if T_world_camera is None or pts.size == 0:
+            return False
+        xy = pts @ T_world_camera[:2, :3].T + T_world_camera[:2, 3]
+        return bool(np.min(np.sum((xy - c) ** 2, axis=1)) <= touch * touch)
+
+    near = {g.object_id for g in second.grasps if np.linalg.norm(g.position[:2] - c) <= radius}
+    keep = sorted(k for k in {g.object_id for g in second.grasps} if k in near or touches(k))
     for k in keep:
         new = len(dets)
         dets.append(second.detections[k])

@@ -12,7 +12,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from grasping.search import detect_searcher, look_targets, search_with_second_looks  # noqa: E402
+from grasping.search import (  # noqa: E402
+    LOOK_RADIUS,
+    detect_searcher,
+    look_targets,
+    search_with_second_looks,
+)
 from scenes.tabletop import TabletopConfig  # noqa: E402
 from teleograsp.bench.execute import execute_and_score  # noqa: E402
 from teleograsp.bench.world import World, library_for  # noqa: E402
@@ -21,10 +26,10 @@ pytestmark = pytest.mark.slow
 
 
 @contextmanager
-def apple_at(y: float) -> Iterator[World]:
-    """The benchmark's world with one upright apple at x 0.40 m, ``y`` m (within 1 mm); closed
-    on the way out."""
-    cfg = TabletopConfig(objects=("apple",), seed=1, x_range=(0.40, 0.401),
+def apple_at(y: float, x: float = 0.40, name: str = "apple") -> Iterator[World]:
+    """The benchmark's world with one upright apple (or ``name``) at ``x``, ``y`` m (within
+    1 mm); closed on the way out."""
+    cfg = TabletopConfig(objects=(name,), seed=1, x_range=(x, x + 0.001),
                          y_range=(y, y + 0.001), random_rest=False)
     w = World.build(cfg, library_for(None))
     try:
@@ -45,6 +50,25 @@ def test_object_cut_by_the_border_is_grasped_from_a_second_look() -> None:
         assert len(res.frames) == 2 and res.view_of[-1] == 1
         g = res.ranked()[0]
         assert g.info.get("second_look") and np.linalg.norm(g.position[:2] - [0.40, 0.225]) < 0.02
+        w.arm.move_to_joints(w.q_detection)
+        out = execute_and_score(w, g, 0)
+        assert out.success, out
+
+
+def test_a_large_plates_rim_grasp_far_from_the_point_looked_at_is_kept() -> None:
+    # The second picture is taken over the cut mask's centroid; the plate's rim grasp lies
+    # about its radius (9.5 cm) from there, farther than LOOK_RADIUS: the plate still counts,
+    # because its observed points cover the point looked at.
+    with apple_at(-0.15, x=0.48, name="plate_large") as w:
+        frame, _ = w.capture()
+        q = w.arm.get_state().q
+        first = detect_searcher()(frame, q)
+        assert first.grasps == [] and "border" in str(first.detections[0].rejection)
+        p = look_targets(first, frame)[0]
+        res = search_with_second_looks(frame, q, detect_searcher(), w.look_over)
+        g = res.ranked()[0]
+        assert g.info.get("second_look") and g.info.get("candidate") == "rim"
+        assert np.linalg.norm(g.position[:2] - p[:2]) > LOOK_RADIUS
         w.arm.move_to_joints(w.q_detection)
         out = execute_and_score(w, g, 0)
         assert out.success, out
