@@ -81,18 +81,28 @@ LookOver = Callable[[NDArray[np.float64]], "tuple[RGBDFrame, NDArray[np.float64]
 
 def look_targets(result: SearchResult, frame: RGBDFrame, table_z: float = 0.0
                  ) -> list[NDArray[np.float64]]:
-    """World points (3,) over which a second picture may find a grasp: the objects without one
-    whose mask touches the image border or that have too few depth points. The point is the
-    mask's centroid ray met with a plane 2 cm above the table (depth may be missing)."""
+    """World points (3,) over which a second picture may find a better grasp
+    (:func:`look_plan`'s points)."""
+    return [p for _, p in look_plan(result, frame, table_z)]
+
+
+def look_plan(result: SearchResult, frame: RGBDFrame, table_z: float = 0.0
+              ) -> list[tuple[int, NDArray[np.float64]]]:
+    """``(detection index, world point (3,))`` of the objects a second picture may help, most
+    needed first: those without a grasp whose mask touches the image border or that have too
+    few depth points, then those whose grasp was found on a mask the border cuts (a tall can
+    at the edge of the view, whose top is half out of it: its grasp rests on part of it). The
+    point is the mask's centroid ray met with a plane 2 cm above the table (depth may be
+    missing)."""
     with_grasp = {g.object_id for g in result.grasps}
-    out: list[NDArray[np.float64]] = []
+    need: list[tuple[int, NDArray[np.float64]]] = []
+    recheck: list[tuple[int, NDArray[np.float64]]] = []
     for i, d in enumerate(result.detections):
-        if i in with_grasp:
-            continue
         m = np.asarray(d.mask, bool)
         b = BORDER_PX
         cut = bool(m[:b].any() or m[-b:].any() or m[:, :b].any() or m[:, -b:].any())
-        if not (cut or len(d.points_camera) < LOOK_MIN_POINTS) or not m.any():
+        has = i in with_grasp
+        if not m.any() or not (cut or (not has and len(d.points_camera) < LOOK_MIN_POINTS)):
             continue
         v, u = np.nonzero(m)
         K = frame.intrinsics
@@ -103,16 +113,18 @@ def look_targets(result: SearchResult, frame: RGBDFrame, table_z: float = 0.0
             continue
         t = (table_z + 0.02 - o[2]) / r[2]
         if t > 0:
-            out.append(o + t * r)
-    return out
+            (recheck if has else need).append((i, o + t * r))
+    return need + recheck
 
 
 def merge_view(first: SearchResult, second: SearchResult, centre: NDArray,
-               radius: float = LOOK_RADIUS, touch: float = LOOK_TOUCH) -> SearchResult:
+               radius: float = LOOK_RADIUS, touch: float = LOOK_TOUCH,
+               replaces: int | None = None) -> SearchResult:
     """``first`` plus the detections of ``second`` (another view) that have a grasp and are
     the looked-at object: a grasp within ``radius`` (world xy) of ``centre``, or observed
     points within ``touch`` of it (a plate's rim grasp lies its radius away from the point
-    looked at), renumbered after ``first``'s."""
+    looked at), renumbered after ``first``'s. When some are kept, ``first``'s grasps of
+    detection ``replaces`` (the object looked at, seen whole now) are dropped."""
     frames = first.frames or []
     view = len(frames)
     dets, grasps = list(first.detections), list(first.grasps)
@@ -129,6 +141,8 @@ def merge_view(first: SearchResult, second: SearchResult, centre: NDArray,
 
     near = {g.object_id for g in second.grasps if np.linalg.norm(g.position[:2] - c) <= radius}
     keep = sorted(k for k in {g.object_id for g in second.grasps} if k in near or touches(k))
+    if keep and replaces is not None:
+        grasps = [g for g in grasps if g.object_id != replaces]
     for k in keep:
         new = len(dets)
         dets.append(second.detections[k])
@@ -145,14 +159,14 @@ def search_with_second_looks(frame: RGBDFrame, q: NDArray[np.float64], searcher:
                              look_over: LookOver | None, max_looks: int = SECOND_LOOKS
                              ) -> SearchResult:
     """``searcher`` on ``frame``, then up to ``max_looks`` second pictures
-    (:func:`look_targets`): ``look_over(point)`` moves the wrist camera over the point and
+    (:func:`look_plan`): ``look_over(point)`` moves the wrist camera over the point and
     returns (frame, joints), or None when the arm cannot look from there."""
     res = searcher(frame, q)
     res = SearchResult(res.detections, res.grasps, res.reason, res.timings, [frame],
                        [0] * len(res.detections))
     if look_over is None or max_looks <= 0:
         return res
-    for p in look_targets(res, frame)[:max_looks]:
+    for i, p in look_plan(res, frame)[:max_looks]:
         got = look_over(p)
         if got is None:
             continue
@@ -160,7 +174,7 @@ def search_with_second_looks(frame: RGBDFrame, q: NDArray[np.float64], searcher:
         second = searcher(f2, q2)
         second = SearchResult(second.detections, second.grasps, second.reason, second.timings,
                               [f2], [0] * len(second.detections))
-        res = merge_view(res, second, p)
+        res = merge_view(res, second, p, replaces=i)
     return res
 
 

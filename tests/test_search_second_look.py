@@ -15,12 +15,13 @@ import pytest  # noqa: E402
 from grasping.search import (  # noqa: E402
     LOOK_RADIUS,
     detect_searcher,
+    look_plan,
     look_targets,
     search_with_second_looks,
 )
 from scenes.tabletop import TabletopConfig  # noqa: E402
 from teleograsp.bench.execute import execute_and_score  # noqa: E402
-from teleograsp.bench.world import World, library_for  # noqa: E402
+from teleograsp.bench.world import SCENE_AREA, World, library_for  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -72,6 +73,30 @@ def test_a_large_plates_rim_grasp_far_from_the_point_looked_at_is_kept() -> None
         w.arm.move_to_joints(w.q_detection)
         out = execute_and_score(w, g, 0)
         assert out.success, out
+
+
+def test_a_grasp_found_on_a_mask_the_border_cuts_is_replaced_from_a_second_look() -> None:
+    # A standing chips can (24 cm tall, 76 mm across) at the top edge of the view: its top is
+    # half out of the picture, and the side seen alone gave a 25 mm opening that landed the
+    # pads on the lid. The second picture, over it, sees the whole lid.
+    cfg = TabletopConfig(objects=("chips_can",), seed=5003, x_range=SCENE_AREA[0],
+                         y_range=SCENE_AREA[1])
+    w = World.build(cfg, library_for(None))
+    try:
+        frame, _ = w.capture()
+        q = w.arm.get_state().q
+        first = detect_searcher()(frame, q)
+        partial = [i for i, _ in look_plan(first, frame) if first.grasps_for(i)]
+        assert partial
+        res = search_with_second_looks(frame, q, detect_searcher(), w.look_over)
+        assert not res.grasps_for(partial[0])  # the partial view's grasps are gone
+        g = res.ranked()[0]
+        assert g.info.get("second_look") and g.width > 0.076
+        w.arm.move_to_joints(w.q_detection)
+        out = execute_and_score(w, g, 0)
+        assert out.success, out
+    finally:
+        w.close()
 
 
 def test_no_second_look_without_a_way_to_move() -> None:
