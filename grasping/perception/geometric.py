@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from grasping.perception.plane import PlaneFitConfig, fit_table_plane, height_map
+from grasping.perception.plane import PlaneFitConfig, fit_table_plane, height_map, heights_at
 from grasping.perception.regions import (
     FragmentParams,
     MergeParams,
@@ -223,7 +223,8 @@ class GeometricSegmenter(Segmenter):
         lab = np.asarray(lab_cc, np.int32)
         tiny = stats[:, cv2.CC_STAT_AREA] < 2  # single pixels: noise
         tiny[0] = True
-        lab[tiny[lab]] = 0
+        if tiny[1:].any():
+            lab[tiny[lab]] = 0
         lab = _with_coreless(lab, fg)
         if not (lab > 0).any():
             return Segmentation.empty(hw, "no object region large enough above the table", info)
@@ -240,15 +241,18 @@ class GeometricSegmenter(Segmenter):
         lab_full = np.zeros(hw, np.uint16)
         up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)
         lab_full[: up.shape[0], : up.shape[1]] = up[: hw[0], : hw[1]]
-        height = height_map(depth, k, plane)
-        flat = lab_full.reshape(-1)
-        sel = np.flatnonzero(flat)  # the test runs on the labelled pixels only
-        d_sel, h_sel = depth.reshape(-1)[sel], height.reshape(-1)[sel]
+        # The test runs on the labelled pixels only (each block of a labelled low-resolution
+        # pixel), their heights computed there alone.
+        rows, cols = _labelled_pixels(lab, s, hw)
+        d_sel = depth[rows, cols]
+        h_sel = heights_at(d_sel, rows, cols, k, plane)
         # One pixel is noisier than a block: its own noise, measured the same way, decides.
-        noise_px = table_noise(height, depth, valid, cfg.min_height, step=3 * s)
+        step = 3 * s
+        noise_px = table_noise(height_map(depth, k, plane, step), depth[::step, ::step],
+                               valid[::step, ::step], cfg.min_height, step=1)
         not_fg = (d_sel > 0) & ((h_sel <= _min_height(d_sel, noise_px, cfg.noise_k_low, cfg))
                                 | (h_sel >= cfg.max_height))
-        flat[sel[not_fg]] = 0
+        lab_full[rows[not_fg], cols[not_fg]] = 0
         # Boxes from the low-resolution labels (scaled, then tightened per crop).
         slices = [None if sl is None else
                   (slice(sl[0].start * s, min(hw[0], sl[0].stop * s)),
@@ -272,9 +276,15 @@ class GeometricSegmenter(Segmenter):
             area = int(np.count_nonzero(m))
             d = depth[sl][m]
             d = d[d > 0]
-            z = float(np.median(d)) if d.size else 0.0
-            if area < max(1.0, min_area_z2 / max(z * z, 1e-6)) or not d.size:
+            if not d.size:
                 continue
+            # The median depth decides only a small instance: one large enough at its
+            # nearest depth (the median is no nearer) is kept without it.
+            z = float(d.min())
+            if area < max(1.0, min_area_z2 / max(z * z, 1e-6)):
+                z = float(np.median(d))
+                if area < max(1.0, min_area_z2 / max(z * z, 1e-6)):
+                    continue
             rows = np.flatnonzero(m.any(axis=1))
             cols = np.flatnonzero(m.any(axis=0))
             r0, r1 = sl[0].start + rows[0], sl[0].start + rows[-1] + 1
@@ -304,6 +314,20 @@ class GeometricSegmenter(Segmenter):
         scores = 0.5 + 0.5 * valid_frac
         box_scores = (0.5 + 0.5 * np.minimum(1.0, fill / 0.785)) * np.where(border, 0.5, 1.0)
         return Segmentation(masks, boxes, scores, box_scores, None, info)
+
+
+def _labelled_pixels(lab: NDArray[np.integer], s: int, hw: tuple[int, int],
+                     ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Rows and columns (N,) of the full-resolution (``hw``) pixels whose ``s`` x ``s`` block
+    holds a label in the low-resolution ``lab``."""
+    r, c = np.nonzero(lab)
+    off = np.arange(s)
+    rows = (s * r[:, None, None] + off[None, :, None]).repeat(s, axis=2).ravel()
+    cols = (s * c[:, None, None] + off[None, None, :]).repeat(s, axis=1).ravel()
+    inside = (rows < hw[0]) & (cols < hw[1])
+    if not inside.all():
+        rows, cols = rows[inside], cols[inside]
+    return rows, cols
 
 
 def _with_coreless(lab: NDArray[np.int32], fg: NDArray[np.bool_]) -> NDArray[np.int32]:
@@ -409,7 +433,7 @@ def _downsample(frame: RGBDFrame, s: int) -> tuple[NDArray[np.float32], NDArray[
     if s == 1:
         return frame.depth, frame.rgb, k_s
     d = frame.depth[:h, :w]
-    vf = (d > 0).astype(np.float32)
+    vf = cv2.threshold(d, 0.0, 1.0, cv2.THRESH_BINARY)[1]  # (d > 0) as float32, faster
     size = (w // s, h // s)
     dsum = cv2.resize(d, size, interpolation=cv2.INTER_AREA)
     vsum = cv2.resize(vf, size, interpolation=cv2.INTER_AREA)

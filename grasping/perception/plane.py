@@ -72,11 +72,30 @@ def pixel_rays(intrinsics: CameraIntrinsics) -> tuple[NDArray[np.float32], NDArr
 
 
 def height_map(depth: NDArray[np.float32], intrinsics: CameraIntrinsics,
-               plane: Plane) -> NDArray[np.float32]:
-    """Height (m) of every pixel above ``plane``, (H, W) float32 (meaningless where depth = 0)."""
+               plane: Plane, step: int = 1) -> NDArray[np.float32]:
+    """Height (m) of every pixel above ``plane``, (H, W) float32 (meaningless where depth = 0);
+    with ``step`` > 1 of every ``step``-th pixel only, (ceil(H / step), ceil(W / step)), the
+    same values as ``height_map(depth, intrinsics, plane)[::step, ::step]``."""
     rx, ry = pixel_rays(intrinsics)
+    if step > 1:
+        return _heights(depth[::step, ::step], rx[:, ::step], ry[::step, :], plane)
+    return _heights(depth, rx, ry, plane)
+
+
+def heights_at(depth: NDArray[np.float32], rows: NDArray[np.intp], cols: NDArray[np.intp],
+               intrinsics: CameraIntrinsics, plane: Plane) -> NDArray[np.float32]:
+    """Heights (m) above ``plane`` of the pixels (rows (N,), cols (N,)) with depths (N,)
+    float32: the same float32 arithmetic as :func:`height_map`, so each value equals the
+    map's at that pixel, without computing the whole map."""
+    rx, ry = pixel_rays(intrinsics)
+    return _heights(np.asarray(depth, np.float32), rx[0, cols], ry[rows, 0], plane)
+
+
+def _heights(depth: NDArray[np.float32], rx: NDArray[np.float32], ry: NDArray[np.float32],
+             plane: Plane) -> NDArray[np.float32]:
+    """``(n . ray) * depth + offset`` in float32 for broadcastable rays and depths."""
     n = plane.normal.astype(np.float32)
-    a = (n[0] * rx) + (n[1] * ry + n[2])  # (H, W): normal . ray
+    a = (n[0] * rx) + (n[1] * ry + n[2])  # normal . ray
     a *= depth
     a += np.float32(plane.offset)
     return a

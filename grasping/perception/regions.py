@@ -9,8 +9,6 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 
 @dataclass(frozen=True)
@@ -82,11 +80,9 @@ def merge_regions(lab: NDArray[np.int32], rgb: NDArray[np.uint8], cfg: MergePara
     src, dst = src[order], dst[order]
     first = np.r_[True, src[1:] != src[:-1]] if src.size else np.zeros(0, bool)
     ea, eb = np.r_[i[merge], src[first]], np.r_[j[merge], dst[first]]
-    graph = coo_matrix((np.ones(ea.size), (ea, eb)), shape=(n, n))
-    _, comp = connected_components(graph, directed=False)
-    roots = comp.astype(np.int32) + 1
-    roots[0] = 0
-    return roots[lab]
+    if ea.size == 0:
+        return lab
+    return _relabel(ea, eb, n)[lab]
 
 
 def grow_labels(lab: NDArray[np.int32], region: NDArray[np.bool_],
@@ -300,11 +296,35 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
         merge[k] = ok
     if not merge.any():
         return lab
-    graph = coo_matrix((np.ones(int(merge.sum())), (i_all[merge], j_all[merge])), shape=(n, n))
-    _, comp = connected_components(graph, directed=False)
-    roots = comp.astype(np.int32) + 1
+    return _relabel(i_all[merge], j_all[merge], n)[lab]
+
+
+def _relabel(ea: NDArray[np.integer], eb: NDArray[np.integer], n: int) -> NDArray[np.int32]:
+    """(n,) new label of each of the labels 0..n-1 when the pairs (ea, eb) merge: the
+    connected components of that graph, numbered 1, 2, ... in the order of their least label
+    (label 0 stays 0 and, as a node, joins no other: the order of
+    ``scipy.sparse.csgraph.connected_components`` + 1, which this replaces on a few edges)."""
+    parent = list(range(n))
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a, b in zip(ea.tolist(), eb.tolist()):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)  # a component's root is its least label
+    roots = np.empty(n, np.int32)
+    comp_of_root: dict[int, int] = {}
+    for x in range(n):
+        r = find(x)
+        if r not in comp_of_root:
+            comp_of_root[r] = len(comp_of_root)
+        roots[x] = comp_of_root[r] + 1
     roots[0] = 0
-    return roots[lab]
+    return roots
 
 
 def ndimage_find(lab: NDArray[np.int32]) -> list:
