@@ -35,7 +35,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from grasping.perception.plane import PlaneFitConfig, fit_table_plane, height_map, heights_at
+from grasping.perception.plane import (
+    Plane,
+    PlaneFitConfig,
+    fit_table_plane,
+    height_map,
+    heights_crop,
+    pixel_rays,
+)
 from grasping.perception.regions import (
     FragmentParams,
     MergeParams,
@@ -237,42 +244,44 @@ class GeometricSegmenter(Segmenter):
             lab = merge_fragments(lab, height_s, valid_s, cfg.fragments,
                                   max(2, cfg.merge_min_contact // s), mpp, rgb_s,
                                   self.debug_log)
-        # Back to full resolution; where depth is known, the plane test decides the outline.
-        lab_full = np.zeros(hw, np.uint16)
-        up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)
-        lab_full[: up.shape[0], : up.shape[1]] = up[: hw[0], : hw[1]]
-        # The test runs on the labelled pixels only (each block of a labelled low-resolution
-        # pixel), their heights computed there alone.
-        rows, cols = _labelled_pixels(lab, s, hw)
-        d_sel = depth[rows, cols]
-        h_sel = heights_at(d_sel, rows, cols, k, plane)
+        # Back to full resolution; where depth is known, the plane test decides the outline
+        # (per instance, on its box: a pixel's test is its own, wherever it is run).
         # One pixel is noisier than a block: its own noise, measured the same way, decides.
         step = 3 * s
         noise_px = table_noise(height_map(depth, k, plane, step), depth[::step, ::step],
                                valid[::step, ::step], cfg.min_height, step=1)
-        not_fg = (d_sel > 0) & ((h_sel <= _min_height(d_sel, noise_px, cfg.noise_k_low, cfg))
-                                | (h_sel >= cfg.max_height))
-        lab_full[rows[not_fg], cols[not_fg]] = 0
-        # Boxes from the low-resolution labels (scaled, then tightened per crop).
-        slices = [None if sl is None else
-                  (slice(sl[0].start * s, min(hw[0], sl[0].stop * s)),
-                   slice(sl[1].start * s, min(hw[1], sl[1].stop * s)))
-                  for sl in ndimage.find_objects(lab)]
         # Least pixels of an instance: min_object_area seen at depth z covers
         # min_object_area (f / z)^2 pixels.
         px_per_m2 = float(k.fx * k.fy)
-        return self._instances(lab_full, slices, valid, depth,
+        return self._instances(lab, s, frame, plane, noise_px, valid,
                                cfg.min_object_area * px_per_m2, info)
 
-    @staticmethod
-    def _instances(lab: NDArray[np.integer], slices: list, valid: NDArray[np.bool_],
-                   depth: NDArray[np.float32], min_area_z2: float, info: dict) -> Segmentation:
-        hw = lab.shape
-        keep_l, boxes_l, masks_l, area_l, valid_l = [], [], [], [], []
-        for i, sl in enumerate(slices, start=1):
-            if sl is None:
+    def _instances(self, lab: NDArray[np.integer], s: int, frame: RGBDFrame, plane: Plane,
+                   noise_px: float, valid: NDArray[np.bool_], min_area_z2: float,
+                   info: dict) -> Segmentation:
+        """The instances at full resolution: each label of the 1 / ``s`` image ``lab``, its
+        pixels brought up and re-tested against the plane where they have depth (too near it
+        at one pixel's noise ``noise_px``, or too high, and they leave), kept when its area
+        at its median depth is at least ``min_area_z2 / z^2`` pixels, scored."""
+        cfg = self.config
+        depth = frame.depth
+        hw = depth.shape
+        rx, ry = pixel_rays(frame.intrinsics)
+        slices = []
+        for i, sl_lo in enumerate(ndimage.find_objects(lab), start=1):
+            if sl_lo is None:
                 continue
-            m = lab[sl] == i  # one box crop per instance, not the whole image
+            rs = slice(sl_lo[0].start * s, min(hw[0], sl_lo[0].stop * s))
+            cs = slice(sl_lo[1].start * s, min(hw[1], sl_lo[1].stop * s))
+            up = (lab[sl_lo] == i).repeat(s, axis=0).repeat(s, axis=1)
+            m = up[: rs.stop - rs.start, : cs.stop - cs.start]
+            d = depth[rs, cs]
+            h = heights_crop(d, rx[:, cs], ry[rs, :], plane)
+            out = (d > 0) & ((h <= _min_height(d, noise_px, cfg.noise_k_low, cfg))
+                             | (h >= cfg.max_height))
+            slices.append((i, (rs, cs), m & ~out))
+        keep_l, boxes_l, masks_l, area_l, valid_l = [], [], [], [], []
+        for i, sl, m in slices:  # one box crop per instance, not the whole image
             area = int(np.count_nonzero(m))
             d = depth[sl][m]
             d = d[d > 0]
@@ -314,20 +323,6 @@ class GeometricSegmenter(Segmenter):
         scores = 0.5 + 0.5 * valid_frac
         box_scores = (0.5 + 0.5 * np.minimum(1.0, fill / 0.785)) * np.where(border, 0.5, 1.0)
         return Segmentation(masks, boxes, scores, box_scores, None, info)
-
-
-def _labelled_pixels(lab: NDArray[np.integer], s: int, hw: tuple[int, int],
-                     ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Rows and columns (N,) of the full-resolution (``hw``) pixels whose ``s`` x ``s`` block
-    holds a label in the low-resolution ``lab``."""
-    r, c = np.nonzero(lab)
-    off = np.arange(s)
-    rows = (s * r[:, None, None] + off[None, :, None]).repeat(s, axis=2).ravel()
-    cols = (s * c[:, None, None] + off[None, None, :]).repeat(s, axis=1).ravel()
-    inside = (rows < hw[0]) & (cols < hw[1])
-    if not inside.all():
-        rows, cols = rows[inside], cols[inside]
-    return rows, cols
 
 
 def _with_coreless(lab: NDArray[np.int32], fg: NDArray[np.bool_]) -> NDArray[np.int32]:

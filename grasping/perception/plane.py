@@ -82,13 +82,12 @@ def height_map(depth: NDArray[np.float32], intrinsics: CameraIntrinsics,
     return _heights(depth, rx, ry, plane)
 
 
-def heights_at(depth: NDArray[np.float32], rows: NDArray[np.intp], cols: NDArray[np.intp],
-               intrinsics: CameraIntrinsics, plane: Plane) -> NDArray[np.float32]:
-    """Heights (m) above ``plane`` of the pixels (rows (N,), cols (N,)) with depths (N,)
-    float32: the same float32 arithmetic as :func:`height_map`, so each value equals the
-    map's at that pixel, without computing the whole map."""
-    rx, ry = pixel_rays(intrinsics)
-    return _heights(np.asarray(depth, np.float32), rx[0, cols], ry[rows, 0], plane)
+def heights_crop(depth: NDArray[np.float32], rx: NDArray[np.float32], ry: NDArray[np.float32],
+                 plane: Plane) -> NDArray[np.float32]:
+    """Heights (m) above ``plane`` of a crop of the image: ``depth`` (h, w) and the crop's
+    rays (``pixel_rays`` sliced: rx (1, w), ry (h, 1)); the same float32 arithmetic as
+    :func:`height_map`, so each value equals the map's at that pixel."""
+    return _heights(depth, rx, ry, plane)
 
 
 def _heights(depth: NDArray[np.float32], rx: NDArray[np.float32], ry: NDArray[np.float32],
