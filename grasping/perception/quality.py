@@ -251,6 +251,21 @@ def _ray_grid(geo: GripperGeometry, cfg: QualityConfig) -> tuple[Array, Array]:
     return yz, xs
 
 
+@lru_cache(maxsize=8)
+def _ray_samples(max_width: float) -> tuple[Array, Array, NDArray[np.float32]]:
+    """:func:`_ray_grid` for the gripper's geometry and a stroke, with the rays' samples in
+    the TCP frame (Ry, X, 3) float32 (read-only: shared by every call)."""
+    yz, xs = _ray_grid(gripper_geometry(), QualityConfig(max_width=max_width))
+    loc = np.zeros((yz.shape[0], xs.size, 3))
+    loc[..., 0] = xs[None, :]
+    loc[..., 1] = yz[:, 0, None]
+    loc[..., 2] = yz[:, 1, None]
+    loc32 = loc.astype(np.float32)
+    for a in (yz, xs, loc32):
+        a.setflags(write=False)
+    return yz, xs, loc32
+
+
 @dataclass(frozen=True)
 class Evaluation:
     """Checked grasps (C candidates).
@@ -301,14 +316,10 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     R, t = T[:, :3, :3], T[:, :3, 3]
     reason = np.full(n, "", dtype=object)
     # Rays across the closing axis through the pads' faces.
-    yz, xs = _ray_grid(geo, cfg)
-    loc = np.zeros((yz.shape[0], xs.size, 3))
-    loc[..., 0] = xs[None, :]
-    loc[..., 1] = yz[:, 0, None]
-    loc[..., 2] = yz[:, 1, None]
+    yz, xs, loc32 = _ray_samples(float(cfg.max_width))
     # float32 for the many samples (world coordinates within a metre: micrometre precision).
-    pw = np.matmul(loc.reshape(1, -1, 3).astype(np.float32),
-                   np.transpose(R, (0, 2, 1)).astype(np.float32)).reshape(n, *loc.shape)
+    pw = np.matmul(loc32.reshape(1, -1, 3),
+                   np.transpose(R, (0, 2, 1)).astype(np.float32)).reshape(n, *loc32.shape)
     pw += t.astype(np.float32)[:, None, None, :]  # (C, Ry, X, 3)
     iy, ix, inside = model.lookup(pw)
     hq = model.heights(pw)
@@ -318,7 +329,7 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     last = np.where(any_occ, xs.size - 1 - occ[:, :, ::-1].argmax(axis=2), -1)
     x_lo = np.where(any_occ, xs[np.maximum(first, 0)], np.inf).min(axis=1)
     x_hi = np.where(any_occ, xs[np.maximum(last, 0)], -np.inf).max(axis=1)
-    n_rays = any_occ.sum(axis=1)
+    n_rays = np.count_nonzero(any_occ, axis=1)
     few = n_rays < cfg.min_rays
     x_lo, x_hi = np.where(few, 0.0, x_lo), np.where(few, 0.0, x_hi)
     reason[few] = "nothing between the pads"

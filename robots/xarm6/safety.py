@@ -4,6 +4,7 @@ on every target and on every point of a path *before* moving."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,14 +48,15 @@ class Workspace:
         (or a point (3,)) is outside the box or below the table plane."""
         a = np.asarray(T_world_tcp, dtype=np.float64)
         p = a[:3, 3] if a.shape == (4, 4) else a.reshape(3)
-        if not np.all(np.isfinite(p)):
+        x, y, z = p.tolist()  # Python floats: cheaper than numpy calls on three numbers
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
             raise InvalidInputError(f"{what} position is not finite: {p}")
-        if p[2] < self.table_z + self.table_clearance:
+        if z < self.table_z + self.table_clearance:
             raise WorkspaceViolationError(
                 f"{what} at z={p[2]:.3f} m is below the table plane (z >= "
                 f"{self.table_z + self.table_clearance:.3f} m required)")
-        lo, hi = np.asarray(self.lower), np.asarray(self.upper)
-        if np.any(p < lo) or np.any(p > hi):
+        (lx, ly, lz), (ux, uy, uz) = self.lower, self.upper
+        if not (lx <= x <= ux and ly <= y <= uy and lz <= z <= uz):
             raise WorkspaceViolationError(
                 f"{what} at {np.round(p, 3).tolist()} m is outside the workspace box "
                 f"{list(self.lower)}..{list(self.upper)}")

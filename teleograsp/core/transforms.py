@@ -5,6 +5,8 @@ Naming: ``T_a_b`` is the pose of frame b in frame a (it maps points in b into a)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -119,13 +121,19 @@ def check_transform(T: ArrayLike, name: str = "transform", tol: float = 1e-4) ->
     T = np.asarray(T, dtype=np.float64)
     if T.shape != (4, 4):
         raise InvalidInputError(f"{name} must be a 4x4 matrix, got shape {T.shape}")
-    if not np.all(np.isfinite(T)):
+    # On Python floats: a grasp search validates many poses, and numpy's per-call overhead
+    # on a 4x4 is most of the cost.
+    (a, b, c, _), (d, e, f, _), (g, h, i, _), last = T.tolist()
+    if not all(math.isfinite(x) for x in (a, b, c, d, e, f, g, h, i, *T[:3, 3].tolist(), *last)):
         raise InvalidInputError(f"{name} contains NaN or inf")
-    R = T[:3, :3]
-    if np.abs(R.T @ R - np.eye(3)).max() > tol or abs(np.linalg.det(R) - 1.0) > tol:
+    cols = ((a, d, g), (b, e, h), (c, f, i))
+    ortho = max(abs(sum(p * q for p, q in zip(cols[j], cols[k])) - (j == k))
+                for j in range(3) for k in range(3))
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if ortho > tol or abs(det - 1.0) > tol:
         raise InvalidInputError(
-            f"{name} has a rotation that is not orthonormal (det {np.linalg.det(R):.4f})")
-    if np.abs(T[3] - np.array([0, 0, 0, 1])).max() > tol:
+            f"{name} has a rotation that is not orthonormal (det {det:.4f})")
+    if max(abs(last[0]), abs(last[1]), abs(last[2]), abs(last[3] - 1.0)) > tol:
         raise InvalidInputError(f"{name} last row must be [0 0 0 1], got {T[3]}")
     return T
 
