@@ -160,8 +160,9 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
     keep = h > 0.0
     p, h = p[keep], h[keep]
     if bounds is None:
-        lo = (p[:, :2].min(axis=0) if p.size else np.zeros(2)) - cfg.margin
-        hi = (p[:, :2].max(axis=0) if p.size else np.zeros(2)) + cfg.margin
+        # Per column (contiguous reductions: the same extremes, faster than along axis 0).
+        lo = (np.array([p[:, 0].min(), p[:, 1].min()]) if p.size else np.zeros(2)) - cfg.margin
+        hi = (np.array([p[:, 0].max(), p[:, 1].max()]) if p.size else np.zeros(2)) + cfg.margin
     else:
         lo = np.asarray(bounds[0], float) - cfg.margin
         hi = np.asarray(bounds[1], float) + cfg.margin
@@ -181,7 +182,7 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
     def minmod(a: NDArray, b: NDArray) -> NDArray:
         return np.where(a * b > 0, np.where(np.abs(a) < np.abs(b), a, b), 0.0)
 
-    hp = np.pad(height, 1, mode="edge")
+    hp = cv2.copyMakeBorder(height, 1, 1, 1, 1, cv2.BORDER_REPLICATE)  # np.pad "edge"
     gx = minmod(hp[1:-1, 2:] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[1:-1, :-2]) / cfg.cell
     gy = minmod(hp[2:, 1:-1] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[:-2, 1:-1]) / cfg.cell
     inv = 1.0 / np.sqrt(gx * gx + gy * gy + 1.0)
@@ -434,7 +435,8 @@ def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: A
             pi, us = part, u
         else:
             pi, us = part[sel], u[sel]
-        loc = lo[:, pi] + us[None] * size[:, pi]  # (C, P, 3)
+        # (C, P, 3); np.take along the parts' axis: the same values as lo[:, pi], faster.
+        loc = np.take(lo, pi, axis=1) + us[None] * np.take(size, pi, axis=1)
         pw = np.matmul(loc.astype(np.float32), Rt)
         pw += t32[:, None, :]
         hq = model.heights(pw)
