@@ -231,7 +231,7 @@ class GeometricSegmenter(Segmenter):
         tiny = stats[:, cv2.CC_STAT_AREA] < 2  # single pixels: noise
         tiny[0] = True
         if tiny[1:].any():
-            lab[tiny[lab]] = 0
+            lab[np.take(tiny, lab)] = 0
         lab = _with_coreless(lab, fg)
         if not (lab > 0).any():
             return Segmentation.empty(hw, "no object region large enough above the table", info)
@@ -341,7 +341,7 @@ def _with_coreless(lab: NDArray[np.int32], fg: NDArray[np.bool_]) -> NDArray[np.
     new_id = np.zeros(n, np.int32)
     free = np.flatnonzero(~held)
     new_id[free] = int(lab.max()) + 1 + np.arange(free.size, dtype=np.int32)
-    return np.where(lab > 0, lab, new_id[cc]).astype(np.int32)
+    return np.where(lab > 0, lab, np.take(new_id, cc)).astype(np.int32)
 
 
 def table_noise(height: NDArray[np.float32], depth: NDArray[np.float32],
@@ -406,11 +406,11 @@ def _foreground(height: NDArray[np.float32], depth: NDArray[np.float32],
         return high
     low = base & (height > _min_height(depth, noise_c, cfg.noise_k_low, cfg))
     n, cc = cv2.connectedComponents(low.view(np.uint8), connectivity=4)
-    labels = np.asarray(cc, dtype=np.int64)
+    labels = np.asarray(cc)
     seeded = np.zeros(n, bool)
     seeded[labels[high]] = True
     seeded[0] = False
-    return seeded[labels]
+    return np.take(seeded, labels)  # = seeded[labels], faster
 
 
 def _merge_params(cfg: GeometricSegmenterConfig) -> MergeParams:

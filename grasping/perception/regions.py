@@ -45,12 +45,19 @@ def merge_regions(lab: NDArray[np.int32], rgb: NDArray[np.uint8], cfg: MergePara
     n = int(lab.max()) + 1
     if n <= 2:
         return lab
-    a = np.concatenate([lab[:, :-1].ravel(), lab[:-1, :].ravel()])
-    b = np.concatenate([lab[:, 1:].ravel(), lab[1:, :].ravel()])
-    sel = (a > 0) & (b > 0) & (a != b)
-    if not sel.any():
+    # Pairs of right and down neighbours with two different labels (the few where the label
+    # changes first, then which of those are both labelled).
+    a_l, b_l = [], []
+    for x, y in ((lab[:, :-1], lab[:, 1:]), (lab[:-1, :], lab[1:, :])):
+        ne = x != y
+        xa, ya = x[ne], y[ne]
+        both = (xa > 0) & (ya > 0)
+        a_l.append(xa[both])
+        b_l.append(ya[both])
+    a, b = np.concatenate(a_l), np.concatenate(b_l)
+    if a.size == 0:
         return lab
-    lo, hi = np.minimum(a[sel], b[sel]).astype(np.int64), np.maximum(a[sel], b[sel])
+    lo, hi = np.minimum(a, b).astype(np.int64), np.maximum(a, b)
     keys, contact = np.unique(lo * n + hi, return_counts=True)
     idx = np.flatnonzero(lab)
     flat = lab.ravel()[idx]
@@ -82,7 +89,7 @@ def merge_regions(lab: NDArray[np.int32], rgb: NDArray[np.uint8], cfg: MergePara
     ea, eb = np.r_[i[merge], src[first]], np.r_[j[merge], dst[first]]
     if ea.size == 0:
         return lab
-    return _relabel(ea, eb, n)[lab]
+    return np.take(_relabel(ea, eb, n), lab)  # = roots[lab], faster
 
 
 def grow_labels(lab: NDArray[np.int32], region: NDArray[np.bool_],
@@ -296,7 +303,7 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
         merge[k] = ok
     if not merge.any():
         return lab
-    return _relabel(i_all[merge], j_all[merge], n)[lab]
+    return np.take(_relabel(i_all[merge], j_all[merge], n), lab)
 
 
 def _relabel(ea: NDArray[np.integer], eb: NDArray[np.integer], n: int) -> NDArray[np.int32]:
