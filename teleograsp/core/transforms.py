@@ -106,10 +106,10 @@ def rotation_angle(R_a: ArrayLike, R_b: ArrayLike) -> float:
 def topdown_R(yaw: float) -> Array:
     """TCP orientation of a 4-DoF grasp: approach z straight down, closing axis x at ``yaw``
     (rad, about world z, from world x)."""
-    x = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    z = np.array([0.0, 0.0, -1.0])
-    y = np.cross(z, x)
-    return np.stack([x, y, z], axis=1)
+    c, s = math.cos(yaw), math.sin(yaw)
+    # y = z x x for z = (0, 0, -1), x = (c, s, 0), written out (the same products as np.cross).
+    y = (0.0 * 0.0 - (-1.0) * s, (-1.0) * c - 0.0 * 0.0, 0.0 * s - 0.0 * c)
+    return np.array([[c, y[0], 0.0], [s, y[1], 0.0], [0.0, y[2], -1.0]])
 
 
 def check_transform(T: ArrayLike, name: str = "transform", tol: float = 1e-4) -> Array:
