@@ -115,8 +115,10 @@ class CloudModel:
         fy = (p[..., 1] - float(self.origin[1])) * inv
         ny, nx = self.height.shape
         inside = (fx >= 0) & (fx < nx) & (fy >= 0) & (fy < ny)
-        ix = np.clip(fx.astype(np.intp), 0, nx - 1)
-        iy = np.clip(fy.astype(np.intp), 0, ny - 1)
+        ix, iy = fx.astype(np.intp), fy.astype(np.intp)
+        for a, top in ((ix, nx - 1), (iy, ny - 1)):  # np.clip in place, faster
+            np.maximum(a, 0, out=a)
+            np.minimum(a, top, out=a)
         return iy, ix, inside
 
     def heights(self, p: Array) -> Array:
@@ -427,6 +429,13 @@ def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: A
     Rt = np.transpose(R, (0, 2, 1)).astype(np.float32)
     t32 = t.astype(np.float32)
     for widths, sel in ((w_open, None), (w_contact, moving & ~pad)):
+        if sel is not None:  # the contact width: only for those that did not hit already
+            left = np.flatnonzero(~hit)
+            if left.size == 0:
+                break
+            Rt, t32, widths = Rt[left], t32[left], widths[left]
+        else:
+            left = None
         boxes = _boxes_at(geo, widths)
         lo, size = boxes[:, :, 0].copy(), boxes[:, :, 1] - boxes[:, :, 0]
         if sel is None:  # every part; the pads also back along the approach
@@ -443,7 +452,10 @@ def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: A
         iy, ix, inside = model.lookup(pw)
         bad = (hq < cfg.table_clearance) | (
             inside & (hq < model.height[iy, ix] - cfg.surface_tol))
-        hit |= bad.any(axis=1)
+        if left is None:
+            hit |= bad.any(axis=1)
+        else:
+            hit[left] |= bad.any(axis=1)
     return hit
 
 
