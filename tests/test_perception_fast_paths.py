@@ -115,9 +115,10 @@ class _ReferenceSegmenter(GeometricSegmenter):
     """The full-resolution stage as first written: a whole-image label map, the whole height
     map, the plane test on every labelled pixel, every instance's median depth."""
 
-    def _instances(self, lab, s, frame, plane, noise_px, valid, min_area_z2, info):
+    def _instances(self, lab, s, frame, plane, noise_px, min_area_z2, info):
         cfg = self.config
         depth, hw = frame.depth, frame.shape
+        valid = depth > 0
         lab_full = np.zeros(hw, np.uint16)
         up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)
         lab_full[: up.shape[0], : up.shape[1]] = up[: hw[0], : hw[1]]
@@ -129,7 +130,7 @@ class _ReferenceSegmenter(GeometricSegmenter):
         not_fg = (d_sel > 0) & ((h_sel <= _min_height(d_sel, noise_px, cfg.noise_k_low, cfg))
                                 | (h_sel >= cfg.max_height))
         flat[sel[not_fg]] = 0
-        masks, boxes = [], []
+        masks, boxes, scores = [], [], []
         for i, sl in enumerate(ndimage.find_objects(lab), start=1):
             if sl is None:
                 continue
@@ -146,8 +147,9 @@ class _ReferenceSegmenter(GeometricSegmenter):
             masks.append(full)
             rows, cols = np.flatnonzero(full.any(axis=1)), np.flatnonzero(full.any(axis=0))
             boxes.append((cols[0], rows[0], cols[-1] + 1, rows[-1] + 1))
+            scores.append(0.5 + 0.5 * np.count_nonzero(full & valid) / np.count_nonzero(full))
         return Segmentation(np.asarray(masks, bool).reshape(-1, *hw), np.asarray(boxes, float),
-                            np.ones(len(masks)), None, None, info)
+                            np.asarray(scores), None, None, info)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -158,6 +160,7 @@ def test_segmenter_masks_match_whole_image_reference(seed: int) -> None:
     assert len(fast) == len(ref) > 0
     np.testing.assert_array_equal(fast.masks, ref.masks)
     np.testing.assert_array_equal(fast.boxes, ref.boxes)
+    np.testing.assert_array_equal(fast.scores, ref.scores)
 
 
 def _collides_reference(model, R, t, w_open, w_contact, geo, cfg):

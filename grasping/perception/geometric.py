@@ -195,8 +195,7 @@ class GeometricSegmenter(Segmenter):
         cfg = self.config
         depth = frame.depth
         hw = frame.shape
-        valid = depth > 0
-        n_valid = int(np.count_nonzero(valid))
+        n_valid = int(np.count_nonzero(depth))  # a frame's depth is >= 0 (0 = no return)
         if n_valid < 0.05 * depth.size:
             return Segmentation.empty(
                 hw, f"depth image has almost no valid pixels ({n_valid} of {depth.size})")
@@ -248,17 +247,17 @@ class GeometricSegmenter(Segmenter):
         # (per instance, on its box: a pixel's test is its own, wherever it is run).
         # One pixel is noisier than a block: its own noise, measured the same way, decides.
         step = 3 * s
-        noise_px = table_noise(height_map(depth, k, plane, step), depth[::step, ::step],
-                               valid[::step, ::step], cfg.min_height, step=1)
+        d_step = depth[::step, ::step]
+        noise_px = table_noise(height_map(depth, k, plane, step), d_step, d_step > 0,
+                               cfg.min_height, step=1)
         # Least pixels of an instance: min_object_area seen at depth z covers
         # min_object_area (f / z)^2 pixels.
         px_per_m2 = float(k.fx * k.fy)
-        return self._instances(lab, s, frame, plane, noise_px, valid,
-                               cfg.min_object_area * px_per_m2, info)
+        return self._instances(lab, s, frame, plane, noise_px, cfg.min_object_area * px_per_m2,
+                               info)
 
     def _instances(self, lab: NDArray[np.integer], s: int, frame: RGBDFrame, plane: Plane,
-                   noise_px: float, valid: NDArray[np.bool_], min_area_z2: float,
-                   info: dict) -> Segmentation:
+                   noise_px: float, min_area_z2: float, info: dict) -> Segmentation:
         """The instances at full resolution: each label of the 1 / ``s`` image ``lab``, its
         pixels brought up and re-tested against the plane where they have depth (too near it
         at one pixel's noise ``noise_px``, or too high, and they leave), kept when its area
@@ -304,7 +303,7 @@ class GeometricSegmenter(Segmenter):
             boxes_l.append((c0, r0, c1, r1))
             masks_l.append((tight, m))
             area_l.append(area)
-            valid_l.append(int(np.count_nonzero(m & valid[tight])))
+            valid_l.append(int(np.count_nonzero(m & (depth[tight] > 0))))
         if not keep_l:
             return Segmentation.empty((hw[0], hw[1]),
                                       "no object region large enough above the table", info)

@@ -143,7 +143,8 @@ def fit_table_plane(depth: NDArray[np.float32], intrinsics: CameraIntrinsics,
     offsets = -np.einsum("ij,ij->i", normals, a)
     ev = pts[rng.integers(0, n_pts, size=min(cfg.eval_points, n_pts))]
     h = ev @ normals.T + offsets[None, :]  # (E, P)
-    score = (np.abs(h) < cfg.inlier_threshold).sum(0) - (h < -cfg.below_threshold).sum(0)
+    score = (np.count_nonzero(np.abs(h) < cfg.inlier_threshold, axis=0)
+             - np.count_nonzero(h < -cfg.below_threshold, axis=0))
     best = int(np.argmax(score))
     n, off = normals[best], offsets[best]
     # Refine: least squares (SVD) on all inliers, twice, with a shrinking band.
