@@ -226,7 +226,9 @@ def test_topdown_R_is_the_cross_product_frame() -> None:
         x = np.array([np.cos(yaw), np.sin(yaw), 0.0])
         z = np.array([0.0, 0.0, -1.0])
         ref = np.stack([x, np.cross(z, x), z], axis=1)
-        assert topdown_R(float(yaw)).tobytes() == ref.tobytes()
+        got = topdown_R(float(yaw))
+        np.testing.assert_allclose(got, ref, rtol=0.0, atol=1e-15)  # libm vs numpy cos: 1 ulp
+        assert np.array_equal(got == 0.0, ref == 0.0)
 
 
 @pytest.mark.parametrize("bad, what", [

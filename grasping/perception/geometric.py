@@ -220,7 +220,7 @@ class GeometricSegmenter(Segmenter):
                               np.ones((3, 3), np.uint8)).view(bool)
         if not fg.any():
             return Segmentation.empty(hw, "nothing stands above the table plane", info)
-        edge = _edge_maps(rgb_s, np.where(valid_s, height_s, 0.0).astype(np.float32), depth_s,
+        edge = _edge_maps(rgb_s, np.where(valid_s, height_s, np.float32(0.0)), depth_s,
                           valid_s, 0.5 * (k_s.fx + k_s.fy), cfg)
         core = fg & ~edge & valid_s
         min_area_s = max(2, int(cfg.min_area * depth.size / (640 * 480) / (s * s)))
@@ -369,9 +369,10 @@ def table_noise(height: NDArray[np.float32], depth: NDArray[np.float32],
     on = valid[::step, ::step] & (np.abs(h) < band)
     if not on.any():
         return 0.0
-    r = h[on] / np.square(z[on])
+    z_sq = np.square(z[on])
+    r = h[on] / z_sq
     c = float(np.sqrt(np.mean(np.square(r))))
-    z2 = float(np.median(np.square(z[on])))
+    z2 = float(np.median(z_sq))
     if 4.0 * c * z2 < band:
         r = r[np.abs(r) < 4.0 * c]
         c = float(np.sqrt(np.mean(np.square(r)))) if r.size else c
