@@ -414,7 +414,7 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         if not kinds:
             return None
         gr = np.concatenate(grp)
-        cen = np.stack([items[g].centre for g in gr])
+        cen = np.stack([np.asarray(it.centre, np.float64) for it in items])[gr]
         T_all, w_all = np.concatenate(Ts), np.concatenate(ws)
         is_paper = np.array([k == "paper" for k in kinds])
         # The paper's grasp is always checked: a group of its own, never ranked out of the

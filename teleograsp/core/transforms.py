@@ -123,17 +123,19 @@ def check_transform(T: ArrayLike, name: str = "transform", tol: float = 1e-4) ->
         raise InvalidInputError(f"{name} must be a 4x4 matrix, got shape {T.shape}")
     # On Python floats: a grasp search validates many poses, and numpy's per-call overhead
     # on a 4x4 is most of the cost.
-    (a, b, c, _), (d, e, f, _), (g, h, i, _), last = T.tolist()
-    if not all(math.isfinite(x) for x in (a, b, c, d, e, f, g, h, i, *T[:3, 3].tolist(), *last)):
+    v = T.ravel().tolist()
+    if not all(map(math.isfinite, v)):
         raise InvalidInputError(f"{name} contains NaN or inf")
-    cols = ((a, d, g), (b, e, h), (c, f, i))
-    ortho = max(abs(sum(p * q for p, q in zip(cols[j], cols[k])) - (j == k))
-                for j in range(3) for k in range(3))
+    a, b, c, _, d, e, f, _, g, h, i, _, l0, l1, l2, l3 = v
+    # R^T R - I, entry by entry (columns (a, d, g), (b, e, h), (c, f, i)).
+    ortho = max(abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
+                abs(c * c + f * f + i * i - 1.0), abs(a * b + d * e + g * h),
+                abs(a * c + d * f + g * i), abs(b * c + e * f + h * i))
     det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
     if ortho > tol or abs(det - 1.0) > tol:
         raise InvalidInputError(
             f"{name} has a rotation that is not orthonormal (det {det:.4f})")
-    if max(abs(last[0]), abs(last[1]), abs(last[2]), abs(last[3] - 1.0)) > tol:
+    if max(abs(l0), abs(l1), abs(l2), abs(l3 - 1.0)) > tol:
         raise InvalidInputError(f"{name} last row must be [0 0 0 1], got {T[3]}")
     return T
 
