@@ -13,8 +13,13 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from grasping.perception import DetectionConfig, detect, quality, regions
-from grasping.perception.geometric import GeometricSegmenter, _min_height, table_noise
+from grasping.perception import DetectionConfig, detect, geometric, quality, regions
+from grasping.perception.geometric import (
+    GeometricSegmenter,
+    GeometricSegmenterConfig,
+    _min_height,
+    table_noise,
+)
 from grasping.perception.plane import Plane, height_map, heights_crop, pixel_rays
 from grasping.perception.regions import MergeParams, merge_regions
 from grasping.perception.segmentation import Segmentation
@@ -243,3 +248,20 @@ def test_check_transform_still_names_what_is_wrong(bad: np.ndarray, what: str) -
         check_transform(bad, "T_x")
     T = make_T(topdown_R(0.3), [0.1, 0.2, 0.3])
     np.testing.assert_array_equal(check_transform(T), T)
+
+
+def _cores_reference(rgb, height, depth, valid, focal, cfg, cc, stats):
+    """The cuts on the whole image at once, as first written."""
+    return (cc > 0) & ~geometric._edge_maps(rgb, height, depth, valid, focal, cfg) & valid
+
+
+@pytest.mark.parametrize("seed, wall_slope", [(0, 0.0), (1, 0.0), (2, 1.5), (3, 1.5)])
+def test_cuts_per_foreground_part_match_whole_image(
+        seed: int, wall_slope: float, monkeypatch: pytest.MonkeyPatch) -> None:
+    frame = make_scene(20 + seed, 6, noise_std=0.002).frame
+    cfg = GeometricSegmenterConfig(wall_slope=wall_slope)
+    fast = GeometricSegmenter(cfg).segment(frame)
+    monkeypatch.setattr(geometric, "_cores", _cores_reference)
+    ref = GeometricSegmenter(cfg).segment(frame)
+    assert len(fast) == len(ref) > 0
+    np.testing.assert_array_equal(fast.masks, ref.masks)

@@ -220,9 +220,10 @@ class GeometricSegmenter(Segmenter):
                               np.ones((3, 3), np.uint8)).view(bool)
         if not fg.any():
             return Segmentation.empty(hw, "nothing stands above the table plane", info)
-        edge = _edge_maps(rgb_s, np.where(valid_s, height_s, np.float32(0.0)), depth_s,
-                          valid_s, 0.5 * (k_s.fx + k_s.fy), cfg)
-        core = fg & ~edge & valid_s
+        n_fg, cc_fg, st_fg, _ = cv2.connectedComponentsWithStats(fg.view(np.uint8),
+                                                                 connectivity=4)
+        core = _cores(rgb_s, np.where(valid_s, height_s, np.float32(0.0)), depth_s, valid_s,
+                      0.5 * (k_s.fx + k_s.fy), cfg, cc_fg, st_fg)
         min_area_s = max(2, int(cfg.min_area * depth.size / (640 * 480) / (s * s)))
         _, lab_cc, stats, _ = cv2.connectedComponentsWithStats(core.view(np.uint8),
                                                                connectivity=4)
@@ -231,7 +232,7 @@ class GeometricSegmenter(Segmenter):
         tiny[0] = True
         if tiny[1:].any():
             lab[np.take(tiny, lab)] = 0
-        lab = _with_coreless(lab, fg)
+        lab = _with_coreless(lab, n_fg, cc_fg)
         if not (lab > 0).any():
             return Segmentation.empty(hw, "no object region large enough above the table", info)
         lab = grow_labels(lab, fg)
@@ -324,11 +325,36 @@ class GeometricSegmenter(Segmenter):
         return Segmentation(masks, boxes, scores, box_scores, None, info)
 
 
-def _with_coreless(lab: NDArray[np.int32], fg: NDArray[np.bool_]) -> NDArray[np.int32]:
-    """``lab`` plus, as new labels, the connected parts of ``fg`` that hold no label: an object
-    so thin that colour edges cover all of it (a lying screw's shaft is 1 to 2 pixels wide at
-    the instance split's resolution) has no core, yet it stands above the table."""
-    n, cc = cv2.connectedComponents(fg.view(np.uint8), connectivity=4)
+EDGE_MARGIN = 5
+"""Pixels of context around a foreground part for its cuts (:func:`_edge_maps` looks at most
+4 pixels away: blur, slope and the walls' 5 x 5 dilation)."""
+
+
+def _cores(rgb: NDArray[np.uint8], height: NDArray[np.float32], depth: NDArray[np.float32],
+           valid: NDArray[np.bool_], focal: float, cfg: GeometricSegmenterConfig,
+           cc: NDArray[np.int32], stats: NDArray[np.int32]) -> NDArray[np.bool_]:
+    """(H, W) bool: the foreground pixels with depth that no cut covers (``fg & ~edge &
+    valid``), the cuts computed on each connected part of the foreground (labels ``cc``,
+    boxes ``stats`` of ``cv2.connectedComponentsWithStats``) within ``EDGE_MARGIN`` pixels
+    around it: a part's pixels lie that far inside its crop (or on the image's own border),
+    so their cuts are those of the whole image, on a fraction of its pixels."""
+    core = np.zeros(cc.shape, bool)
+    h_img, w_img = cc.shape
+    m = EDGE_MARGIN
+    for c in range(1, stats.shape[0]):
+        x, y, w, h = (int(v) for v in stats[c, :4])
+        sl = (slice(max(0, y - m), min(h_img, y + h + m)),
+              slice(max(0, x - m), min(w_img, x + w + m)))
+        edge = _edge_maps(rgb[sl], height[sl], depth[sl], valid[sl], focal, cfg)
+        core[sl] |= (cc[sl] == c) & ~edge & valid[sl]
+    return core
+
+
+def _with_coreless(lab: NDArray[np.int32], n: int, cc: NDArray[np.int32]) -> NDArray[np.int32]:
+    """``lab`` plus, as new labels, the connected parts of the foreground (``n`` labels ``cc``,
+    4-connected) that hold no label: an object so thin that colour edges cover all of it (a
+    lying screw's shaft is 1 to 2 pixels wide at the instance split's resolution) has no core,
+    yet it stands above the table."""
     if n <= 1:
         return lab
     cc = np.asarray(cc, np.int32)
