@@ -304,7 +304,7 @@ class GeometricSegmenter(Segmenter):
             boxes_l.append((c0, r0, c1, r1))
             masks_l.append((tight, m))
             area_l.append(area)
-            valid_l.append(int(np.count_nonzero(m & (depth[tight] > 0))))
+            valid_l.append(int(d.size))  # the mask's pixels with depth
         if not keep_l:
             return Segmentation.empty((hw[0], hw[1]),
                                       "no object region large enough above the table", info)
