@@ -220,8 +220,8 @@ class GeometricSegmenter(Segmenter):
                               np.ones((3, 3), np.uint8)).view(bool)
         if not fg.any():
             return Segmentation.empty(hw, "nothing stands above the table plane", info)
-        n_fg, cc_fg, st_fg, _ = cv2.connectedComponentsWithStats(fg.view(np.uint8),
-                                                                 connectivity=4)
+        n_fg, cc, st, _ = cv2.connectedComponentsWithStats(fg.view(np.uint8), connectivity=4)
+        cc_fg, st_fg = np.asarray(cc, np.int32), np.asarray(st, np.int32)
         core = _cores(rgb_s, np.where(valid_s, height_s, np.float32(0.0)), depth_s, valid_s,
                       0.5 * (k_s.fx + k_s.fy), cfg, cc_fg, st_fg)
         min_area_s = max(2, int(cfg.min_area * depth.size / (640 * 480) / (s * s)))
@@ -432,7 +432,7 @@ def _foreground(height: NDArray[np.float32], depth: NDArray[np.float32],
         return high
     low = base & (height > _min_height(depth, noise_c, cfg.noise_k_low, cfg))
     n, cc = cv2.connectedComponents(low.view(np.uint8), connectivity=4)
-    labels = np.asarray(cc)
+    labels = np.asarray(cc, np.int32)
     seeded = np.zeros(n, bool)
     seeded[labels[high]] = True
     seeded[0] = False
