@@ -265,3 +265,10 @@ def test_cuts_per_foreground_part_match_whole_image(
     ref = GeometricSegmenter(cfg).segment(frame)
     assert len(fast) == len(ref) > 0
     np.testing.assert_array_equal(fast.masks, ref.masks)
+
+
+def test_cross_rows_is_np_cross() -> None:
+    rng = np.random.default_rng(5)
+    for n in (0, 1, 7, 85):
+        a, b = rng.normal(size=3), rng.normal(size=(n, 3))
+        assert quality._cross_rows(a, b).tobytes() == np.cross(a[None], b).tobytes()

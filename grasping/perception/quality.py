@@ -372,7 +372,7 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     c = (np.broadcast_to(model.centre, (n, 3)) if centres is None
          else np.asarray(centres, np.float64).reshape(n, 3))
     up = model.plane[:3]
-    lever = np.abs(np.einsum("ci,ci->c", c - t, np.cross(up[None, :], R[:, :, 0])))
+    lever = np.abs(np.einsum("ci,ci->c", c - t, _cross_rows(up, R[:, :, 0])))
     balance = np.where(np.isfinite(lever),
                        0.5 + 0.5 * np.exp(-0.5 * (np.nan_to_num(lever) / cfg.balance_sigma) ** 2),
                        1.0)
@@ -405,6 +405,14 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
         reason[unchecked] = "not checked (ranked below the checked candidates)"
         q[unchecked] = 0.0
     return Evaluation(q, T, w, tuple(str(x) for x in reason), antipodal, grip, balance)
+
+
+def _cross_rows(a: Array, b: Array) -> Array:
+    """(C, 3) ``np.cross(a[None], b)`` for one vector a (3,) and rows b (C, 3): the same
+    products and differences, without np.cross's per-call overhead."""
+    a0, a1, a2 = a[0], a[1], a[2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _contact_normals(model: CloudModel, iy: NDArray, ix: NDArray, hq: Array, ci: NDArray,
