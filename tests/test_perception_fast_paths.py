@@ -272,3 +272,44 @@ def test_cross_rows_is_np_cross() -> None:
     for n in (0, 1, 7, 85):
         a, b = rng.normal(size=3), rng.normal(size=(n, 3))
         assert quality._cross_rows(a, b).tobytes() == np.cross(a[None], b).tobytes()
+
+
+def _pinch_reference(c, s, size, top_z, cfg):
+    """The edge pinches as first written: one 4 x 4 pose at a time."""
+    from teleograsp.core.transforms import rot_y
+
+    long_ = np.array([-s[1], s[0]])
+    sides = ((s, 0.5 * size[1], 0.5 * size[0]), (-s, 0.5 * size[1], 0.5 * size[0]),
+             (long_, 0.5 * size[0], 0.5 * size[1]), (-long_, 0.5 * size[0], 0.5 * size[1]))
+    out = []
+    for tilt in cfg.pinch_tilts_deg:
+        Ry = rot_y(-np.deg2rad(tilt))
+        for e, half_e, half_edge in sides:
+            R = topdown_R(float(np.arctan2(e[1], e[0]))) @ Ry
+            edge_dir = np.array([-e[1], e[0]])
+            for f in cfg.pinch_along:
+                if f != 0.0 and half_edge < 0.03:
+                    continue
+                corner = np.r_[c + half_e * e + f * (half_edge - 0.015) * edge_dir, top_z]
+                for depth in cfg.pinch_depths:
+                    T = np.eye(4)
+                    T[:3, :3] = R
+                    T[:3, 3] = corner + depth * R[:, 2]
+                    out.append(T)
+    return np.asarray(out)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_edge_pinches_match_one_pose_at_a_time(seed: int) -> None:
+    from grasping.perception.candidates import CandidateConfig, candidate_poses
+
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(-0.2, 0.4, 2)
+    s = rng.normal(size=2)
+    s /= np.linalg.norm(s)
+    size = np.sort(rng.uniform(0.02, 0.2, 2))[::-1]
+    cfg = CandidateConfig()
+    P, kinds = candidate_poses(c, s, size, 0.05, 0.01, 0.03, cfg, topdown=False, pinch=True)
+    assert set(kinds) == {"pinch"}
+    s_unit = s / max(1e-12, float(np.linalg.norm(s)))  # as candidate_poses normalises it
+    assert P.tobytes() == _pinch_reference(c, s_unit, size, 0.01 + 0.05, cfg).tobytes()

@@ -158,7 +158,7 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
     if pinch and top_height >= 0.02 and cfg.pinch_tilts_deg:
         sides = ((s, 0.5 * size[1], 0.5 * size[0]), (-s, 0.5 * size[1], 0.5 * size[0]),
                  (long_, 0.5 * size[0], 0.5 * size[1]), (-long_, 0.5 * size[0], 0.5 * size[1]))
-        out = []
+        Rs, xys, ds = [], [], []
         for tilt in cfg.pinch_tilts_deg:
             Ry = rot_y(-np.deg2rad(tilt))
             for e, half_e, half_edge in sides:
@@ -166,18 +166,26 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
                 # and down, closing axis from the top face to the side face.
                 R = topdown_R(float(np.arctan2(e[1], e[0]))) @ Ry
                 edge_dir = np.array([-e[1], e[0]])
+                base = c + half_e * e
                 for f in cfg.pinch_along:
                     if f != 0.0 and half_edge < 0.03:
                         continue
-                    corner = np.r_[c + half_e * e + f * (half_edge - 0.015) * edge_dir, top_z]
+                    xy = base + f * (half_edge - 0.015) * edge_dir
                     for depth in cfg.pinch_depths:
-                        T = np.eye(4)
-                        T[:3, :3] = R
-                        T[:3, 3] = corner + depth * R[:, 2]
-                        out.append(T)
-        if out:
-            poses.append(np.asarray(out))
-            kinds += ["pinch"] * len(out)
+                        Rs.append(R)
+                        xys.append(xy)
+                        ds.append(depth)
+        if Rs:
+            # TCP = the corner (xy, top) + depth along the approach, all poses at once.
+            R_all = np.asarray(Rs)
+            T = np.zeros((len(Rs), 4, 4))
+            T[:, :3, :3] = R_all
+            T[:, :2, 3] = np.asarray(xys)
+            T[:, 2, 3] = top_z
+            T[:, :3, 3] += np.asarray(ds, float)[:, None] * R_all[:, :, 2]
+            T[:, 3, 3] = 1.0
+            poses.append(T)
+            kinds += ["pinch"] * len(Rs)
     return np.concatenate(poses), kinds
 
 
