@@ -35,7 +35,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from grasping.perception.plane import PlaneFitConfig, fit_table_plane, height_map
+from grasping.perception.plane import (
+    Plane,
+    PlaneFitConfig,
+    fit_table_plane,
+    height_map,
+    heights_crop,
+    pixel_rays,
+)
 from grasping.perception.regions import (
     FragmentParams,
     MergeParams,
@@ -188,8 +195,7 @@ class GeometricSegmenter(Segmenter):
         cfg = self.config
         depth = frame.depth
         hw = frame.shape
-        valid = depth > 0
-        n_valid = int(np.count_nonzero(valid))
+        n_valid = int(np.count_nonzero(depth))  # a frame's depth is >= 0 (0 = no return)
         if n_valid < 0.05 * depth.size:
             return Segmentation.empty(
                 hw, f"depth image has almost no valid pixels ({n_valid} of {depth.size})")
@@ -214,17 +220,19 @@ class GeometricSegmenter(Segmenter):
                               np.ones((3, 3), np.uint8)).view(bool)
         if not fg.any():
             return Segmentation.empty(hw, "nothing stands above the table plane", info)
-        edge = _edge_maps(rgb_s, np.where(valid_s, height_s, 0.0).astype(np.float32), depth_s,
-                          valid_s, 0.5 * (k_s.fx + k_s.fy), cfg)
-        core = fg & ~edge & valid_s
+        n_fg, cc, st, _ = cv2.connectedComponentsWithStats(fg.view(np.uint8), connectivity=4)
+        cc_fg, st_fg = np.asarray(cc, np.int32), np.asarray(st, np.int32)
+        core = _cores(rgb_s, np.where(valid_s, height_s, np.float32(0.0)), depth_s, valid_s,
+                      0.5 * (k_s.fx + k_s.fy), cfg, cc_fg, st_fg)
         min_area_s = max(2, int(cfg.min_area * depth.size / (640 * 480) / (s * s)))
         _, lab_cc, stats, _ = cv2.connectedComponentsWithStats(core.view(np.uint8),
                                                                connectivity=4)
         lab = np.asarray(lab_cc, np.int32)
         tiny = stats[:, cv2.CC_STAT_AREA] < 2  # single pixels: noise
         tiny[0] = True
-        lab[tiny[lab]] = 0
-        lab = _with_coreless(lab, fg)
+        if tiny[1:].any():
+            lab[np.take(tiny, lab)] = 0
+        lab = _with_coreless(lab, n_fg, cc_fg)
         if not (lab > 0).any():
             return Segmentation.empty(hw, "no object region large enough above the table", info)
         lab = grow_labels(lab, fg)
@@ -236,45 +244,56 @@ class GeometricSegmenter(Segmenter):
             lab = merge_fragments(lab, height_s, valid_s, cfg.fragments,
                                   max(2, cfg.merge_min_contact // s), mpp, rgb_s,
                                   self.debug_log)
-        # Back to full resolution; where depth is known, the plane test decides the outline.
-        lab_full = np.zeros(hw, np.uint16)
-        up = lab.astype(np.uint16).repeat(s, axis=0).repeat(s, axis=1)
-        lab_full[: up.shape[0], : up.shape[1]] = up[: hw[0], : hw[1]]
-        height = height_map(depth, k, plane)
-        flat = lab_full.reshape(-1)
-        sel = np.flatnonzero(flat)  # the test runs on the labelled pixels only
-        d_sel, h_sel = depth.reshape(-1)[sel], height.reshape(-1)[sel]
+        # Back to full resolution; where depth is known, the plane test decides the outline
+        # (per instance, on its box: a pixel's test is its own, wherever it is run).
         # One pixel is noisier than a block: its own noise, measured the same way, decides.
-        noise_px = table_noise(height, depth, valid, cfg.min_height, step=3 * s)
-        not_fg = (d_sel > 0) & ((h_sel <= _min_height(d_sel, noise_px, cfg.noise_k_low, cfg))
-                                | (h_sel >= cfg.max_height))
-        flat[sel[not_fg]] = 0
-        # Boxes from the low-resolution labels (scaled, then tightened per crop).
-        slices = [None if sl is None else
-                  (slice(sl[0].start * s, min(hw[0], sl[0].stop * s)),
-                   slice(sl[1].start * s, min(hw[1], sl[1].stop * s)))
-                  for sl in ndimage.find_objects(lab)]
+        step = 3 * s
+        d_step = depth[::step, ::step]
+        noise_px = table_noise(height_map(depth, k, plane, step), d_step, d_step > 0,
+                               cfg.min_height, step=1)
         # Least pixels of an instance: min_object_area seen at depth z covers
         # min_object_area (f / z)^2 pixels.
         px_per_m2 = float(k.fx * k.fy)
-        return self._instances(lab_full, slices, valid, depth,
-                               cfg.min_object_area * px_per_m2, info)
+        return self._instances(lab, s, frame, plane, noise_px, cfg.min_object_area * px_per_m2,
+                               info)
 
-    @staticmethod
-    def _instances(lab: NDArray[np.integer], slices: list, valid: NDArray[np.bool_],
-                   depth: NDArray[np.float32], min_area_z2: float, info: dict) -> Segmentation:
-        hw = lab.shape
-        keep_l, boxes_l, masks_l, area_l, valid_l = [], [], [], [], []
-        for i, sl in enumerate(slices, start=1):
-            if sl is None:
+    def _instances(self, lab: NDArray[np.integer], s: int, frame: RGBDFrame, plane: Plane,
+                   noise_px: float, min_area_z2: float, info: dict) -> Segmentation:
+        """The instances at full resolution: each label of the 1 / ``s`` image ``lab``, its
+        pixels brought up and re-tested against the plane where they have depth (too near it
+        at one pixel's noise ``noise_px``, or too high, and they leave), kept when its area
+        at its median depth is at least ``min_area_z2 / z^2`` pixels, scored."""
+        cfg = self.config
+        depth = frame.depth
+        hw = depth.shape
+        rx, ry = pixel_rays(frame.intrinsics)
+        slices = []
+        for i, sl_lo in enumerate(ndimage.find_objects(lab), start=1):
+            if sl_lo is None:
                 continue
-            m = lab[sl] == i  # one box crop per instance, not the whole image
+            rs = slice(sl_lo[0].start * s, min(hw[0], sl_lo[0].stop * s))
+            cs = slice(sl_lo[1].start * s, min(hw[1], sl_lo[1].stop * s))
+            up = (lab[sl_lo] == i).repeat(s, axis=0).repeat(s, axis=1)
+            m = up[: rs.stop - rs.start, : cs.stop - cs.start]
+            d = depth[rs, cs]
+            h = heights_crop(d, rx[:, cs], ry[rs, :], plane)
+            out = (d > 0) & ((h <= _min_height(d, noise_px, cfg.noise_k_low, cfg))
+                             | (h >= cfg.max_height))
+            slices.append((i, (rs, cs), m & ~out))
+        keep_l, boxes_l, masks_l, area_l, valid_l = [], [], [], [], []
+        for i, sl, m in slices:  # one box crop per instance, not the whole image
             area = int(np.count_nonzero(m))
             d = depth[sl][m]
             d = d[d > 0]
-            z = float(np.median(d)) if d.size else 0.0
-            if area < max(1.0, min_area_z2 / max(z * z, 1e-6)) or not d.size:
+            if not d.size:
                 continue
+            # The median depth decides only a small instance: one large enough at its
+            # nearest depth (the median is no nearer) is kept without it.
+            z = float(d.min())
+            if area < max(1.0, min_area_z2 / max(z * z, 1e-6)):
+                z = float(np.median(d))
+                if area < max(1.0, min_area_z2 / max(z * z, 1e-6)):
+                    continue
             rows = np.flatnonzero(m.any(axis=1))
             cols = np.flatnonzero(m.any(axis=0))
             r0, r1 = sl[0].start + rows[0], sl[0].start + rows[-1] + 1
@@ -285,7 +304,7 @@ class GeometricSegmenter(Segmenter):
             boxes_l.append((c0, r0, c1, r1))
             masks_l.append((tight, m))
             area_l.append(area)
-            valid_l.append(int(np.count_nonzero(m & valid[tight])))
+            valid_l.append(int(d.size))  # the mask's pixels with depth
         if not keep_l:
             return Segmentation.empty((hw[0], hw[1]),
                                       "no object region large enough above the table", info)
@@ -306,11 +325,36 @@ class GeometricSegmenter(Segmenter):
         return Segmentation(masks, boxes, scores, box_scores, None, info)
 
 
-def _with_coreless(lab: NDArray[np.int32], fg: NDArray[np.bool_]) -> NDArray[np.int32]:
-    """``lab`` plus, as new labels, the connected parts of ``fg`` that hold no label: an object
-    so thin that colour edges cover all of it (a lying screw's shaft is 1 to 2 pixels wide at
-    the instance split's resolution) has no core, yet it stands above the table."""
-    n, cc = cv2.connectedComponents(fg.view(np.uint8), connectivity=4)
+EDGE_MARGIN = 5
+"""Pixels of context around a foreground part for its cuts (:func:`_edge_maps` looks at most
+4 pixels away: blur, slope and the walls' 5 x 5 dilation)."""
+
+
+def _cores(rgb: NDArray[np.uint8], height: NDArray[np.float32], depth: NDArray[np.float32],
+           valid: NDArray[np.bool_], focal: float, cfg: GeometricSegmenterConfig,
+           cc: NDArray[np.int32], stats: NDArray[np.int32]) -> NDArray[np.bool_]:
+    """(H, W) bool: the foreground pixels with depth that no cut covers (``fg & ~edge &
+    valid``), the cuts computed on each connected part of the foreground (labels ``cc``,
+    boxes ``stats`` of ``cv2.connectedComponentsWithStats``) within ``EDGE_MARGIN`` pixels
+    around it: a part's pixels lie that far inside its crop (or on the image's own border),
+    so their cuts are those of the whole image, on a fraction of its pixels."""
+    core = np.zeros(cc.shape, bool)
+    h_img, w_img = cc.shape
+    m = EDGE_MARGIN
+    for c in range(1, stats.shape[0]):
+        x, y, w, h = (int(v) for v in stats[c, :4])
+        sl = (slice(max(0, y - m), min(h_img, y + h + m)),
+              slice(max(0, x - m), min(w_img, x + w + m)))
+        edge = _edge_maps(rgb[sl], height[sl], depth[sl], valid[sl], focal, cfg)
+        core[sl] |= (cc[sl] == c) & ~edge & valid[sl]
+    return core
+
+
+def _with_coreless(lab: NDArray[np.int32], n: int, cc: NDArray[np.int32]) -> NDArray[np.int32]:
+    """``lab`` plus, as new labels, the connected parts of the foreground (``n`` labels ``cc``,
+    4-connected) that hold no label: an object so thin that colour edges cover all of it (a
+    lying screw's shaft is 1 to 2 pixels wide at the instance split's resolution) has no core,
+    yet it stands above the table."""
     if n <= 1:
         return lab
     cc = np.asarray(cc, np.int32)
@@ -322,7 +366,7 @@ def _with_coreless(lab: NDArray[np.int32], fg: NDArray[np.bool_]) -> NDArray[np.
     new_id = np.zeros(n, np.int32)
     free = np.flatnonzero(~held)
     new_id[free] = int(lab.max()) + 1 + np.arange(free.size, dtype=np.int32)
-    return np.where(lab > 0, lab, new_id[cc]).astype(np.int32)
+    return np.where(lab > 0, lab, np.take(new_id, cc)).astype(np.int32)
 
 
 def table_noise(height: NDArray[np.float32], depth: NDArray[np.float32],
@@ -351,9 +395,10 @@ def table_noise(height: NDArray[np.float32], depth: NDArray[np.float32],
     on = valid[::step, ::step] & (np.abs(h) < band)
     if not on.any():
         return 0.0
-    r = h[on] / np.square(z[on])
+    z_sq = np.square(z[on])
+    r = h[on] / z_sq
     c = float(np.sqrt(np.mean(np.square(r))))
-    z2 = float(np.median(np.square(z[on])))
+    z2 = float(np.median(z_sq))
     if 4.0 * c * z2 < band:
         r = r[np.abs(r) < 4.0 * c]
         c = float(np.sqrt(np.mean(np.square(r)))) if r.size else c
@@ -387,11 +432,11 @@ def _foreground(height: NDArray[np.float32], depth: NDArray[np.float32],
         return high
     low = base & (height > _min_height(depth, noise_c, cfg.noise_k_low, cfg))
     n, cc = cv2.connectedComponents(low.view(np.uint8), connectivity=4)
-    labels = np.asarray(cc, dtype=np.int64)
+    labels = np.asarray(cc, np.int32)
     seeded = np.zeros(n, bool)
     seeded[labels[high]] = True
     seeded[0] = False
-    return seeded[labels]
+    return np.take(seeded, labels)  # = seeded[labels], faster
 
 
 def _merge_params(cfg: GeometricSegmenterConfig) -> MergeParams:
@@ -409,7 +454,7 @@ def _downsample(frame: RGBDFrame, s: int) -> tuple[NDArray[np.float32], NDArray[
     if s == 1:
         return frame.depth, frame.rgb, k_s
     d = frame.depth[:h, :w]
-    vf = (d > 0).astype(np.float32)
+    vf = cv2.threshold(d, 0.0, 1.0, cv2.THRESH_BINARY)[1]  # (d > 0) as float32, faster
     size = (w // s, h // s)
     dsum = cv2.resize(d, size, interpolation=cv2.INTER_AREA)
     vsum = cv2.resize(vf, size, interpolation=cv2.INTER_AREA)

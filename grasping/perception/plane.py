@@ -72,11 +72,29 @@ def pixel_rays(intrinsics: CameraIntrinsics) -> tuple[NDArray[np.float32], NDArr
 
 
 def height_map(depth: NDArray[np.float32], intrinsics: CameraIntrinsics,
-               plane: Plane) -> NDArray[np.float32]:
-    """Height (m) of every pixel above ``plane``, (H, W) float32 (meaningless where depth = 0)."""
+               plane: Plane, step: int = 1) -> NDArray[np.float32]:
+    """Height (m) of every pixel above ``plane``, (H, W) float32 (meaningless where depth = 0);
+    with ``step`` > 1 of every ``step``-th pixel only, (ceil(H / step), ceil(W / step)), the
+    same values as ``height_map(depth, intrinsics, plane)[::step, ::step]``."""
     rx, ry = pixel_rays(intrinsics)
+    if step > 1:
+        return _heights(depth[::step, ::step], rx[:, ::step], ry[::step, :], plane)
+    return _heights(depth, rx, ry, plane)
+
+
+def heights_crop(depth: NDArray[np.float32], rx: NDArray[np.float32], ry: NDArray[np.float32],
+                 plane: Plane) -> NDArray[np.float32]:
+    """Heights (m) above ``plane`` of a crop of the image: ``depth`` (h, w) and the crop's
+    rays (``pixel_rays`` sliced: rx (1, w), ry (h, 1)); the same float32 arithmetic as
+    :func:`height_map`, so each value equals the map's at that pixel."""
+    return _heights(depth, rx, ry, plane)
+
+
+def _heights(depth: NDArray[np.float32], rx: NDArray[np.float32], ry: NDArray[np.float32],
+             plane: Plane) -> NDArray[np.float32]:
+    """``(n . ray) * depth + offset`` in float32 for broadcastable rays and depths."""
     n = plane.normal.astype(np.float32)
-    a = (n[0] * rx) + (n[1] * ry + n[2])  # (H, W): normal . ray
+    a = (n[0] * rx) + (n[1] * ry + n[2])  # normal . ray
     a *= depth
     a += np.float32(plane.offset)
     return a
@@ -125,7 +143,8 @@ def fit_table_plane(depth: NDArray[np.float32], intrinsics: CameraIntrinsics,
     offsets = -np.einsum("ij,ij->i", normals, a)
     ev = pts[rng.integers(0, n_pts, size=min(cfg.eval_points, n_pts))]
     h = ev @ normals.T + offsets[None, :]  # (E, P)
-    score = (np.abs(h) < cfg.inlier_threshold).sum(0) - (h < -cfg.below_threshold).sum(0)
+    score = (np.count_nonzero(np.abs(h) < cfg.inlier_threshold, axis=0)
+             - np.count_nonzero(h < -cfg.below_threshold, axis=0))
     best = int(np.argmax(score))
     n, off = normals[best], offsets[best]
     # Refine: least squares (SVD) on all inliers, twice, with a shrinking band.

@@ -115,8 +115,10 @@ class CloudModel:
         fy = (p[..., 1] - float(self.origin[1])) * inv
         ny, nx = self.height.shape
         inside = (fx >= 0) & (fx < nx) & (fy >= 0) & (fy < ny)
-        ix = np.clip(fx.astype(np.intp), 0, nx - 1)
-        iy = np.clip(fy.astype(np.intp), 0, ny - 1)
+        ix, iy = fx.astype(np.intp), fy.astype(np.intp)
+        for a, top in ((ix, nx - 1), (iy, ny - 1)):  # np.clip in place, faster
+            np.maximum(a, 0, out=a)
+            np.minimum(a, top, out=a)
         return iy, ix, inside
 
     def heights(self, p: Array) -> Array:
@@ -160,8 +162,9 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
     keep = h > 0.0
     p, h = p[keep], h[keep]
     if bounds is None:
-        lo = (p[:, :2].min(axis=0) if p.size else np.zeros(2)) - cfg.margin
-        hi = (p[:, :2].max(axis=0) if p.size else np.zeros(2)) + cfg.margin
+        # Per column (contiguous reductions: the same extremes, faster than along axis 0).
+        lo = (np.array([p[:, 0].min(), p[:, 1].min()]) if p.size else np.zeros(2)) - cfg.margin
+        hi = (np.array([p[:, 0].max(), p[:, 1].max()]) if p.size else np.zeros(2)) + cfg.margin
     else:
         lo = np.asarray(bounds[0], float) - cfg.margin
         hi = np.asarray(bounds[1], float) + cfg.margin
@@ -181,7 +184,7 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
     def minmod(a: NDArray, b: NDArray) -> NDArray:
         return np.where(a * b > 0, np.where(np.abs(a) < np.abs(b), a, b), 0.0)
 
-    hp = np.pad(height, 1, mode="edge")
+    hp = cv2.copyMakeBorder(height, 1, 1, 1, 1, cv2.BORDER_REPLICATE)  # np.pad "edge"
     gx = minmod(hp[1:-1, 2:] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[1:-1, :-2]) / cfg.cell
     gy = minmod(hp[2:, 1:-1] - hp[1:-1, 1:-1], hp[1:-1, 1:-1] - hp[:-2, 1:-1]) / cfg.cell
     inv = 1.0 / np.sqrt(gx * gx + gy * gy + 1.0)
@@ -251,6 +254,21 @@ def _ray_grid(geo: GripperGeometry, cfg: QualityConfig) -> tuple[Array, Array]:
     return yz, xs
 
 
+@lru_cache(maxsize=8)
+def _ray_samples(max_width: float) -> tuple[Array, Array, NDArray[np.float32]]:
+    """:func:`_ray_grid` for the gripper's geometry and a stroke, with the rays' samples in
+    the TCP frame (Ry, X, 3) float32 (read-only: shared by every call)."""
+    yz, xs = _ray_grid(gripper_geometry(), QualityConfig(max_width=max_width))
+    loc = np.zeros((yz.shape[0], xs.size, 3))
+    loc[..., 0] = xs[None, :]
+    loc[..., 1] = yz[:, 0, None]
+    loc[..., 2] = yz[:, 1, None]
+    loc32 = loc.astype(np.float32)
+    for a in (yz, xs, loc32):
+        a.setflags(write=False)
+    return yz, xs, loc32
+
+
 @dataclass(frozen=True)
 class Evaluation:
     """Checked grasps (C candidates).
@@ -301,14 +319,10 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     R, t = T[:, :3, :3], T[:, :3, 3]
     reason = np.full(n, "", dtype=object)
     # Rays across the closing axis through the pads' faces.
-    yz, xs = _ray_grid(geo, cfg)
-    loc = np.zeros((yz.shape[0], xs.size, 3))
-    loc[..., 0] = xs[None, :]
-    loc[..., 1] = yz[:, 0, None]
-    loc[..., 2] = yz[:, 1, None]
+    yz, xs, loc32 = _ray_samples(float(cfg.max_width))
     # float32 for the many samples (world coordinates within a metre: micrometre precision).
-    pw = np.matmul(loc.reshape(1, -1, 3).astype(np.float32),
-                   np.transpose(R, (0, 2, 1)).astype(np.float32)).reshape(n, *loc.shape)
+    pw = np.matmul(loc32.reshape(1, -1, 3),
+                   np.transpose(R, (0, 2, 1)).astype(np.float32)).reshape(n, *loc32.shape)
     pw += t.astype(np.float32)[:, None, None, :]  # (C, Ry, X, 3)
     iy, ix, inside = model.lookup(pw)
     hq = model.heights(pw)
@@ -318,7 +332,7 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     last = np.where(any_occ, xs.size - 1 - occ[:, :, ::-1].argmax(axis=2), -1)
     x_lo = np.where(any_occ, xs[np.maximum(first, 0)], np.inf).min(axis=1)
     x_hi = np.where(any_occ, xs[np.maximum(last, 0)], -np.inf).max(axis=1)
-    n_rays = any_occ.sum(axis=1)
+    n_rays = np.count_nonzero(any_occ, axis=1)
     few = n_rays < cfg.min_rays
     x_lo, x_hi = np.where(few, 0.0, x_lo), np.where(few, 0.0, x_hi)
     reason[few] = "nothing between the pads"
@@ -358,7 +372,7 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     c = (np.broadcast_to(model.centre, (n, 3)) if centres is None
          else np.asarray(centres, np.float64).reshape(n, 3))
     up = model.plane[:3]
-    lever = np.abs(np.einsum("ci,ci->c", c - t, np.cross(up[None, :], R[:, :, 0])))
+    lever = np.abs(np.einsum("ci,ci->c", c - t, _cross_rows(up, R[:, :, 0])))
     balance = np.where(np.isfinite(lever),
                        0.5 + 0.5 * np.exp(-0.5 * (np.nan_to_num(lever) / cfg.balance_sigma) ** 2),
                        1.0)
@@ -393,6 +407,14 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     return Evaluation(q, T, w, tuple(str(x) for x in reason), antipodal, grip, balance)
 
 
+def _cross_rows(a: Array, b: Array) -> Array:
+    """(C, 3) ``np.cross(a[None], b)`` for one vector a (3,) and rows b (C, 3): the same
+    products and differences, without np.cross's per-call overhead."""
+    a0, a1, a2 = a[0], a[1], a[2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _contact_normals(model: CloudModel, iy: NDArray, ix: NDArray, hq: Array, ci: NDArray,
                      ri: NDArray, k: NDArray, k_out: NDArray) -> NDArray:
     """(C, Ry, 3) the normal where each ray meets the solid (sample ``k``), from the sample
@@ -415,6 +437,13 @@ def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: A
     Rt = np.transpose(R, (0, 2, 1)).astype(np.float32)
     t32 = t.astype(np.float32)
     for widths, sel in ((w_open, None), (w_contact, moving & ~pad)):
+        if sel is not None:  # the contact width: only for those that did not hit already
+            left = np.flatnonzero(~hit)
+            if left.size == 0:
+                break
+            Rt, t32, widths = Rt[left], t32[left], widths[left]
+        else:
+            left = None
         boxes = _boxes_at(geo, widths)
         lo, size = boxes[:, :, 0].copy(), boxes[:, :, 1] - boxes[:, :, 0]
         if sel is None:  # every part; the pads also back along the approach
@@ -423,14 +452,18 @@ def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: A
             pi, us = part, u
         else:
             pi, us = part[sel], u[sel]
-        loc = lo[:, pi] + us[None] * size[:, pi]  # (C, P, 3)
+        # (C, P, 3); np.take along the parts' axis: the same values as lo[:, pi], faster.
+        loc = np.take(lo, pi, axis=1) + us[None] * np.take(size, pi, axis=1)
         pw = np.matmul(loc.astype(np.float32), Rt)
         pw += t32[:, None, :]
         hq = model.heights(pw)
         iy, ix, inside = model.lookup(pw)
         bad = (hq < cfg.table_clearance) | (
             inside & (hq < model.height[iy, ix] - cfg.surface_tol))
-        hit |= bad.any(axis=1)
+        if left is None:
+            hit |= bad.any(axis=1)
+        else:
+            hit[left] |= bad.any(axis=1)
     return hit
 
 

@@ -5,6 +5,8 @@ Naming: ``T_a_b`` is the pose of frame b in frame a (it maps points in b into a)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -104,10 +106,10 @@ def rotation_angle(R_a: ArrayLike, R_b: ArrayLike) -> float:
 def topdown_R(yaw: float) -> Array:
     """TCP orientation of a 4-DoF grasp: approach z straight down, closing axis x at ``yaw``
     (rad, about world z, from world x)."""
-    x = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    z = np.array([0.0, 0.0, -1.0])
-    y = np.cross(z, x)
-    return np.stack([x, y, z], axis=1)
+    c, s = math.cos(yaw), math.sin(yaw)
+    # y = z x x for z = (0, 0, -1), x = (c, s, 0), written out (the same products as np.cross).
+    y = (0.0 * 0.0 - (-1.0) * s, (-1.0) * c - 0.0 * 0.0, 0.0 * s - 0.0 * c)
+    return np.array([[c, y[0], 0.0], [s, y[1], 0.0], [0.0, y[2], -1.0]])
 
 
 def check_transform(T: ArrayLike, name: str = "transform", tol: float = 1e-4) -> Array:
@@ -119,13 +121,21 @@ def check_transform(T: ArrayLike, name: str = "transform", tol: float = 1e-4) ->
     T = np.asarray(T, dtype=np.float64)
     if T.shape != (4, 4):
         raise InvalidInputError(f"{name} must be a 4x4 matrix, got shape {T.shape}")
-    if not np.all(np.isfinite(T)):
+    # On Python floats: a grasp search validates many poses, and numpy's per-call overhead
+    # on a 4x4 is most of the cost.
+    v = T.ravel().tolist()
+    if not all(map(math.isfinite, v)):
         raise InvalidInputError(f"{name} contains NaN or inf")
-    R = T[:3, :3]
-    if np.abs(R.T @ R - np.eye(3)).max() > tol or abs(np.linalg.det(R) - 1.0) > tol:
+    a, b, c, _, d, e, f, _, g, h, i, _, l0, l1, l2, l3 = v
+    # R^T R - I, entry by entry (columns (a, d, g), (b, e, h), (c, f, i)).
+    ortho = max(abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
+                abs(c * c + f * f + i * i - 1.0), abs(a * b + d * e + g * h),
+                abs(a * c + d * f + g * i), abs(b * c + e * f + h * i))
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if ortho > tol or abs(det - 1.0) > tol:
         raise InvalidInputError(
-            f"{name} has a rotation that is not orthonormal (det {np.linalg.det(R):.4f})")
-    if np.abs(T[3] - np.array([0, 0, 0, 1])).max() > tol:
+            f"{name} has a rotation that is not orthonormal (det {det:.4f})")
+    if max(abs(l0), abs(l1), abs(l2), abs(l3 - 1.0)) > tol:
         raise InvalidInputError(f"{name} last row must be [0 0 0 1], got {T[3]}")
     return T
 
