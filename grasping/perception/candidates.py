@@ -71,7 +71,9 @@ class CandidateConfig:
             or a round object wider than the stroke across, narrower along the chord).
         chord_fractions: the chords' distances from the centre (fractions of the outline's
             distance across the closing axis, on both sides).
-        chord_depths: the chord grasps' TCP depths below the object's top (m).
+        chord_depths: the chord grasps' TCP depths below the object's top (m; 18 mm puts the
+            pads across a 3 cm donut's tube below its crown: 10 mm held 0 of 11 on the tuning
+            seeds, where the pads slid off the rounded top, 18 mm 26 of 26).
         back_penalty: a tilted grasp's quality falls by this much times how much its
             approach points back toward the arm's base (see :func:`reach_factor`).
         unchecked_paper: when no candidate of an object passes the check, the paper's own
@@ -98,7 +100,7 @@ class CandidateConfig:
     rim_inset: float = 0.012
     chord_yaws: int = 8
     chord_fractions: tuple[float, ...] = (0.6, 0.7, 0.8)
-    chord_depths: tuple[float, ...] = (0.010, 0.018)
+    chord_depths: tuple[float, ...] = (0.018,)
     back_penalty: float = 0.6
     unchecked_paper: float = 0.1
     thin_below: float = 0.03
