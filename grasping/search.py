@@ -183,8 +183,70 @@ def _renumber(grasp: Grasp, index: int) -> Grasp:
     return grasp if grasp.object_id == index else grasp.with_(object_id=index)
 
 
-def detect_searcher(detect: Callable[[RGBDFrame], Any] | None = None) -> Searcher:
-    """Search by detection alone: each detection's initial grasp."""
+GraspReach = Callable[[Grasp, NDArray[np.float64]], bool]
+"""``(grasp, q_at_capture) -> whether the arm can reach its pre-grasp and the grasp``."""
+
+
+def ik_reach(pregrasp_distance: float | None = None) -> GraspReach:
+    """The planner's own IK (:meth:`~robots.xarm6.kinematics.XArm6Kinematics.solve_or_raise`,
+    its retries included) on a grasp's pre-grasp from the capture joints, then on the grasp
+    from there: what :meth:`GraspPlanner.plan_pick` solves before anything moves."""
+    from robots.xarm6 import constants as C
+    from robots.xarm6.kinematics import XArm6Kinematics
+    from teleograsp.core.errors import UnreachableError
+
+    kin = XArm6Kinematics()
+    back = C.PREGRASP_DISTANCE if pregrasp_distance is None else pregrasp_distance
+
+    def reach(grasp: Grasp, q: NDArray[np.float64]) -> bool:
+        try:
+            q_pre = kin.solve_or_raise(grasp.pregrasp(back), q, what="pre-grasp")
+            kin.solve_or_raise(grasp.T_world_tcp, q_pre, what="grasp")
+        except UnreachableError:
+            return False
+        return True
+
+    return reach
+
+
+def reachable_first(result: SearchResult, q: NDArray[np.float64],
+                    reach: GraspReach) -> SearchResult:
+    """Each object whose first grasp is an initial one the arm cannot reach (no joint solution
+    for its pre-grasp or for it, from the joints ``q`` at capture) gets in its place the first
+    of its detection's checked candidates that it can reach, so Execute is not offered a grasp
+    the planner must refuse (a tilted pinch whose pre-grasp lies by the arm's base). When none
+    is reachable the grasps stay as they are, and the planner says why."""
+    grasps = list(result.grasps)
+    first: dict[int, int] = {}
+    for k, g in enumerate(grasps):
+        first.setdefault(int(g.object_id), k)
+    for oid, k in first.items():
+        g = grasps[k]
+        if g.provenance != "initial" or g.waypoints is not None or reach(g, q):
+            continue
+        det = result.detections[oid] if 0 <= oid < len(result.detections) else None
+        for c in getattr(det, "candidates", ()):
+            if np.array_equal(c.T_world_tcp, g.T_world_tcp) or not reach(c, q):
+                continue
+            keep = {key: g.info[key] for key in ("rule", "label", "similarity") if key in g.info}
+            grasps[k] = _renumber(c, oid).with_(
+                info={**c.info, **keep, "replaces_unreachable": g.info.get("candidate")})
+            break
+    return SearchResult(result.detections, grasps, result.reason, result.timings,
+                        result.frames, result.view_of)
+
+
+def _reach(reach: GraspReach | bool) -> GraspReach | None:
+    if reach is True:
+        return ik_reach()
+    return None if reach is False else reach
+
+
+def detect_searcher(detect: Callable[[RGBDFrame], Any] | None = None,
+                    reach: GraspReach | bool = True) -> Searcher:
+    """Search by detection alone: each detection's initial grasp, reachable first
+    (:func:`reachable_first`; ``reach``: True = the planner's IK, False = as detected)."""
+    check = _reach(reach)
     if detect is None:
         from grasping.perception.detect import detect as default_detect
 
@@ -192,20 +254,23 @@ def detect_searcher(detect: Callable[[RGBDFrame], Any] | None = None) -> Searche
     fn = detect
 
     def search(frame: RGBDFrame, q: NDArray[np.float64]) -> SearchResult:
-        del q
         res = fn(frame)
         dets = list(res.detections)
         grasps = [_renumber(d.initial_grasp, i) for i, d in enumerate(dets)
                   if d.initial_grasp is not None]
-        return SearchResult(dets, grasps, getattr(res, "reason", None),
-                            dict(getattr(res, "timings", {}) or {}))
+        out = SearchResult(dets, grasps, getattr(res, "reason", None),
+                           dict(getattr(res, "timings", {}) or {}))
+        return out if check is None else reachable_first(out, q, check)
     return search
 
 
-def engine_searcher(engine: Any) -> Searcher:
+def engine_searcher(engine: Any, reach: GraspReach | bool = True) -> Searcher:
     """Search with a :class:`grasping.demos.engine.GraspEngine`: for every object the final
     grasp (initial, pseudo, demonstrated or orientation-only: ``Grasp.provenance``) and also its
-    initial grasp when the engine adjusted it, so the scene shows both."""
+    initial grasp when the engine adjusted it, so the scene shows both; an initial grasp the
+    arm cannot reach gives way to a reachable candidate (:func:`reachable_first`, ``reach`` as
+    for :func:`detect_searcher`)."""
+    check = _reach(reach)
 
     def search(frame: RGBDFrame, q: NDArray[np.float64]) -> SearchResult:
         res = engine.propose(frame, q_start=np.asarray(q, dtype=np.float64))
@@ -219,5 +284,6 @@ def engine_searcher(engine: Any) -> Searcher:
                 grasps.append(o.grasp.with_(object_id=i, info=info))
             if init is not None and (o.grasp is None or o.grasp.provenance != "initial"):
                 grasps.append(_renumber(init, i))
-        return SearchResult(dets, grasps, res.reason, dict(res.timings))
+        out = SearchResult(dets, grasps, res.reason, dict(res.timings))
+        return out if check is None else reachable_first(out, np.asarray(q, np.float64), check)
     return search

@@ -75,9 +75,13 @@ def test_a_grasp_through_the_table_is_rejected() -> None:
 def test_a_grasp_through_the_points_is_rejected() -> None:
     cloud = box_top_cloud(0.05, 0.02, 0.06)
     model = build_model(cloud, TABLE)
-    # Closing across the 40 mm side opened only 30 mm: the pads come down on the top.
-    narrow = evaluate(model, topdown(0.4, 0.0, 0.03, np.pi / 2)[None], np.array([0.03]))
+    # Closing across the 40 mm side opened only 35 mm (a 15 mm grasp and the pick's 20 mm
+    # margin): the pads come down on the top.
+    narrow = evaluate(model, topdown(0.4, 0.0, 0.03, np.pi / 2)[None], np.array([0.015]))
     assert narrow.quality[0] == 0.0 and "observed points" in narrow.reason[0]
+    # A 30 mm grasp: the pick opens it to 50 mm, over the 40 mm side, and closes on it.
+    opened = evaluate(model, topdown(0.4, 0.0, 0.03, np.pi / 2)[None], np.array([0.03]))
+    assert opened.quality[0] > 0.5
     # Closing across the 100 mm side: wider than the stroke.
     across_long = evaluate(model, topdown(0.4, 0.0, 0.03, 0.0)[None], np.array([0.06]))
     assert across_long.quality[0] == 0.0 and "stroke" in across_long.reason[0]
@@ -371,3 +375,27 @@ def test_a_thin_objects_paper_grasp_is_checked_and_comes_first_when_it_passes() 
     tall, _ = case(0.04)
     assert [g.score for g in tall] == sorted((g.score for g in tall), reverse=True)
     assert tall[0].info["candidate"] != "paper"
+
+
+def test_a_fragments_grasp_is_not_narrowed_onto_the_rest_of_the_frame() -> None:
+    from grasping.perception.candidates import SearchItem, search_frame
+
+    # One 100 x 60 mm box seen as two detections across y: a 40 mm part with a search item
+    # and a 20 mm part without one (say, cut by the image border). Narrowed on its own points
+    # the part's grasp would close a pad inside the other part; on the frame's points it
+    # spans the whole box.
+    part_a = box_top_cloud(0.05, 0.02, 0.06, centre=(0.4, 0.01), spacing=0.002)
+    part_b = box_top_cloud(0.05, 0.009, 0.06, centre=(0.4, -0.02), spacing=0.002, seed=1)
+    frame = np.concatenate([part_a, part_b])
+    model = build_model(frame, TABLE)
+    info = {"rect_centre": [0.4, 0.01], "short_axis": [0.0, 1.0], "extent": [0.1, 0.04],
+            "object_height": 0.06, "table_z": 0.0, "paper_depth": 0.03}
+    item = SearchItem(info, None, 0, part_a, np.r_[0.4, 0.01, 0.03])
+    own, _ = search_frame(model, [item])[0]
+    seen, why = search_frame(model, [item], points_world=frame)[0]
+    assert seen, why
+    g = seen[0]
+    assert g.info["candidate"] == "topdown" and g.width >= 0.06 + 0.015, g
+    assert abs(g.position[1]) < 0.003  # centred on the whole box
+    parts_clear_of(frame, g.T_world_tcp, g.width)
+    assert own and own[0].width < 0.06  # on its own points: a pad inside the other part

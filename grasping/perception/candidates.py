@@ -33,10 +33,15 @@ from numpy.typing import NDArray
 
 from grasping.perception.quality import Array, CloudModel, Evaluation, QualityConfig, evaluate
 from robots.xarm6 import constants as C
+from robots.xarm6.gripper import gripper_geometry
 from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
 from teleograsp.core.errors import WorkspaceViolationError
 from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import rot_y, topdown_R
+
+# m beyond the planner's table clearance that a tilted grasp keeps above the fitted table
+# plane (the plane fit's error: the planner measures from the table it was given).
+TABLE_NOISE = 0.0015
 
 
 @dataclass(frozen=True)
@@ -82,6 +87,8 @@ class CandidateConfig:
         thin_below: an object whose height and rectangle's short side are both at most
             this (m) is thin: its paper grasp, when it passes the check, comes first.
         keep: at most this many candidates are returned, best first.
+        max_raise: a tilted candidate whose opened gripper would come nearer the table than
+            the planner allows is raised by what it lacks, up to this (m), and checked again.
         max_checks: collisions are checked for this many searched candidates per object,
             those of highest quality before the check (twice as many more when none passes;
             twice these for the edge pinches and rim grasps, which are many more).
@@ -105,6 +112,7 @@ class CandidateConfig:
     unchecked_paper: float = 0.1
     thin_below: float = 0.03
     keep: int = 4
+    max_raise: float = 0.012
     max_checks: int = 4
 
 
@@ -312,8 +320,9 @@ def reach_factor(T_world_tcp: Array, penalty: float) -> Array:
 
 def _refine(points_world: Array, T: Array, width: float,
             cfg: QualityConfig) -> tuple[Array, float]:
-    """Centre a checked candidate between the object's own points in its pads' band and
-    narrow its opening to their extent + ``width_margin`` (never wider than checked)."""
+    """Centre a checked candidate between the observed points in its pads' band (the
+    object's and any neighbour's) and narrow its opening to their extent + ``width_margin``
+    (never wider than checked)."""
     R, t = T[:3, :3], T[:3, 3]
     p = (points_world - t) @ R
     sel = (np.abs(p[:, 1]) <= 0.0145) & (p[:, 2] > -0.05) & (p[:, 2] < 0.003) & (
@@ -330,6 +339,49 @@ def _refine(points_world: Array, T: Array, width: float,
     T2 = T.copy()
     T2[:3, 3] = t + shift * R[:, 0]
     return T2, w
+
+
+def table_lack(model: CloudModel, T_world_tcp: Array, width: Array,
+               qcfg: QualityConfig) -> Array:
+    """(C,) how far (m) each grasp's gripper, opened as the pick opens it (``width`` +
+    ``open_margin``), comes nearer the fitted table than the planner's clearance plus
+    ``TABLE_NOISE`` (<= 0: clear), from the corners of the gripper's real collision boxes."""
+    geo = gripper_geometry()
+    w_pick = np.minimum(np.asarray(width, np.float64) + qcfg.open_margin, qcfg.max_width)
+    T = np.asarray(T_world_tcp, np.float64)
+    lack = np.empty(len(T))
+    for i in range(len(T)):
+        corners = geo.corners_at(float(w_pick[i])) @ T[i, :3, :3].T + T[i, :3, 3]
+        lack[i] = qcfg.table_clearance + TABLE_NOISE - float(model.heights(corners).min())
+    return lack
+
+
+def _clear_table(model: CloudModel, ev: Evaluation, qcfg: QualityConfig, centres: Array,
+                 max_raise: float) -> Evaluation:
+    """Tilted candidates whose gripper, opened as the pick opens it, would come nearer the
+    table than the planner allows (a 45 deg edge pinch of a box lying flat: the lower finger
+    swings down as the gripper opens), raised along the table's normal by what they lack (at
+    most ``max_raise``) and checked again; those still short get quality 0."""
+    lack = table_lack(model, ev.T_world_tcp, ev.width, qcfg)
+    sel = np.flatnonzero(lack > 0.0)
+    if sel.size == 0:
+        return ev
+    up = np.asarray(model.plane[:3], np.float64)
+    T2 = ev.T_world_tcp[sel].copy()
+    T2[:, :3, 3] += np.minimum(lack[sel], max_raise)[:, None] * up
+    ev2 = evaluate(model, T2, ev.width[sel], qcfg, centres=centres[sel])
+    q2 = np.where(table_lack(model, ev2.T_world_tcp, ev2.width, qcfg) > 0.0, 0.0, ev2.quality)
+    reason = list(ev.reason)
+    for k, i in enumerate(sel):
+        reason[i] = ev2.reason[k] or ("" if q2[k] > 0.0 else
+                                      "the opened gripper would come too near the table")
+    out = {}
+    for name in ("quality", "T_world_tcp", "width", "antipodal", "grip", "balance"):
+        a = getattr(ev, name).copy()
+        a[sel] = q2 if name == "quality" else getattr(ev2, name)
+        out[name] = a
+    return Evaluation(out["quality"], out["T_world_tcp"], out["width"], tuple(reason),
+                      out["antipodal"], out["grip"], out["balance"])
 
 
 def _thin(info: dict, cfg: CandidateConfig) -> bool:
@@ -352,9 +404,9 @@ class SearchItem:
             :func:`grasping.perception.initial_grasp.initial_grasp`.
         paper: the paper's initial grasp, or None; checked as it is (its pose and width).
         object_id: the detection's index.
-        points_world: (N, 3) the object's points: a searched candidate's opening and centre
-            are refined on them (the height field's cells only bound them), never wider than
-            what was checked.
+        points_world: (N, 3) the object's points (rim and chord grasps are placed on its
+            outline); a searched candidate's opening and centre are refined on the frame's
+            points (the height field's cells only bound them), never wider than checked.
         centre: (3,) the object's centre (world) for the balance term.
     """
 
@@ -368,6 +420,7 @@ class SearchItem:
 def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfig | None = None,
                  quality: QualityConfig | None = None, workspace: Workspace = DEFAULT_WORKSPACE,
                  pregrasp_distance: float = C.PREGRASP_DISTANCE,
+                 points_world: Array | None = None,
                  ) -> list[tuple[list[Grasp], str | None]]:
     """Ranked grasp candidates of every object of a frame, best first (quality > 0 only),
     checked in one batch on the frame's observed solid.
@@ -379,6 +432,8 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         quality: the check's settings.
         workspace: grasps and pre-grasps must lie in it.
         pregrasp_distance: pre-grasp offset.
+        points_world: (N, 3) the points ``model`` was built from (every detection's, those
+            without a search item too); default: the items' points.
 
     Returns:
         Per item ``(grasps, None)`` or ``([], reason)``.
@@ -433,6 +488,7 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
                       max_checks=cfg.max_checks * (1 if topdown else 2), centres=cen,
                       groups=np.where(is_paper, gr + len(items), gr))
         if not topdown:
+            ev = _clear_table(model, ev, qcfg, cen, cfg.max_raise)
             ev = replace(ev, quality=ev.quality * reach_factor(ev.T_world_tcp, cfg.back_penalty))
         return ev, kinds, gr
 
@@ -446,6 +502,13 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         nxt = batch(low, tier) if low and evs else None
         if nxt is not None:
             evs.append(nxt)
+    # Every object's points: a candidate's opening is narrowed to what lies between its pads,
+    # a neighbour's points included (the pads must not close onto the rest of the frame).
+    if points_world is not None:
+        seen = np.asarray(points_world, np.float64).reshape(-1, 3)
+    else:
+        seen = (np.concatenate([it.points_world for it in items]) if items
+                else np.zeros((0, 3)))
     # Flatten the batches: quality, group, kind and where each candidate lies.
     q_all = np.concatenate([ev.quality for ev, _, _ in evs]) if evs else np.zeros(0)
     g_all = np.concatenate([gr for _, _, gr in evs]) if evs else np.zeros(0, np.intp)
@@ -477,7 +540,9 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
             T_i, w_i, kind = ev.T_world_tcp[i], float(ev.width[i]), kinds[i]
             q_i = float(q_all[c])
             if kind != "paper":
-                T_i, w_i = _refine(it.points_world, T_i, w_i, qcfg)
+                T_r, w_r = _refine(seen, T_i, w_i, qcfg)
+                if table_lack(model, T_r[None], np.array([w_r]), qcfg)[0] <= 0.0:
+                    T_i, w_i = T_r, w_r  # (a tilted grasp's recentring may lower it)
             elif not grasps:
                 q_i = max(q_i, top_q)
             grasp = Grasp(T_i, w_i, q_i, it.object_id, "initial",

@@ -153,7 +153,8 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
                 for d in detections]
     p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 800)] @ T[:3, :3].T
                + T[:3, 3] for d in detections]
-    model = build_model(np.concatenate(p_world), table, None, cfg.quality)
+    seen = np.concatenate(p_world)
+    model = build_model(seen, table, None, cfg.quality)
     todo = [k for k, (d, pw) in enumerate(zip(detections, p_world))
             if pw.shape[0] >= cfg.grasp.min_points and "paper_depth" in d.info]
     items = [SearchItem(detections[k].info, detections[k].initial_grasp,
@@ -163,7 +164,8 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
                               + 0.5 * float(detections[k].info["object_height"])])
              for k in todo]
     found_all = dict(zip(todo, search_frame(model, items, cfg.search, cfg.quality,
-                                            cfg.grasp.workspace, cfg.grasp.pregrasp_distance)))
+                                            cfg.grasp.workspace, cfg.grasp.pregrasp_distance,
+                                            seen)))
     out = []
     for k, d in enumerate(detections):
         if k not in found_all:

@@ -15,7 +15,8 @@ A grasp (``T_world_tcp``: z = approach, x = closing axis, width = opening) is ch
 gripper's real geometry (:mod:`robots.xarm6.gripper`, from the MJCF):
 
 1. *collision*: no sample of the pads, fingers, knuckles, palm or camera housing, at the
-   opening and at the width the pads close to, lies inside the solid or within
+   opening the pick descends with (the width + ``open_margin``, as the planner opens it) and
+   at the width the pads close to, lies inside the solid or within
    ``table_clearance`` of the table plane (the pads also back along the approach by ``sweep``);
 2. *points between the pads*: rays across the closing axis through the pads' faces must meet
    the solid (at least ``min_rays`` of them), and the solid between them must fit the opening;
@@ -63,7 +64,10 @@ class QualityConfig:
             (depth noise).
         contact_tol: a ray sample this far under an observed surface is in the solid (the
             solid between the pads; thin objects need a small one).
-        table_clearance: gripper samples must stay this far above the table plane.
+        table_clearance: gripper samples must stay this far above the table plane (the
+            planner's clearance).
+        open_margin: the pick opens this much wider than the grasp's width before the
+            descent (clipped to the stroke): the gripper's parts are checked at that opening.
         sweep: the pads and fingers are also checked this far back along the approach.
         width_margin: opening beyond the solid between the pads (split on both sides).
         max_width: the stroke.
@@ -77,7 +81,8 @@ class QualityConfig:
     margin: float = 0.02
     surface_tol: float = 0.003
     contact_tol: float = 0.001
-    table_clearance: float = 0.002
+    table_clearance: float = C.GRIPPER_TABLE_CLEARANCE
+    open_margin: float = C.GRIPPER_OPEN_MARGIN
     sweep: float = 0.03
     width_margin: float = 0.02
     max_width: float = C.GRIPPER_STROKE
@@ -380,8 +385,9 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     w_contact = np.clip(contact + 0.5 * cfg.width_margin, geo.widths[-1], w)
     q = np.where(reason == "", np.clip(antipodal * grip * balance, 0.0, 1.0), 0.0)
     todo = np.flatnonzero(q > 0.0)
+    w_pick = np.minimum(w + cfg.open_margin, cfg.max_width)  # the pick descends so opened
     if max_checks is None or todo.size <= max_checks:
-        hit = _collides(model, R[todo], t[todo], w[todo], w_contact[todo], geo, cfg)
+        hit = _collides(model, R[todo], t[todo], w_pick[todo], w_contact[todo], geo, cfg)
         reason[todo[hit]] = "the gripper would pass through the observed points or the table"
         q[todo[hit]] = 0.0
     else:
@@ -396,7 +402,7 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
             sel = todo[(rank >= lo) & (rank < hi) & ~passed[g_sorted]]
             if sel.size == 0:
                 continue
-            hit = _collides(model, R[sel], t[sel], w[sel], w_contact[sel], geo, cfg)
+            hit = _collides(model, R[sel], t[sel], w_pick[sel], w_contact[sel], geo, cfg)
             reason[sel[hit]] = "the gripper would pass through the observed points or the table"
             q[sel[hit]] = 0.0
             passed[grp[sel[~hit]]] = True

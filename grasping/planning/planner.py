@@ -71,10 +71,10 @@ class PickConfig:
     lifts: tuple[float, ...] = (0.30, 0.25, 0.20, 0.15)
     hold_time: float = 2.0
     grip_force: float = C.GRIPPER_MAX_FORCE
-    open_margin: float = 0.02
+    open_margin: float = C.GRIPPER_OPEN_MARGIN
     retreat: bool = True
     speed_scale: float = 1.0
-    table_clearance: float = 0.002
+    table_clearance: float = C.GRIPPER_TABLE_CLEARANCE
     checks_per_segment: int = 8
     max_subdivisions: int = 3
     held_width: float = 0.0025

@@ -28,6 +28,11 @@ GRIPPER_STROKE = 0.085
 GRIPPER_DRIVE_OPEN = 0.0
 GRIPPER_DRIVE_CLOSED = 0.85
 GRIPPER_MAX_FORCE = 50.0  # N per the xArm Gripper's spec (grip force, continuous)
+# The pick opens this much wider than a grasp's width before the descent (clipped to the
+# stroke); the grasp check tests the gripper at that opening, as the planner does.
+GRIPPER_OPEN_MARGIN = 0.02
+# Least height of any gripper point above the table on a pick's path (the planner's check).
+GRIPPER_TABLE_CLEARANCE = 0.002
 # The pads as the MJCF's ``left_pad``/``right_pad`` collision boxes describe them (the whole
 # gripper's geometry is :func:`robots.xarm6.gripper.gripper_geometry`, read from the MJCF; a test
 # checks these numbers against it): 40 mm long along the approach, 29 mm wide across the closing
