@@ -13,8 +13,10 @@ enforced at every step), Levenberg-Marquardt damping, an iteration cap. Frames: 
 
 from __future__ import annotations
 
+from ctypes import c_int
 from dataclasses import dataclass
 
+import daqp
 import mink
 import mujoco
 import numpy as np
@@ -115,6 +117,11 @@ class XArm6Kinematics:
         self._limits = [mink.ConfigurationLimit(self.model, gain=0.95)]
         self._site = self.model.site("tcp").id
         self._link6 = self.model.body("link6").id
+        self._nv = int(self.model.nv)
+        lim = self._limits[0]
+        if lim.projection_matrix is None or len(lim.indices) != self._nv:
+            raise InvalidInputError("the kinematic model must have 6 limited hinge joints")
+        self._G_limits = np.vstack([lim.projection_matrix, -lim.projection_matrix])
 
     # -- forward kinematics -------------------------------------------------------------
     def fk(self, q: ArrayLike) -> NDArray[np.float64]:
@@ -174,8 +181,7 @@ class XArm6Kinematics:
         pos_err, rot_err = self._errors(T, position_only)
         it = 0
         while it < iters and not (pos_err < cfg.pos_tol and rot_err < cfg.rot_tol):
-            dq = mink.solve_ik(conf, [task], 1.0, "daqp", damping=cfg.damping,
-                               limits=self._limits)
+            dq = self._qp_step(task)
             step = float(np.abs(dq).max())
             if step > cfg.max_step:  # a Newton step is only trusted near the solution
                 dq *= cfg.max_step / step
@@ -187,6 +193,28 @@ class XArm6Kinematics:
         q = np.clip(conf.q.copy(), C.JOINT_LOWER, C.JOINT_UPPER)
         converged = pos_err < cfg.pos_tol and rot_err < cfg.rot_tol
         return IKResult(q, bool(converged), float(pos_err), float(rot_err), it)
+
+    def _qp_step(self, task: mink.FrameTask) -> NDArray[np.float64]:
+        """One differential-IK step (6,): the QP of ``mink.solve_ik(conf, [task], 1.0, "daqp",
+        damping, limits)`` built and solved with the same arithmetic (the same H, c, G, h and
+        DAQP call, hence the same step to the bit, ``tests/test_kinematics_fast.py``) without
+        the generic problem and solution objects around it, which cost as much as the solve."""
+        conf = self._configuration
+        W, e, mu = task.compute_qp_residual(conf)
+        H = W.T @ W
+        c = -(e @ W)
+        H.flat[:: self._nv + 1] += self.config.damping + (0.0 + mu)
+        # ConfigurationLimit.compute_qp_inequalities for hinge joints (mj_differentiatePos
+        # with dt = 1 is the plain difference): P dq <= gain (upper - q), -P dq <= gain (q - lower)
+        lim, q = self._limits[0], conf.q
+        h = np.concatenate([lim.gain * (lim.upper - q)[lim.indices],
+                            lim.gain * (q - lim.lower)[lim.indices]])
+        m = h.shape[0]  # fresh bound and sense arrays per solve, as qpsolvers passes them
+        x, _, exitflag, _ = daqp.solve(H, c, self._G_limits, h, np.full(m, -1e30),
+                                       np.zeros(m, dtype=c_int))
+        if exitflag <= 0:
+            raise mink.NoSolutionFound("daqp")
+        return x
 
     def _errors(self, T: NDArray, position_only: bool) -> tuple[float, float]:
         d = self._configuration.data
