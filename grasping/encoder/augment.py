@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from grasping.encoder.render import resample
+from grasping.encoder.render import resample, resample_indices
 from teleograsp.core.errors import InvalidInputError
 
 MIN_POINTS = 8
@@ -162,6 +162,37 @@ def prepare(points: ArrayLike, n_out: int, seed: int = 0,
             canonical: bool = False) -> tuple[NDArray[np.float32], float]:
     """Deterministic encoder input: normalise, resample to ``n_out`` (and canonicalise);
     returns (cloud (n_out, 3), scale in metres)."""
-    pts, _, scale = normalize_cloud(points)
-    out, _, _ = normalize_cloud(resample(pts, n_out, np.random.default_rng(seed)))
+    pts, centre, scale = _normalize_parts(points)
+    # normalize_cloud's output is only resampled: normalise just the rows the resampling
+    # takes (elementwise, so the same values as normalising every row first).
+    idx = resample_indices(len(pts), n_out, np.random.default_rng(seed))
+    rows = ((pts[idx] - centre) / scale).astype(np.float32)
+    out, _, _ = normalize_cloud(rows)
     return (canonicalize(out) if canonical else out), scale
+
+
+def _normalize_parts(points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                   float]:
+    """:func:`normalize_cloud`'s checks, centre and scale without the normalised copy:
+    (the finite points (N', 3) float64, centre (3,), scale)."""
+    pts = _validated(points)
+    centre = pts.mean(axis=0)
+    scale = float(np.max(np.linalg.norm(pts - centre, axis=1)))
+    if not np.isfinite(scale) or scale < MIN_SCALE:
+        raise InvalidInputError(f"cloud: all {len(pts)} points (nearly) equal (radius "
+                                f"{scale:.3g} m); no shape to encode")
+    return pts, centre, scale
+
+
+def _validated(points: ArrayLike) -> NDArray[np.float64]:
+    """:func:`validate_cloud` without copying a cloud that is already clean: C-contiguous
+    float64 (the layout of ``pts[finite]``, so every reduction sees the same array)."""
+    try:
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        return validate_cloud(points)
+    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < MIN_POINTS:
+        return validate_cloud(points)
+    if not np.isfinite(pts).all() or pts.max() > MAX_ABS_COORD or -pts.min() > MAX_ABS_COORD:
+        return validate_cloud(points)  # drops non-finite rows / raises naming the fault
+    return pts

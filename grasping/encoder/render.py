@@ -114,11 +114,13 @@ def render_view(mesh: trimesh.Trimesh, T_world_camera: NDArray, rng: np.random.G
     return pts.astype(np.float32)
 
 
+def resample_indices(m: int, n: int, rng: np.random.Generator) -> NDArray[np.intp]:
+    """The (n,) row indices :func:`resample` takes of ``m`` points (the same draws of ``rng``)."""
+    if m >= n:
+        return rng.choice(m, n, replace=False)
+    return np.concatenate([rng.permutation(m), rng.choice(m, n - m, replace=True)])
+
+
 def resample(points: NDArray, n: int, rng: np.random.Generator) -> NDArray[np.float32]:
     """Exactly ``n`` points: a random subset, or all of them plus random repeats."""
-    m = len(points)
-    if m >= n:
-        idx = rng.choice(m, n, replace=False)
-    else:
-        idx = np.concatenate([rng.permutation(m), rng.choice(m, n - m, replace=True)])
-    return np.asarray(points[idx], np.float32)
+    return np.asarray(points[resample_indices(len(points), n, rng)], np.float32)

@@ -1,0 +1,48 @@
+"""``prepare`` normalises only the rows it resamples: the same encoder input, to the bit, as
+normalising the whole cloud first."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grasping.encoder.augment import canonicalize, normalize_cloud, prepare
+from grasping.encoder.render import resample
+from teleograsp.core.errors import InvalidInputError
+
+
+def _plain(points, n_out: int, seed: int, canonical: bool):
+    pts, _, scale = normalize_cloud(points)
+    out, _, _ = normalize_cloud(resample(pts, n_out, np.random.default_rng(seed)))
+    return (canonicalize(out) if canonical else out), scale
+
+
+def _clouds() -> list[np.ndarray]:
+    rng = np.random.default_rng(3)
+    out = [rng.normal(0.4, 0.05, size=(n, 3)) for n in (8, 100, 511, 512, 513, 4000)]
+    holes = rng.normal(size=(700, 3))
+    holes[[5, 80]] = [np.nan, np.inf, 0.0]
+    out.append(holes)
+    out.append(np.asfortranarray(rng.normal(size=(900, 3))))  # not C-contiguous
+    out.append(rng.normal(size=(600, 3)).astype(np.float32))
+    return out
+
+
+@pytest.mark.parametrize("canonical", [False, True])
+@pytest.mark.parametrize("seed", [0, 5])
+def test_prepare_matches_normalise_then_resample(canonical: bool, seed: int) -> None:
+    for i, c in enumerate(_clouds()):
+        a, sa = prepare(c, 512, seed, canonical)
+        b, sb = _plain(c, 512, seed, canonical)
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), i
+        assert sa == sb, i
+
+
+@pytest.mark.parametrize("bad", [np.zeros((20, 3)), np.full((20, 3), 2e4),
+                                 np.ones((5, 3)), np.ones((10, 2))])
+def test_prepare_rejects_what_normalize_cloud_rejects(bad: np.ndarray) -> None:
+    with pytest.raises(InvalidInputError) as fast:
+        prepare(bad, 64)
+    with pytest.raises(InvalidInputError) as plain:
+        normalize_cloud(bad)
+    assert str(fast.value) == str(plain.value)
