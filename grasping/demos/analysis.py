@@ -259,20 +259,28 @@ def _checked(grasp: Grasp | None) -> bool:
 
 
 def adjust(view: ObjectView, matches: dict[str, LabelMatch], config: AnalysisConfig | None = None,
-           reachable: Reachability | None = None) -> Adjustment:
+           reachable: Reachability | None = None, shape: ObjectShape | None = None,
+           gate: tuple[dict[str, LabelMatch], dict[str, str]] | None = None) -> Adjustment:
     """Apply the paper's rules to one object (see the module docstring).
 
     Args:
         view: the detected object.
         matches: the similarity index per label (:func:`similarity_index`); may be empty.
         reachable: optional IK check of a grasp pose (4, 4) -> bool.
+        shape: the object's ``object_shape(view.points_world, config.table_z)`` when the
+            caller has it already.
+        gate: ``size_consistent_matches(matches, shape, ...)`` with the config's bounds when
+            the caller has it already (:class:`grasping.demos.demo_index.DemoIndex`).
     """
     cfg = config or AnalysisConfig()
     check_cloud(view.points_world, f"object {view.object_id} cloud")
     sims = {lab: m.similarity for lab, m in matches.items()}
-    shape = object_shape(view.points_world, cfg.table_z)
-    matches, gated = size_consistent_matches(matches, shape, cfg.max_size_ratio,
-                                             cfg.max_proportion_change)
+    if shape is None:
+        shape = object_shape(view.points_world, cfg.table_z)
+    if gate is None:
+        gate = size_consistent_matches(matches, shape, cfg.max_size_ratio,
+                                       cfg.max_proportion_change)
+    matches, gated = gate
     best = max(matches.values(), key=lambda m: m.similarity, default=None)
     init = view.initial_grasp
     base_info: dict[str, Any] = {"similarity_per_label": sims, "label": None, "similarity": None}

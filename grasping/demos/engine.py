@@ -25,11 +25,12 @@ from numpy.typing import ArrayLike, NDArray
 from grasping.demos.analysis import (
     Adjustment,
     AnalysisConfig,
+    LabelMatch,
     ObjectView,
     adjust,
-    similarity_index,
 )
-from grasping.demos.geometry import MIN_POINTS
+from grasping.demos.demo_index import DemoIndex
+from grasping.demos.geometry import MIN_POINTS, check_cloud, object_shape
 from grasping.demos.library import DemoLibrary
 from grasping.perception.detect import DetectionConfig
 from robots.kinematics import Kinematics
@@ -187,6 +188,8 @@ class GraspEngine:
         self._cache_key: tuple[int, int] | None = None
         self._lib_embeddings: NDArray | None = None
         self._lib_demos: list = []
+        self._index: DemoIndex | None = None
+        self._index_of: list | None = None
 
     @property
     def encoder(self) -> ObjectEncoder:
@@ -214,6 +217,14 @@ class GraspEngine:
                    else np.zeros((0, 1), np.float32))
             self._lib_embeddings, self._lib_demos, self._cache_key = emb, demos, key
         return self._lib_embeddings, self._lib_demos
+
+    def demo_index(self) -> DemoIndex:
+        """The library's :class:`DemoIndex` (similarity index and size gate in arrays), rebuilt
+        only when the library changed."""
+        _, demos = self.library_embeddings()
+        if self._index is None or self._index_of is not demos:  # a new list: a changed library
+            self._index, self._index_of = DemoIndex(demos), demos
+        return self._index
 
     def _reachable(self, q_init: NDArray | None):
         kin, iters = self.kinematics, self.config.ik_max_iters
@@ -258,17 +269,26 @@ class GraspEngine:
         if self.config.check_reachability:
             reach = self._reachable(None if q_start is None else np.asarray(q_start, float))
         by_id = {d.object_id: i for i, d in enumerate(usable)}
+        acfg = self.config.analysis
+        index = self.demo_index() if demos else None
         objects: list[ObjectResult] = []
         for d in det.detections:
             i = by_id.get(d.object_id)
-            matches = similarity_index(sims[i], demos) if i is not None and demos else {}
+            matches: dict[str, LabelMatch] = {}
             if i is None:
                 adj = Adjustment(d.object_id, d.initial_grasp, None,
                                  "initial" if d.initial_grasp is not None else "none", None, None)
             else:
                 pts_world = transform_points(frame.T_world_camera, d.points_camera)
                 view = ObjectView(d.object_id, pts_world, T_start, d.initial_grasp, d.mask, frame)
-                adj = adjust(view, matches, self.config.analysis, reach)
+                shape = gate = None
+                if index is not None:  # the index and the size gate over the library in arrays
+                    shape = object_shape(check_cloud(pts_world, f"object {d.object_id} cloud"),
+                                         acfg.table_z)
+                    matches, kept, gated = index.matches(sims[i], shape, acfg.max_size_ratio,
+                                                         acfg.max_proportion_change)
+                    gate = (kept, gated)
+                adj = adjust(view, matches, acfg, reach, shape, gate)
             grasp = adj.grasp
             if grasp is not None and adj.rule in LEARNED_RULES and adj.waypoints is not None:
                 grasp = grasp.with_(waypoints=adj.waypoints)  # the pick runs the shaped approach
