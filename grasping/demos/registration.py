@@ -18,9 +18,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 from scipy.spatial import KDTree
 
 from grasping.demos.geometry import (
@@ -36,6 +36,13 @@ from teleograsp.core.errors import InvalidInputError
 Array = NDArray[np.float64]
 
 
+_KERNEL = np.ones((3, 3), np.uint8)
+
+
+def _erode(occ: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    return cv2.erode(occ, _KERNEL, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+
+
 def outline_points(xy: Array, cell: float) -> Array:
     """The points of a filled planar cloud (N, 2) that lie on its outline.
 
@@ -48,12 +55,13 @@ def outline_points(xy: Array, cell: float) -> Array:
     shape = tuple(int(v) for v in ij.max(axis=0) + 3)
     if max(shape) > 4096:
         raise InvalidInputError(f"outline grid {shape} too large; cell {cell} m too fine")
-    occ = np.zeros(shape, bool)
-    occ[ij[:, 0], ij[:, 1]] = True
-    kernel = np.ones((3, 3), bool)
-    occ = ndimage.binary_closing(occ, kernel)
-    edge = np.logical_and(occ, np.logical_not(ndimage.binary_erosion(occ, kernel)))
-    sel = edge[ij[:, 0], ij[:, 1]].astype(bool)
+    occ = np.zeros(shape, np.uint8)
+    occ[ij[:, 0], ij[:, 1]] = 1
+    # Binary closing then erosion by a 3 x 3 square, outside the grid empty (scipy.ndimage's
+    # binary_closing / binary_erosion with border_value=0, in OpenCV: the same cells).
+    occ = _erode(cv2.dilate(occ, _KERNEL, borderType=cv2.BORDER_CONSTANT, borderValue=0))
+    edge = occ > _erode(occ)
+    sel = edge[ij[:, 0], ij[:, 1]]
     return xy[sel] if np.count_nonzero(sel) >= MIN_POINTS else xy
 
 
@@ -76,11 +84,20 @@ def _polar_signature(xy: Array, bins: int) -> Array:
     return h / max(h.sum(), 1e-12)
 
 
-def yaw_candidates(src: Array, dst: Array, bins: int = 180, num: int = 2) -> list[float]:
+def _signature_spectrum(xy: Array, bins: int) -> NDArray[np.complex128]:
+    """The conjugate spectrum (bins,) of :func:`_polar_signature`, the source side of
+    :func:`yaw_candidates`' correlation."""
+    return np.conj(np.fft.fft(_polar_signature(xy, bins)))
+
+
+def yaw_candidates(src: Array, dst: Array, bins: int = 180, num: int = 2,
+                   src_spectrum: NDArray[np.complex128] | None = None) -> list[float]:
     """The ``num`` best yaws turning centred ``src`` (N, 2) onto centred ``dst`` by circular
-    cross-correlation of their polar signatures (peaks at least 20 degrees apart)."""
-    a, b = _polar_signature(src, bins), _polar_signature(dst, bins)
-    corr = np.real(np.fft.ifft(np.conj(np.fft.fft(a)) * np.fft.fft(b)))  # b ~ roll(a, s)
+    cross-correlation of their polar signatures (peaks at least 20 degrees apart);
+    ``src_spectrum``: ``src``'s :func:`_signature_spectrum` when already known."""
+    fa = _signature_spectrum(src, bins) if src_spectrum is None else src_spectrum
+    b = _polar_signature(dst, bins)
+    corr = np.real(np.fft.ifft(fa * np.fft.fft(b)))  # b ~ roll(a, s)
     sep = max(int(round(bins * 20 / 360)), 1)
     out: list[int] = []
     for s in np.argsort(-corr):
@@ -110,6 +127,11 @@ class PlanarModel:
         """(L, 2) unit normals of the outline."""
         return _normals(self.outline, self.tree)
 
+    @cached_property
+    def spectrum(self) -> NDArray[np.complex128]:
+        """(180,) the fill's polar-signature spectrum (a registration source needs it)."""
+        return _signature_spectrum(self.fill, 180)
+
 
 def planar_model(points_world: NDArray, table_z: float = 0.0, max_points: int = 250,
                  shape: ObjectShape | None = None) -> PlanarModel:
@@ -134,12 +156,15 @@ def _icp_point_to_line(src: Array, dst: Array, normals: Array, tree: KDTree, yaw
         dist, idx = tree.query(moved)
         dist, idx = np.asarray(dist, dtype=np.float64), np.asarray(idx, dtype=np.intp)
         keep = dist <= np.partition(dist, k)[k] + 1e-12  # trim the worst 10 % (partial views)
-        m, q, n = moved[keep], dst[idx[keep]], normals[idx[keep]]
+        near = idx[keep]
+        m, q, n = moved[keep], dst[near], normals[near]
         r = np.einsum("ij,ij->i", n, m - q)
         new_rms = float(np.sqrt(np.mean(r**2)))
         # update R <- rot(d) R, t <- rot(d) t + dt; to first order moved <- moved + d J moved
         # + dt with J = rot(90 deg), so each residual is linear in (d, dt)
-        A = np.stack([n[:, 1] * m[:, 0] - n[:, 0] * m[:, 1], n[:, 0], n[:, 1]], axis=1)
+        A = np.empty((len(n), 3))
+        np.subtract(n[:, 1] * m[:, 0], n[:, 0] * m[:, 1], out=A[:, 0])
+        A[:, 1:] = n
         x = np.linalg.lstsq(A, -r, rcond=None)[0]
         yaw += float(x[0])
         c2, s2 = np.cos(x[0]), np.sin(x[0])
@@ -166,7 +191,7 @@ def estimate_planar_motion(old: NDArray | PlanarModel, new: NDArray | PlanarMode
     sa, sb = ma.shape, mb.shape
     scale = sb.radius / sa.radius
     src = subsample(mb.outline, 150, 5) / scale  # new -> old: the demonstration keeps its tree
-    starts = [-y for y in yaw_candidates(ma.fill, mb.fill / scale)]
+    starts = [-y for y in yaw_candidates(ma.fill, mb.fill / scale, src_spectrum=ma.spectrum)]
     coarse = [_icp_point_to_line(src, ma.outline, ma.normals, ma.tree, y0, np.zeros(2), 2)
               for y0 in starts]
     y0, t0, _ = min(coarse, key=lambda r: r[2])

@@ -13,7 +13,6 @@ enforced at every step), Levenberg-Marquardt damping, an iteration cap. Frames: 
 
 from __future__ import annotations
 
-from ctypes import c_int
 from dataclasses import dataclass
 
 import daqp
@@ -211,7 +210,7 @@ class XArm6Kinematics:
                             lim.gain * (q - lim.lower)[lim.indices]])
         m = h.shape[0]  # fresh bound and sense arrays per solve, as qpsolvers passes them
         x, _, exitflag, _ = daqp.solve(H, c, self._G_limits, h, np.full(m, -1e30),
-                                       np.zeros(m, dtype=c_int))
+                                       np.zeros(m, dtype=np.intc))  # C int, as DAQP takes it
         if exitflag <= 0:
             raise mink.NoSolutionFound("daqp")
         return x
