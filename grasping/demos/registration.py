@@ -100,7 +100,7 @@ def yaw_candidates(src: Array, dst: Array, bins: int = 180, num: int = 2,
     corr = np.real(np.fft.ifft(fa * np.fft.fft(b)))  # b ~ roll(a, s)
     sep = max(int(round(bins * 20 / 360)), 1)
     out: list[int] = []
-    for s in np.argsort(-corr):
+    for s in np.argsort(-corr).tolist():  # Python ints: the peak test runs per element
         if all(min(abs(s - o), bins - abs(s - o)) >= sep for o in out):
             out.append(int(s))
         if len(out) == num:
