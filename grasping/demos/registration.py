@@ -40,7 +40,8 @@ _KERNEL = np.ones((3, 3), np.uint8)
 
 
 def _erode(occ: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    return cv2.erode(occ, _KERNEL, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    out = cv2.erode(occ, _KERNEL, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return np.asarray(out, dtype=np.uint8)  # (no copy: OpenCV returns uint8 for uint8)
 
 
 def outline_points(xy: Array, cell: float) -> Array:
@@ -59,7 +60,8 @@ def outline_points(xy: Array, cell: float) -> Array:
     occ[ij[:, 0], ij[:, 1]] = 1
     # Binary closing then erosion by a 3 x 3 square, outside the grid empty (scipy.ndimage's
     # binary_closing / binary_erosion with border_value=0, in OpenCV: the same cells).
-    occ = _erode(cv2.dilate(occ, _KERNEL, borderType=cv2.BORDER_CONSTANT, borderValue=0))
+    occ = _erode(np.asarray(cv2.dilate(occ, _KERNEL, borderType=cv2.BORDER_CONSTANT,
+                                       borderValue=0), dtype=np.uint8))
     edge = occ > _erode(occ)
     sel = edge[ij[:, 0], ij[:, 1]]
     return xy[sel] if np.count_nonzero(sel) >= MIN_POINTS else xy
