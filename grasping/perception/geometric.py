@@ -195,7 +195,7 @@ class GeometricSegmenter(Segmenter):
         cfg = self.config
         depth = frame.depth
         hw = frame.shape
-        n_valid = int(np.count_nonzero(depth))  # a frame's depth is >= 0 (0 = no return)
+        n_valid = cv2.countNonZero(depth)  # a frame's depth is >= 0 (0 = no return)
         if n_valid < 0.05 * depth.size:
             return Segmentation.empty(
                 hw, f"depth image has almost no valid pixels ({n_valid} of {depth.size})")
@@ -398,8 +398,15 @@ def table_noise(height: NDArray[np.float32], depth: NDArray[np.float32],
     z_sq = np.square(z[on])
     r = h[on] / z_sq
     c = float(np.sqrt(np.mean(np.square(r))))
-    z2 = float(np.median(z_sq))
-    if 4.0 * c * z2 < band:
+    # 4 c median(z^2) < band: decided by the extremes of z^2 where they agree (they bound the
+    # median), the median only in between.
+    if 4.0 * c * float(z_sq.max()) < band:
+        near = True
+    elif 4.0 * c * float(z_sq.min()) >= band:
+        near = False
+    else:
+        near = 4.0 * c * float(np.median(z_sq)) < band
+    if near:
         r = r[np.abs(r) < 4.0 * c]
         c = float(np.sqrt(np.mean(np.square(r)))) if r.size else c
     return c

@@ -121,6 +121,15 @@ class CloudModel:
             np.minimum(a, top, out=a)
         return iy, ix, inside
 
+    def cells(self, p: Array) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+        """Flat cell indices ``iy * NX + ix`` of world points (..., 3) (:meth:`lookup`'s
+        cells, for ``np.take`` on the raveled fields: the same values as ``height[iy, ix]``,
+        faster) and whether they fall inside the field."""
+        iy, ix, inside = self.lookup(p)
+        iy *= self.height.shape[1]
+        iy += ix
+        return iy, inside
+
     def heights(self, p: Array) -> Array:
         """Heights (...,) of world points above the table plane."""
         return p @ self.plane[:3].astype(p.dtype) + float(self.plane[3])
@@ -291,6 +300,14 @@ class Evaluation:
     balance: Array
 
 
+REASONS = ("", "nothing between the pads", "solid between the pads wider than the stroke",
+           "contact normals outside the friction cone",
+           "the gripper would pass through the observed points or the table",
+           "not checked (ranked below the checked candidates)")
+"""Why :func:`evaluate` rejects a candidate (``Evaluation.reason``; "" = not rejected)."""
+_FEW, _WIDE, _CONE, _HIT, _UNCHECKED = 1, 2, 3, 4, 5
+
+
 def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
              config: QualityConfig | None = None, recentre: bool = False,
              max_checks: int | None = None, centres: Array | None = None,
@@ -317,16 +334,17 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     n = T.shape[0]
     geo = gripper_geometry()
     R, t = T[:, :3, :3], T[:, :3, 3]
-    reason = np.full(n, "", dtype=object)
+    reason = np.zeros(n, np.int8)  # an index into REASONS
     # Rays across the closing axis through the pads' faces.
     yz, xs, loc32 = _ray_samples(float(cfg.max_width))
     # float32 for the many samples (world coordinates within a metre: micrometre precision).
     pw = np.matmul(loc32.reshape(1, -1, 3),
                    np.transpose(R, (0, 2, 1)).astype(np.float32)).reshape(n, *loc32.shape)
     pw += t.astype(np.float32)[:, None, None, :]  # (C, Ry, X, 3)
-    iy, ix, inside = model.lookup(pw)
+    cell, inside = model.cells(pw)
     hq = model.heights(pw)
-    occ = inside & (hq < model.height[iy, ix] - cfg.contact_tol) & (hq > 0.0)
+    height = model.height.ravel()
+    occ = inside & (hq < np.take(height, cell) - cfg.contact_tol) & (hq > 0.0)
     any_occ = occ.any(axis=2)  # (C, Ry)
     first = np.where(any_occ, occ.argmax(axis=2), -1)
     last = np.where(any_occ, xs.size - 1 - occ[:, :, ::-1].argmax(axis=2), -1)
@@ -335,15 +353,15 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     n_rays = np.count_nonzero(any_occ, axis=1)
     few = n_rays < cfg.min_rays
     x_lo, x_hi = np.where(few, 0.0, x_lo), np.where(few, 0.0, x_hi)
-    reason[few] = "nothing between the pads"
+    reason[few] = _FEW
     at_edge = any_occ & ((first == 0) | (last == xs.size - 1))
     wide = ~few & at_edge.any(axis=1)
-    reason[wide & (reason == "")] = "solid between the pads wider than the stroke"
+    reason[wide & (reason == 0)] = _WIDE
     contact = x_hi - x_lo
     w_in = np.full(n, np.nan) if width is None else np.asarray(width, np.float64).reshape(n)
     auto = ~np.isfinite(w_in)
     too = auto & (contact + 0.003 + 0.5 * cfg.width_margin > cfg.max_width)
-    reason[too & (reason == "")] = "solid between the pads wider than the stroke"
+    reason[too & (reason == 0)] = _WIDE
     w = np.where(auto, np.minimum(contact + 0.003 + cfg.width_margin, cfg.max_width), w_in)
     if recentre:
         shift = np.where(auto, 0.5 * (x_lo + x_hi), 0.0)
@@ -353,8 +371,8 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     cidx = np.arange(n)[:, None]
     ridx = np.arange(yz.shape[0])[None, :]
     fi, la = np.maximum(first, 0), np.maximum(last, 0)
-    n_lo = _contact_normals(model, iy, ix, hq, cidx, ridx, fi, np.maximum(fi - 1, 0))
-    n_hi = _contact_normals(model, iy, ix, hq, cidx, ridx, la, np.minimum(la + 1, xs.size - 1))
+    n_lo = _contact_normals(model, cell, hq, cidx, ridx, fi, np.maximum(fi - 1, 0))
+    n_hi = _contact_normals(model, cell, hq, cidx, ridx, la, np.minimum(la + 1, xs.size - 1))
     xa = R[:, :, 0][:, None, :]
     c_hi = np.sum(n_hi * xa, axis=-1)   # the +x end's normal should point along +x
     c_lo = -np.sum(n_lo * xa, axis=-1)  # the -x end's along -x
@@ -366,23 +384,25 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
 
     per_ray = np.minimum(cone_score(c_hi), cone_score(c_lo)) * any_occ
     antipodal = per_ray.sum(axis=1) / np.maximum(n_rays, 1)
-    reason[(antipodal <= 0.0) & (reason == "")] = "contact normals outside the friction cone"
+    reason[(antipodal <= 0.0) & (reason == 0)] = _CONE
     grip = 0.5 + 0.5 * n_rays / yz.shape[0]
     # Balance: lever of the object's centre about the closing axis under gravity.
     c = (np.broadcast_to(model.centre, (n, 3)) if centres is None
          else np.asarray(centres, np.float64).reshape(n, 3))
     up = model.plane[:3]
     lever = np.abs(np.einsum("ci,ci->c", c - t, _cross_rows(up, R[:, :, 0])))
-    balance = np.where(np.isfinite(lever),
-                       0.5 + 0.5 * np.exp(-0.5 * (np.nan_to_num(lever) / cfg.balance_sigma) ** 2),
+    finite = np.isfinite(lever)
+    balance = np.where(finite,
+                       0.5 + 0.5 * np.exp(-0.5 * (np.where(finite, lever, 0.0)
+                                                  / cfg.balance_sigma) ** 2),
                        1.0)
     # Collision of the gripper's parts at the opening and at the contact width.
     w_contact = np.clip(contact + 0.5 * cfg.width_margin, geo.widths[-1], w)
-    q = np.where(reason == "", np.clip(antipodal * grip * balance, 0.0, 1.0), 0.0)
+    q = np.where(reason == 0, np.clip(antipodal * grip * balance, 0.0, 1.0), 0.0)
     todo = np.flatnonzero(q > 0.0)
     if max_checks is None or todo.size <= max_checks:
         hit = _collides(model, R[todo], t[todo], w[todo], w_contact[todo], geo, cfg)
-        reason[todo[hit]] = "the gripper would pass through the observed points or the table"
+        reason[todo[hit]] = _HIT
         q[todo[hit]] = 0.0
     else:
         # Per group, best first: the first ``max_checks``; for a group none of which passes,
@@ -397,14 +417,15 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
             if sel.size == 0:
                 continue
             hit = _collides(model, R[sel], t[sel], w[sel], w_contact[sel], geo, cfg)
-            reason[sel[hit]] = "the gripper would pass through the observed points or the table"
+            reason[sel[hit]] = _HIT
             q[sel[hit]] = 0.0
             passed[grp[sel[~hit]]] = True
         unchecked = todo[(rank >= 3 * max_checks) | ((rank >= max_checks) & passed[g_sorted])]
-        unchecked = unchecked[reason[unchecked] == ""]
-        reason[unchecked] = "not checked (ranked below the checked candidates)"
+        unchecked = unchecked[reason[unchecked] == 0]
+        reason[unchecked] = _UNCHECKED
         q[unchecked] = 0.0
-    return Evaluation(q, T, w, tuple(str(x) for x in reason), antipodal, grip, balance)
+    return Evaluation(q, T, w, tuple(REASONS[r] for r in reason.tolist()), antipodal, grip,
+                      balance)
 
 
 def _cross_rows(a: Array, b: Array) -> Array:
@@ -415,15 +436,17 @@ def _cross_rows(a: Array, b: Array) -> Array:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
-def _contact_normals(model: CloudModel, iy: NDArray, ix: NDArray, hq: Array, ci: NDArray,
+def _contact_normals(model: CloudModel, cell: NDArray, hq: Array, ci: NDArray,
                      ri: NDArray, k: NDArray, k_out: NDArray) -> NDArray:
-    """(C, Ry, 3) the normal where each ray meets the solid (sample ``k``), from the sample
-    just outside (``k_out``): entered through a wall (the column outside is lower than the
-    contact) the wall's horizontal normal, else the top surface's."""
-    cy, cx = iy[ci, ri, k], ix[ci, ri, k]
-    h_out = model.height[iy[ci, ri, k_out], ix[ci, ri, k_out]]
+    """(C, Ry, 3) the normal where each ray meets the solid (sample ``k``; ``cell``: the
+    samples' flat cells, :meth:`CloudModel.cells`), from the sample just outside
+    (``k_out``): entered through a wall (the column outside is lower than the contact) the
+    wall's horizontal normal, else the top surface's."""
+    c_in = cell[ci, ri, k]
+    h_out = np.take(model.height.ravel(), cell[ci, ri, k_out])
     through_wall = (h_out < hq[ci, ri, k])[..., None]
-    return np.where(through_wall, model.wall_normals[cy, cx], model.normals[cy, cx])
+    return np.where(through_wall, np.take(model.wall_normals.reshape(-1, 3), c_in, axis=0),
+                    np.take(model.normals.reshape(-1, 3), c_in, axis=0))
 
 
 def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: Array,
@@ -457,9 +480,9 @@ def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: A
         pw = np.matmul(loc.astype(np.float32), Rt)
         pw += t32[:, None, :]
         hq = model.heights(pw)
-        iy, ix, inside = model.lookup(pw)
+        cell, inside = model.cells(pw)
         bad = (hq < cfg.table_clearance) | (
-            inside & (hq < model.height[iy, ix] - cfg.surface_tol))
+            inside & (hq < np.take(model.height.ravel(), cell) - cfg.surface_tol))
         if left is None:
             hit |= bad.any(axis=1)
         else:

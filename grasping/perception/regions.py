@@ -106,7 +106,7 @@ def grow_labels(lab: NDArray[np.int32], region: NDArray[np.bool_],
         if not todo.any():
             break
         grown = cv2.dilate(out, ker)
-        out = np.where(todo, grown, out)
+        cv2.copyTo(grown, todo.view(np.uint8), out)  # = np.where(todo, grown, out), faster
     out[reg == 0] = 0
     return out.astype(np.int32)
 
