@@ -153,7 +153,10 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
                 for d in detections]
     p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 800)] @ T[:3, :3].T
                + T[:3, 3] for d in detections]
-    model = build_model(np.concatenate(p_world), table, None, cfg.quality)
+    # The model's own centre is never read: every candidate's balance uses its object's
+    # centre (SearchItem.centre), so none is computed here (NaN = unknown).
+    model = build_model(np.concatenate(p_world), table, None, cfg.quality,
+                        centre=np.full(3, np.nan))
     todo = [k for k, (d, pw) in enumerate(zip(detections, p_world))
             if pw.shape[0] >= cfg.grasp.min_points and "paper_depth" in d.info]
     items = [SearchItem(detections[k].info, detections[k].initial_grasp,

@@ -222,7 +222,9 @@ class GeometricSegmenter(Segmenter):
             return Segmentation.empty(hw, "nothing stands above the table plane", info)
         n_fg, cc, st, _ = cv2.connectedComponentsWithStats(fg.view(np.uint8), connectivity=4)
         cc_fg, st_fg = np.asarray(cc, np.int32), np.asarray(st, np.int32)
-        core = _cores(rgb_s, np.where(valid_s, height_s, np.float32(0.0)), depth_s, valid_s,
+        # The heights where there is depth, 0 elsewhere (= np.where(valid_s, height_s, 0)).
+        height_v = cv2.copyTo(height_s, valid_s.view(np.uint8), np.zeros_like(height_s))
+        core = _cores(rgb_s, height_v, depth_s, valid_s,
                       0.5 * (k_s.fx + k_s.fy), cfg, cc_fg, st_fg)
         min_area_s = max(2, int(cfg.min_area * depth.size / (640 * 480) / (s * s)))
         _, lab_cc, stats, _ = cv2.connectedComponentsWithStats(core.view(np.uint8),
@@ -461,10 +463,20 @@ def _downsample(frame: RGBDFrame, s: int) -> tuple[NDArray[np.float32], NDArray[
     if s == 1:
         return frame.depth, frame.rgb, k_s
     d = frame.depth[:h, :w]
-    vf = cv2.threshold(d, 0.0, 1.0, cv2.THRESH_BINARY)[1]  # (d > 0) as float32, faster
     size = (w // s, h // s)
     dsum = cv2.resize(d, size, interpolation=cv2.INTER_AREA)
-    vsum = cv2.resize(vf, size, interpolation=cv2.INTER_AREA)
+    if s & (s - 1) == 0 and s <= 8:
+        # The share of each block's pixels with depth from counts per block: INTER_AREA of
+        # (d > 0) is k / s^2, exact in float32 for a power of two.
+        v = (d > 0).view(np.uint8)
+        count = np.zeros(size[::-1], np.uint8)
+        for i in range(s):
+            for j in range(s):
+                count += v[i::s, j::s]
+        vsum = count.astype(np.float32) * np.float32(1.0 / (s * s))
+    else:
+        vf = cv2.threshold(d, 0.0, 1.0, cv2.THRESH_BINARY)[1]  # (d > 0) as float32
+        vsum = cv2.resize(vf, size, interpolation=cv2.INTER_AREA)
     depth_s = np.asarray(dsum / np.maximum(vsum, np.float32(1e-6)), np.float32)  # 0: no depth
     # Fill remaining one-block holes with the mean of their valid 3x3 neighbours.
     v_s = (depth_s > 0).astype(np.float32)

@@ -115,15 +115,22 @@ def keypoint_depths(frame: RGBDFrame, mask: NDArray[np.bool_], uv: NDArray,
     """Depth (m) of each key point (K, 2): median of the valid mask depths within ``radius``
     pixels, else ``fallback`` (the mask's median depth)."""
     h, w = mask.shape
+    uv = np.asarray(uv, np.float64).reshape(-1, 2)
+    # Every window at once, (K, 2r + 1, 2r + 1): the pixels outside the image or the mask, or
+    # without depth, sort last (+inf), so each window's median of its n valid depths is its
+    # (n // 2)-th smallest, the value fast_median picks.
+    off = np.arange(-radius, radius + 1)
+    rows = np.rint(uv[:, 1:2]).astype(np.intp) + off  # round(): half to even, as np.rint
+    cols = np.rint(uv[:, 0:1]).astype(np.intp) + off
+    in_r, in_c = (rows >= 0) & (rows < h), (cols >= 0) & (cols < w)
+    r_i, c_i = np.clip(rows, 0, h - 1)[:, :, None], np.clip(cols, 0, w - 1)[:, None, :]
+    d = frame.depth[r_i, c_i]
+    ok = mask[r_i, c_i] & (d > 0) & in_r[:, :, None] & in_c[:, None, :]
+    vals = np.sort(np.where(ok, d, np.inf).reshape(len(uv), -1), axis=1)
+    n = np.count_nonzero(ok.reshape(len(uv), -1), axis=1)
     out = np.full(len(uv), fallback)
-    for i, (u, v) in enumerate(np.asarray(uv)):
-        u0, v0 = int(round(u)), int(round(v))
-        sl = (slice(max(0, v0 - radius), min(h, v0 + radius + 1)),
-              slice(max(0, u0 - radius), min(w, u0 + radius + 1)))
-        d = frame.depth[sl]
-        vals = d[mask[sl] & (d > 0)]
-        if vals.size:
-            out[i] = fast_median(vals)
+    has = n > 0
+    out[has] = vals[has, n[has] // 2]
     return out
 
 
