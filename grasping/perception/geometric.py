@@ -220,20 +220,24 @@ class GeometricSegmenter(Segmenter):
                               np.ones((3, 3), np.uint8)).view(bool)
         if not fg.any():
             return Segmentation.empty(hw, "nothing stands above the table plane", info)
-        n_fg, cc, st, _ = cv2.connectedComponentsWithStats(fg.view(np.uint8), connectivity=4)
-        cc_fg, st_fg = np.asarray(cc, np.int32), np.asarray(st, np.int32)
+        # Components without OpenCV's statistics (several times slower than the labels): the
+        # boxes from find_objects, the areas from a count of the labelled pixels.
+        n_fg, cc = cv2.connectedComponents(fg.view(np.uint8), connectivity=4)
+        cc_fg = np.asarray(cc, np.int32)
+        parts = ndimage.find_objects(cc_fg)
         # The heights where there is depth, 0 elsewhere (= np.where(valid_s, height_s, 0)).
         height_v = cv2.copyTo(height_s, valid_s.view(np.uint8), np.zeros_like(height_s))
         core = _cores(rgb_s, height_v, depth_s, valid_s,
-                      0.5 * (k_s.fx + k_s.fy), cfg, cc_fg, st_fg)
+                      0.5 * (k_s.fx + k_s.fy), cfg, cc_fg, parts)
         min_area_s = max(2, int(cfg.min_area * depth.size / (640 * 480) / (s * s)))
-        _, lab_cc, stats, _ = cv2.connectedComponentsWithStats(core.view(np.uint8),
-                                                               connectivity=4)
-        lab = np.asarray(lab_cc, np.int32)
-        tiny = stats[:, cv2.CC_STAT_AREA] < 2  # single pixels: noise
-        tiny[0] = True
-        if tiny[1:].any():
-            lab[np.take(tiny, lab)] = 0
+        n_core, lab_cc = cv2.connectedComponents(core.view(np.uint8), connectivity=4)
+        lab = np.ascontiguousarray(lab_cc, np.int32)
+        at = np.flatnonzero(core)  # the labelled pixels
+        on = lab.reshape(-1)[at]
+        tiny = np.bincount(on, minlength=n_core) < 2  # single pixels: noise
+        drop = tiny[on]
+        if drop.any():
+            lab.reshape(-1)[at[drop]] = 0
         lab = _with_coreless(lab, n_fg, cc_fg)
         if not (lab > 0).any():
             return Segmentation.empty(hw, "no object region large enough above the table", info)
@@ -334,19 +338,22 @@ EDGE_MARGIN = 5
 
 def _cores(rgb: NDArray[np.uint8], height: NDArray[np.float32], depth: NDArray[np.float32],
            valid: NDArray[np.bool_], focal: float, cfg: GeometricSegmenterConfig,
-           cc: NDArray[np.int32], stats: NDArray[np.int32]) -> NDArray[np.bool_]:
+           cc: NDArray[np.int32], parts: list[tuple[slice, slice] | None]
+           ) -> NDArray[np.bool_]:
     """(H, W) bool: the foreground pixels with depth that no cut covers (``fg & ~edge &
     valid``), the cuts computed on each connected part of the foreground (labels ``cc``,
-    boxes ``stats`` of ``cv2.connectedComponentsWithStats``) within ``EDGE_MARGIN`` pixels
+    boxes ``parts`` = ``ndimage.find_objects(cc)``) within ``EDGE_MARGIN`` pixels
     around it: a part's pixels lie that far inside its crop (or on the image's own border),
     so their cuts are those of the whole image, on a fraction of its pixels."""
     core = np.zeros(cc.shape, bool)
     h_img, w_img = cc.shape
     m = EDGE_MARGIN
-    for c in range(1, stats.shape[0]):
-        x, y, w, h = (int(v) for v in stats[c, :4])
-        sl = (slice(max(0, y - m), min(h_img, y + h + m)),
-              slice(max(0, x - m), min(w_img, x + w + m)))
+    for c, box in enumerate(parts, start=1):
+        if box is None:
+            continue
+        rows, cols = box
+        sl = (slice(max(0, rows.start - m), min(h_img, rows.stop + m)),
+              slice(max(0, cols.start - m), min(w_img, cols.stop + m)))
         edge = _edge_maps(rgb[sl], height[sl], depth[sl], valid[sl], focal, cfg)
         core[sl] |= (cc[sl] == c) & ~edge & valid[sl]
     return core
