@@ -320,7 +320,7 @@ def _refine(points_world: Array, T: Array, width: float,
         np.abs(p[:, 0]) < 0.5 * width)
     if np.count_nonzero(sel) < 5:
         return T, width
-    x = p[sel, 0]
+    x = np.compress(sel, p[:, 0])  # = p[sel, 0], faster
     lo, hi = float(x.min()), float(x.max())
     w = float(min(width, hi - lo + cfg.width_margin))
     shift = 0.5 * (lo + hi)

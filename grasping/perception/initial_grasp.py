@@ -196,7 +196,7 @@ def initial_grasp(frame: RGBDFrame, mask: NDArray[np.bool_], box: NDArray, kp: K
     step = max(1, xy.shape[0] // 1500)
     rect_c, rect_size, short = min_area_rect_axes(xy[::step])
     long_ = np.array([-short[1], short[0]])
-    com_top = p_world[top_sel, :2].mean(axis=0)
+    com_top = np.compress(top_sel, p_world, axis=0)[:, :2].mean(axis=0)  # = [top_sel, :2]
     centre = rect_c + ((com_top - rect_c) @ long_) * long_
     yaw = fold_yaw(float(np.arctan2(short[1], short[0])))
     width = float(rect_size[1]) + cfg.width_margin

@@ -152,7 +152,7 @@ def fit_table_plane(depth: NDArray[np.float32], intrinsics: CameraIntrinsics,
         inl = np.abs(pts @ n + off) < band
         if inl.sum() < 3:
             return None
-        q = pts[inl]
+        q = np.compress(inl, pts, axis=0)  # = pts[inl], faster
         centre = q.mean(0)
         qc = q - centre
         _, vecs = np.linalg.eigh(qc.T @ qc)  # smallest eigenvector = normal

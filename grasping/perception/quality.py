@@ -170,7 +170,7 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
     h = p @ plane[:3] + plane[3]
     keep = h > 0.0
     if not keep.all():
-        p, h = p[keep], h[keep]
+        p, h = np.compress(keep, p, axis=0), h[keep]
     if bounds is None:
         # Per column (contiguous reductions: the same extremes, faster than along axis 0).
         lo = (np.array([p[:, 0].min(), p[:, 1].min()]) if p.size else np.zeros(2)) - cfg.margin

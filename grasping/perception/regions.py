@@ -61,7 +61,7 @@ def merge_regions(lab: NDArray[np.int32], rgb: NDArray[np.uint8], cfg: MergePara
     keys, contact = np.unique(lo * n + hi, return_counts=True)
     idx = np.flatnonzero(lab)
     flat = lab.ravel()[idx]
-    cols = rgb.reshape(-1, 3)[idx].astype(np.float64)
+    cols = np.take(rgb.reshape(-1, 3), idx, axis=0).astype(np.float64)  # = [idx], faster
     cnt = np.maximum(np.bincount(flat, minlength=n), 1)
     mean = np.stack([np.bincount(flat, cols[:, c], n) / cnt for c in range(3)], axis=1) + 1.0
     tot = mean.sum(axis=1)
