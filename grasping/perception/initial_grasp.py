@@ -188,7 +188,10 @@ def initial_grasp(frame: RGBDFrame, mask: NDArray[np.bool_], box: NDArray, kp: K
     info["object_height"] = top
     top_sel = heights >= top - max(cfg.top_band, 0.25 * top)
     # Key points in the world (their depth: median of the mask's depths around each).
-    kd = keypoint_depths(frame, mask, kp.uv, cfg.keypoint_radius, fast_median(p_cam[:, 2]))
+    kd = keypoint_depths(frame, mask, kp.uv, cfg.keypoint_radius, np.nan)
+    missing = np.isnan(kd)
+    if missing.any():  # the mask's median depth, only when some key point has none around it
+        kd[missing] = fast_median(p_cam[:, 2])
     kp_world = (frame.deproject(kp.uv[:, 0], kp.uv[:, 1], kd) @ T[:3, :3].T + T[:3, 3])
     info["keypoints_world"] = np.round(kp_world, 5).tolist()
     # The rectangle on the table: all mask points seen from straight above.
