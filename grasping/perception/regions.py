@@ -46,11 +46,18 @@ def merge_regions(lab: NDArray[np.int32], rgb: NDArray[np.uint8], cfg: MergePara
     if n <= 2:
         return lab
     # Pairs of right and down neighbours with two different labels (the few where the label
-    # changes first, then which of those are both labelled).
+    # changes first, then which of those are both labelled), on the raveled image: the pairs
+    # of lab[:, :-1] / lab[:, 1:] and lab[:-1] / lab[1:] in the same (row-major) order.
+    w = lab.shape[1]
+    flat_lab = np.ascontiguousarray(lab).reshape(-1)
     a_l, b_l = [], []
-    for x, y in ((lab[:, :-1], lab[:, 1:]), (lab[:-1, :], lab[1:, :])):
+    for x, y, across in ((flat_lab[:-1], flat_lab[1:], True),
+                         (flat_lab[:-w], flat_lab[w:], False)):
         ne = x != y
-        xa, ya = x[ne], y[ne]
+        if across:
+            ne[w - 1::w] = False  # a row's last pixel and the next row's first are no pair
+        sel = np.flatnonzero(ne)
+        xa, ya = x[sel], y[sel]
         both = (xa > 0) & (ya > 0)
         a_l.append(xa[both])
         b_l.append(ya[both])
