@@ -27,6 +27,7 @@ gave one) is kept at a tenth of its score, to be tried last (in :mod:`.detect`).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -129,34 +130,11 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
     yaw0 = float(np.arctan2(s[1], s[0]))
     c = np.asarray(centre, float)
     top_z = table_z + top_height
-    # Top-down: yaw x position along the object x depth (all combinations, vectorised).
-    yaws = yaw0 + np.deg2rad(np.asarray(cfg.yaw_offsets_deg, float))
-    x = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # closing axes (Y, 2)
-    along = np.stack([-x[:, 1], x[:, 0]], axis=1)
-    half_along = 0.5 * (np.abs(along @ long_) * size[0] + np.abs(along @ s) * size[1])
-    # Yaws across which the whole rectangle is wider than the stroke are kept only when every
-    # yaw is (then a part of the object may fit: a tool's handle).
-    across = np.abs(x @ long_) * size[0] + np.abs(x @ s) * size[1]
-    fits = across <= C.GRIPPER_STROKE
-    yaw_ok = fits if fits.any() else np.ones_like(fits)
-    fr = np.asarray(cfg.along_fractions, float)
-    keep_f = ((fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)) & yaw_ok[:, None]
-    depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
-    z = np.maximum(top_z - depth, table_z + 0.004)  # (D,)
-    # Every depth at the centre, the paper's depth elsewhere along the object.
-    keep = np.broadcast_to(keep_f[:, :, None], (yaws.size, fr.size, depth.size)) & (
-        (fr[None, :, None] == 0.0) | (np.arange(depth.size)[None, None, :] == 0))
-    yi, fi, di = np.nonzero(keep)
-    xy = c + (fr[fi] * np.maximum(0.0, half_along[yi] - 0.012))[:, None] * along[yi]
-    n_td = yi.size
-    T_td = np.zeros((n_td, 4, 4))
-    T_td[:, 3, 3] = 1.0
-    T_td[:, 0, 0], T_td[:, 1, 0] = x[yi, 0], x[yi, 1]  # x = closing axis
-    T_td[:, 0, 1], T_td[:, 1, 1] = x[yi, 1], -x[yi, 0]  # y = z cross x, z = down
-    T_td[:, 2, 2] = -1.0
-    T_td[:, :2, 3] = xy
-    T_td[:, 2, 3] = z[di]
-    poses, kinds = ([T_td], ["topdown"] * n_td) if topdown else ([np.zeros((0, 4, 4))], [])
+    poses: list[Array] = [np.zeros((0, 4, 4))]
+    kinds: list[str] = []
+    if topdown:
+        T_td = _topdown_poses(c, s, long_, yaw0, size, top_z, table_z, paper_depth, cfg)
+        poses, kinds = [T_td], ["topdown"] * T_td.shape[0]
     if pinch and top_height >= 0.02 and cfg.pinch_tilts_deg:
         sides = ((s, 0.5 * size[1], 0.5 * size[0]), (-s, 0.5 * size[1], 0.5 * size[0]),
                  (long_, 0.5 * size[0], 0.5 * size[1]), (-long_, 0.5 * size[0], 0.5 * size[1]))
@@ -189,6 +167,47 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
             poses.append(T)
             kinds += ["pinch"] * len(Rs)
     return np.concatenate(poses), kinds
+
+
+def _topdown_poses(c: Array, s: Array, long_: Array, yaw0: float, size: Array, top_z: float,
+                   table_z: float, paper_depth: float, cfg: CandidateConfig) -> Array:
+    """:func:`candidate_poses`'s top-down candidates (K, 4, 4): yaw x position along the object
+    x depth (all combinations, vectorised), around the centre ``c`` (2,), short axis ``s``."""
+    yaws = yaw0 + _yaw_offsets(cfg.yaw_offsets_deg)
+    x = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # closing axes (Y, 2)
+    along = np.stack([-x[:, 1], x[:, 0]], axis=1)
+    half_along = 0.5 * (np.abs(along @ long_) * size[0] + np.abs(along @ s) * size[1])
+    # Yaws across which the whole rectangle is wider than the stroke are kept only when every
+    # yaw is (then a part of the object may fit: a tool's handle).
+    across = np.abs(x @ long_) * size[0] + np.abs(x @ s) * size[1]
+    fits = across <= C.GRIPPER_STROKE
+    yaw_ok = fits if fits.any() else np.ones_like(fits)
+    fr = np.asarray(cfg.along_fractions, float)
+    keep_f = ((fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)) & yaw_ok[:, None]
+    depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
+    z = np.maximum(top_z - depth, table_z + 0.004)  # (D,)
+    # Every depth at the centre, the paper's depth elsewhere along the object.
+    keep = np.broadcast_to(keep_f[:, :, None], (yaws.size, fr.size, depth.size)) & (
+        (fr[None, :, None] == 0.0) | (np.arange(depth.size)[None, None, :] == 0))
+    yi, fi, di = np.nonzero(keep)
+    xy = c + (fr[fi] * np.maximum(0.0, half_along[yi] - 0.012))[:, None] * along[yi]
+    n_td = yi.size
+    T_td = np.zeros((n_td, 4, 4))
+    T_td[:, 3, 3] = 1.0
+    T_td[:, 0, 0], T_td[:, 1, 0] = x[yi, 0], x[yi, 1]  # x = closing axis
+    T_td[:, 0, 1], T_td[:, 1, 1] = x[yi, 1], -x[yi, 0]  # y = z cross x, z = down
+    T_td[:, 2, 2] = -1.0
+    T_td[:, :2, 3] = xy
+    T_td[:, 2, 3] = z[di]
+    return T_td
+
+
+@lru_cache(maxsize=16)
+def _yaw_offsets(yaw_offsets_deg: tuple[float, ...]) -> Array:
+    """The top-down yaw offsets (rad), once per configuration (read-only)."""
+    a = np.deg2rad(np.asarray(yaw_offsets_deg, float))
+    a.setflags(write=False)
+    return a
 
 
 def rim_poses(centre: Array, points_world: Array, top_height: float, table_z: float,
