@@ -313,3 +313,264 @@ def test_edge_pinches_match_one_pose_at_a_time(seed: int) -> None:
     assert set(kinds) == {"pinch"}
     s_unit = s / max(1e-12, float(np.linalg.norm(s)))  # as candidate_poses normalises it
     assert P.tobytes() == _pinch_reference(c, s_unit, size, 0.01 + 0.05, cfg).tobytes()
+
+
+def _model(seed: int) -> quality.CloudModel:
+    rng = np.random.default_rng(seed)
+    pts = np.c_[rng.uniform(0.3, 0.5, (600, 2)), rng.uniform(0.0, 0.08, 600)]
+    return quality.build_model(pts, np.array([0.0, 0.0, 1.0, 0.0]))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_flat_cells_match_the_fields_fancy_indexing(seed: int) -> None:
+    model = _model(seed)
+    rng = np.random.default_rng(10 + seed)
+    p = rng.uniform(0.25, 0.55, (7, 11, 3)).astype(np.float32)  # some outside the field
+    iy, ix, inside = model.lookup(p)
+    cell, inside_c = model.cells(p)
+    np.testing.assert_array_equal(inside_c, inside)
+    assert np.take(model.height.ravel(), cell).tobytes() == model.height[iy, ix].tobytes()
+    for field in (model.normals, model.wall_normals):
+        got = np.take(field.reshape(-1, 3), cell, axis=0)
+        assert got.tobytes() == field[iy, ix].tobytes()
+
+
+def _contact_normals_reference(model, iy, ix, hq, ci, ri, k, k_out):
+    """The contact normals as first written: fancy indexing of the 2-D fields."""
+    cy, cx = iy[ci, ri, k], ix[ci, ri, k]
+    h_out = model.height[iy[ci, ri, k_out], ix[ci, ri, k_out]]
+    through_wall = (h_out < hq[ci, ri, k])[..., None]
+    return np.where(through_wall, model.wall_normals[cy, cx], model.normals[cy, cx])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_contact_normals_match_fancy_indexing(seed: int) -> None:
+    model = _model(seed)
+    rng = np.random.default_rng(20 + seed)
+    p = rng.uniform(0.28, 0.52, (6, 12, 29, 3)).astype(np.float32)
+    iy, ix, _ = model.lookup(p)
+    cell, _ = model.cells(p)
+    hq = model.heights(p)
+    ci, ri = np.arange(6)[:, None], np.arange(12)[None, :]
+    k = rng.integers(0, 29, (6, 12))
+    k_out = np.clip(k + rng.choice([-1, 1], (6, 12)), 0, 28)
+    got = quality._contact_normals(model, cell, hq, ci, ri, k, k_out)
+    ref = _contact_normals_reference(model, iy, ix, hq, ci, ri, k, k_out)
+    assert got.tobytes() == ref.tobytes()
+
+
+def test_evaluate_names_a_reason_for_every_rejection() -> None:
+    frame = make_scene(12, 5, noise_std=0.002).frame
+    calls = []
+    real = quality.evaluate
+
+    def spy(*args, **kwargs):
+        ev = real(*args, **kwargs)
+        calls.append(ev)
+        return ev
+
+    from grasping.perception import candidates
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(candidates, "evaluate", spy)
+    try:
+        detect(frame, config=DetectionConfig())
+    finally:
+        mp.undo()
+    assert calls
+    for ev in calls:
+        assert set(ev.reason) <= set(quality.REASONS)
+        for q, r in zip(ev.quality, ev.reason, strict=True):
+            assert (q > 0.0) == (r == "")
+
+
+def _grow_labels_reference(lab, region, iterations=4):
+    """grow_labels as first written (np.where for each dilation)."""
+    import cv2
+
+    out = lab.astype(np.uint16)
+    ker = np.ones((3, 3), np.uint8)
+    for _ in range(iterations):
+        todo = (out == 0) & region
+        if not todo.any():
+            break
+        out = np.where(todo, cv2.dilate(out, ker), out)
+    out[~region] = 0
+    return out.astype(np.int32)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_grow_labels_matches_np_where(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    lab = np.kron(rng.integers(0, 6, (10, 14)), np.ones((6, 6), np.int64)).astype(np.int32)
+    lab[rng.random(lab.shape) < 0.3] = 0  # cut pixels to hand out
+    region = ndimage.binary_dilation(lab > 0, iterations=2) & (rng.random(lab.shape) < 0.9)
+    np.testing.assert_array_equal(regions.grow_labels(lab, region),
+                                  _grow_labels_reference(lab, region))
+
+
+def _table_noise_reference(height, depth, valid, band, step=3):
+    """table_noise as first written (the median always computed)."""
+    h, z = height[::step, ::step], depth[::step, ::step]
+    on = valid[::step, ::step] & (np.abs(h) < band)
+    if not on.any():
+        return 0.0
+    z_sq = np.square(z[on])
+    r = h[on] / z_sq
+    c = float(np.sqrt(np.mean(np.square(r))))
+    if 4.0 * c * float(np.median(z_sq)) < band:
+        r = r[np.abs(r) < 4.0 * c]
+        c = float(np.sqrt(np.mean(np.square(r)))) if r.size else c
+    return c
+
+
+@pytest.mark.parametrize("noise", [1e-4, 4e-4, 6e-4, 8e-4, 2e-3])
+@pytest.mark.parametrize("seed", range(3))
+def test_table_noise_matches_the_median_rule(noise: float, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    depth = rng.uniform(0.3, 0.9, (60, 80)).astype(np.float32)  # the median decides some
+    depth[rng.random(depth.shape) < 0.1] = 0.0
+    height = (noise * rng.standard_normal(depth.shape)).astype(np.float32)
+    for band in (0.0025, 0.004):
+        got = table_noise(height, depth, depth > 0, band)
+        assert got == _table_noise_reference(height, depth, depth > 0, band)
+
+
+def _valid_share_reference(d, s):
+    import cv2
+
+    vf = cv2.threshold(d, 0.0, 1.0, cv2.THRESH_BINARY)[1]
+    return cv2.resize(vf, (d.shape[1] // s, d.shape[0] // s), interpolation=cv2.INTER_AREA)
+
+
+@pytest.mark.parametrize("s", [2, 3, 4])
+def test_downsampled_depth_matches_inter_area_of_the_valid_mask(s: int) -> None:
+    import cv2
+
+    frame = make_scene(30 + s, 4, noise_std=0.002).frame
+    rng = np.random.default_rng(s)
+    depth = frame.depth.copy()
+    depth[rng.random(depth.shape) < 0.2] = 0.0  # holes, some whole blocks
+    depth[100:140, 200:260] = 0.0
+    from teleograsp.core.frame import RGBDFrame
+
+    f = RGBDFrame(frame.rgb, depth, frame.intrinsics, frame.T_world_camera)
+    got, _, _ = geometric._downsample(f, s)
+    h, w = (depth.shape[0] // s) * s, (depth.shape[1] // s) * s
+    d = f.depth[:h, :w]
+    size = (w // s, h // s)
+    dsum = cv2.resize(d, size, interpolation=cv2.INTER_AREA)
+    ref = np.asarray(dsum / np.maximum(_valid_share_reference(d, s), np.float32(1e-6)),
+                     np.float32)
+    v_s = (ref > 0).astype(np.float32)
+    nsum, ncount = cv2.blur(ref, (3, 3)), cv2.blur(v_s, (3, 3))
+    holes = (v_s == 0) & (ncount >= 3.0 / 9.0)
+    ref[holes] = nsum[holes] / ncount[holes]
+    assert got.tobytes() == ref.tobytes()
+
+
+def _keypoint_depths_reference(frame, mask, uv, radius, fallback):
+    """keypoint_depths as first written: one window at a time."""
+    from grasping.perception.initial_grasp import fast_median
+
+    h, w = mask.shape
+    out = np.full(len(uv), fallback)
+    for i, (u, v) in enumerate(np.asarray(uv)):
+        u0, v0 = int(round(u)), int(round(v))
+        sl = (slice(max(0, v0 - radius), min(h, v0 + radius + 1)),
+              slice(max(0, u0 - radius), min(w, u0 + radius + 1)))
+        d = frame.depth[sl]
+        vals = d[mask[sl] & (d > 0)]
+        if vals.size:
+            out[i] = fast_median(vals)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_keypoint_depths_match_one_window_at_a_time(seed: int) -> None:
+    from grasping.perception.initial_grasp import keypoint_depths
+
+    frame = make_scene(40 + seed, 3, noise_std=0.002).frame
+    rng = np.random.default_rng(seed)
+    h, w = frame.shape
+    mask = np.zeros((h, w), bool)
+    mask[100:300, 150:420] = rng.random((200, 270)) < 0.7
+    # Inside, on the mask's edge, at the image's borders and corners (clipped windows), far
+    # from the mask (no depth: the fallback), half-way pixels (round half to even).
+    uv = np.r_[rng.uniform([150, 100], [420, 300], (6, 2)), [[0.0, 0.0], [w - 1.0, h - 1.0],
+               [2.5, 200.0], [300.5, 99.5], [10.0, 10.0], [419.6, 299.4], [639.2, 3.7]]]
+    for radius in (0, 1, 4):
+        got = keypoint_depths(frame, mask, uv, radius, 0.123)
+        ref = _keypoint_depths_reference(frame, mask, uv, radius, 0.123)
+        assert got.tobytes() == ref.tobytes()
+        nan = keypoint_depths(frame, mask, uv, radius, np.nan)  # the fallback left to fill
+        np.testing.assert_array_equal(np.isnan(nan), ref == 0.123)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_components_boxes_and_areas_match_opencv_statistics(seed: int) -> None:
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    img = (ndimage.uniform_filter(rng.random((120, 160)), 5) > 0.55).astype(np.uint8)
+    img[rng.random(img.shape) < 0.01] = 1  # single pixels
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(img, connectivity=4)
+    n2, lab2 = cv2.connectedComponents(img, connectivity=4)
+    assert n2 == n
+    np.testing.assert_array_equal(lab2, lab)
+    lab2 = np.asarray(lab2, np.int32)
+    for c, box in enumerate(ndimage.find_objects(lab2), start=1):
+        rows, cols = box
+        assert (cols.start, rows.start, cols.stop - cols.start, rows.stop - rows.start) == tuple(
+            int(v) for v in stats[c, :4])
+    area = np.bincount(lab2[img > 0], minlength=n)
+    np.testing.assert_array_equal(area[1:], stats[1:, cv2.CC_STAT_AREA])
+
+
+def _topdown_reference(c, s, size, top_z, table_z, paper_depth, cfg):
+    """The top-down candidates as first written inside candidate_poses."""
+    from robots.xarm6 import constants as C
+
+    long_ = np.array([-s[1], s[0]])
+    yaw0 = float(np.arctan2(s[1], s[0]))
+    yaws = yaw0 + np.deg2rad(np.asarray(cfg.yaw_offsets_deg, float))
+    x = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)
+    along = np.stack([-x[:, 1], x[:, 0]], axis=1)
+    half_along = 0.5 * (np.abs(along @ long_) * size[0] + np.abs(along @ s) * size[1])
+    across = np.abs(x @ long_) * size[0] + np.abs(x @ s) * size[1]
+    fits = across <= C.GRIPPER_STROKE
+    yaw_ok = fits if fits.any() else np.ones_like(fits)
+    fr = np.asarray(cfg.along_fractions, float)
+    keep_f = ((fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)) & yaw_ok[:, None]
+    depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
+    z = np.maximum(top_z - depth, table_z + 0.004)
+    keep = np.broadcast_to(keep_f[:, :, None], (yaws.size, fr.size, depth.size)) & (
+        (fr[None, :, None] == 0.0) | (np.arange(depth.size)[None, None, :] == 0))
+    yi, fi, di = np.nonzero(keep)
+    xy = c + (fr[fi] * np.maximum(0.0, half_along[yi] - 0.012))[:, None] * along[yi]
+    T = np.zeros((yi.size, 4, 4))
+    T[:, 3, 3] = 1.0
+    T[:, 0, 0], T[:, 1, 0] = x[yi, 0], x[yi, 1]
+    T[:, 0, 1], T[:, 1, 1] = x[yi, 1], -x[yi, 0]
+    T[:, 2, 2] = -1.0
+    T[:, :2, 3] = xy
+    T[:, 2, 3] = z[di]
+    return T
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_topdown_candidates_match_reference(seed: int) -> None:
+    from grasping.perception.candidates import CandidateConfig, candidate_poses
+
+    rng = np.random.default_rng(seed)
+    c, s = rng.uniform(-0.2, 0.4, 2), rng.normal(size=2)
+    s /= np.linalg.norm(s)
+    size = np.sort(rng.uniform(0.01, 0.25, 2))[::-1]
+    cfg = CandidateConfig()
+    P, kinds = candidate_poses(c, s, size, 0.05, 0.01, 0.03, cfg)
+    s_unit = s / max(1e-12, float(np.linalg.norm(s)))  # as candidate_poses normalises it
+    td = _topdown_reference(c, s_unit, size, 0.01 + 0.05, 0.01, 0.03, cfg)
+    assert kinds[: td.shape[0]] == ["topdown"] * td.shape[0]
+    assert P[: td.shape[0]].tobytes() == td.tobytes()
+    pinch, pk = candidate_poses(c, s, size, 0.05, 0.01, 0.03, cfg, topdown=False)
+    assert P[td.shape[0]:].tobytes() == pinch.tobytes() and kinds[td.shape[0]:] == pk
