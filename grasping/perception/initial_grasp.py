@@ -123,7 +123,8 @@ def keypoint_depths(frame: RGBDFrame, mask: NDArray[np.bool_], uv: NDArray,
     rows = np.rint(uv[:, 1:2]).astype(np.intp) + off  # round(): half to even, as np.rint
     cols = np.rint(uv[:, 0:1]).astype(np.intp) + off
     in_r, in_c = (rows >= 0) & (rows < h), (cols >= 0) & (cols < w)
-    r_i, c_i = np.clip(rows, 0, h - 1)[:, :, None], np.clip(cols, 0, w - 1)[:, None, :]
+    r_i = np.minimum(np.maximum(rows, 0), h - 1)[:, :, None]  # np.clip, cheaper on ints
+    c_i = np.minimum(np.maximum(cols, 0), w - 1)[:, None, :]
     d = frame.depth[r_i, c_i]
     ok = mask[r_i, c_i] & (d > 0) & in_r[:, :, None] & in_c[:, None, :]
     vals = np.sort(np.where(ok, d, np.inf).reshape(len(uv), -1), axis=1)
