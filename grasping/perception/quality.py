@@ -212,8 +212,9 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
             flat_n = nrm.reshape(-1, 3)
             flat_n[use] = (acc[use] / norm[use, None]).astype(np.float32)
     c = (np.r_[p.mean(axis=0)] if p.size else np.full(3, np.nan)) if centre is None else centre
-    return CloudModel(height.astype(np.float32), nrm.astype(np.float32),
-                      wall.astype(np.float32), lo, cfg.cell, plane, np.asarray(c, np.float64))
+    return CloudModel(height.astype(np.float32, copy=False), nrm.astype(np.float32, copy=False),
+                      wall.astype(np.float32, copy=False), lo, cfg.cell, plane,
+                      np.asarray(c, np.float64))
 
 
 @lru_cache(maxsize=4)
