@@ -138,7 +138,9 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
     if pinch and top_height >= 0.02 and cfg.pinch_tilts_deg:
         sides = ((s, 0.5 * size[1], 0.5 * size[0]), (-s, 0.5 * size[1], 0.5 * size[0]),
                  (long_, 0.5 * size[0], 0.5 * size[1]), (-long_, 0.5 * size[0], 0.5 * size[1]))
-        Rs, xys, ds = [], [], []
+        along_f = np.asarray(cfg.pinch_along, float)
+        depths = np.asarray(cfg.pinch_depths, float)
+        Rs, xys = [], []
         for tilt in cfg.pinch_tilts_deg:
             Ry = rot_y(-np.deg2rad(tilt))
             for e, half_e, half_edge in sides:
@@ -147,25 +149,23 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
                 R = topdown_R(float(np.arctan2(e[1], e[0]))) @ Ry
                 edge_dir = np.array([-e[1], e[0]])
                 base = c + half_e * e
-                for f in cfg.pinch_along:
-                    if f != 0.0 and half_edge < 0.03:
-                        continue
-                    xy = base + f * (half_edge - 0.015) * edge_dir
-                    for depth in cfg.pinch_depths:
-                        Rs.append(R)
-                        xys.append(xy)
-                        ds.append(depth)
+                f = along_f if half_edge >= 0.03 else along_f[along_f == 0.0]
+                # The corners along the edge (the same products as one at a time), each at
+                # every depth.
+                xy = base + (f * (half_edge - 0.015))[:, None] * edge_dir
+                Rs.append(np.broadcast_to(R, (f.size * depths.size, 3, 3)))
+                xys.append(np.repeat(xy, depths.size, axis=0))
         if Rs:
             # TCP = the corner (xy, top) + depth along the approach, all poses at once.
-            R_all = np.asarray(Rs)
-            T = np.zeros((len(Rs), 4, 4))
+            R_all = np.concatenate(Rs)
+            T = np.zeros((R_all.shape[0], 4, 4))
             T[:, :3, :3] = R_all
-            T[:, :2, 3] = np.asarray(xys)
+            T[:, :2, 3] = np.concatenate(xys)
             T[:, 2, 3] = top_z
-            T[:, :3, 3] += np.asarray(ds, float)[:, None] * R_all[:, :, 2]
+            T[:, :3, 3] += np.tile(depths, R_all.shape[0] // depths.size)[:, None] * R_all[:, :, 2]
             T[:, 3, 3] = 1.0
             poses.append(T)
-            kinds += ["pinch"] * len(Rs)
+            kinds += ["pinch"] * R_all.shape[0]
     return np.concatenate(poses), kinds
 
 
