@@ -173,29 +173,31 @@ def _topdown_poses(c: Array, s: Array, long_: Array, yaw0: float, size: Array, t
                    table_z: float, paper_depth: float, cfg: CandidateConfig) -> Array:
     """:func:`candidate_poses`'s top-down candidates (K, 4, 4): yaw x position along the object
     x depth (all combinations, vectorised), around the centre ``c`` (2,), short axis ``s``."""
-    yaws = yaw0 + _yaw_offsets(cfg.yaw_offsets_deg)
-    x = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # closing axes (Y, 2)
-    along = np.stack([-x[:, 1], x[:, 0]], axis=1)
+    offsets, fr, centre_only, keep_d = _topdown_grid(cfg.yaw_offsets_deg, cfg.along_fractions,
+                                                     len(cfg.depth_offsets))
+    yaws = yaw0 + offsets
+    x = np.empty((yaws.size, 2))  # closing axes (Y, 2)
+    x[:, 0], x[:, 1] = np.cos(yaws), np.sin(yaws)
+    along = np.empty_like(x)
+    along[:, 0], along[:, 1] = -x[:, 1], x[:, 0]
     half_along = 0.5 * (np.abs(along @ long_) * size[0] + np.abs(along @ s) * size[1])
     # Yaws across which the whole rectangle is wider than the stroke are kept only when every
     # yaw is (then a part of the object may fit: a tool's handle).
     across = np.abs(x @ long_) * size[0] + np.abs(x @ s) * size[1]
     fits = across <= C.GRIPPER_STROKE
     yaw_ok = fits if fits.any() else np.ones_like(fits)
-    fr = np.asarray(cfg.along_fractions, float)
-    keep_f = ((fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)) & yaw_ok[:, None]
+    keep_f = (centre_only[None, :] | (half_along[:, None] >= 0.025)) & yaw_ok[:, None]
     depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
     z = np.maximum(top_z - depth, table_z + 0.004)  # (D,)
     # Every depth at the centre, the paper's depth elsewhere along the object.
-    keep = np.broadcast_to(keep_f[:, :, None], (yaws.size, fr.size, depth.size)) & (
-        (fr[None, :, None] == 0.0) | (np.arange(depth.size)[None, None, :] == 0))
-    yi, fi, di = np.nonzero(keep)
+    yi, fi, di = np.nonzero(keep_f[:, :, None] & keep_d)
     xy = c + (fr[fi] * np.maximum(0.0, half_along[yi] - 0.012))[:, None] * along[yi]
     n_td = yi.size
+    xs = x[yi]
     T_td = np.zeros((n_td, 4, 4))
     T_td[:, 3, 3] = 1.0
-    T_td[:, 0, 0], T_td[:, 1, 0] = x[yi, 0], x[yi, 1]  # x = closing axis
-    T_td[:, 0, 1], T_td[:, 1, 1] = x[yi, 1], -x[yi, 0]  # y = z cross x, z = down
+    T_td[:, 0, 0], T_td[:, 1, 0] = xs[:, 0], xs[:, 1]  # x = closing axis
+    T_td[:, 0, 1], T_td[:, 1, 1] = xs[:, 1], -xs[:, 0]  # y = z cross x, z = down
     T_td[:, 2, 2] = -1.0
     T_td[:, :2, 3] = xy
     T_td[:, 2, 3] = z[di]
@@ -203,11 +205,18 @@ def _topdown_poses(c: Array, s: Array, long_: Array, yaw0: float, size: Array, t
 
 
 @lru_cache(maxsize=16)
-def _yaw_offsets(yaw_offsets_deg: tuple[float, ...]) -> Array:
-    """The top-down yaw offsets (rad), once per configuration (read-only)."""
-    a = np.deg2rad(np.asarray(yaw_offsets_deg, float))
-    a.setflags(write=False)
-    return a
+def _topdown_grid(yaw_offsets_deg: tuple[float, ...], along_fractions: tuple[float, ...],
+                  n_depths: int) -> tuple[Array, Array, NDArray[np.bool_], NDArray[np.bool_]]:
+    """The top-down grid's constants, once per configuration (read-only): the yaw offsets
+    (rad), the fractions along the object, which fractions are the centre, and (1, F, D)
+    which (fraction, depth) pairs are tried (every depth at the centre, the first elsewhere)."""
+    offsets = np.deg2rad(np.asarray(yaw_offsets_deg, float))
+    fr = np.asarray(along_fractions, float)
+    centre_only = fr == 0.0
+    keep_d = centre_only[None, :, None] | (np.arange(n_depths)[None, None, :] == 0)
+    for a in (offsets, fr, centre_only, keep_d):
+        a.setflags(write=False)
+    return offsets, fr, centre_only, keep_d
 
 
 def rim_poses(centre: Array, points_world: Array, top_height: float, table_z: float,
