@@ -26,6 +26,7 @@ gave one) is kept at a tenth of its score, to be tried last (in :mod:`.detect`).
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
@@ -478,6 +479,7 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
     q_all = np.concatenate([ev.quality for ev, _, _ in evs]) if evs else np.zeros(0)
     g_all = np.concatenate([gr for _, _, gr in evs]) if evs else np.zeros(0, np.intp)
     src = [(b, i) for b, (_, kinds, _) in enumerate(evs) for i in range(len(kinds))]
+    reasons = [r for ev, _, _ in evs for r in ev.reason]  # flat, as src
     order = np.lexsort((-q_all, g_all))
     out: list[tuple[list[Grasp], str | None]] = []
     for g, it in enumerate(items):
@@ -524,12 +526,8 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         if grasps:
             out.append((grasps, None))
             continue
-        counts: dict[str, int] = {}
-        for c in mine:
-            b, i = src[int(c)]
-            r = evs[b][0].reason[i]
-            if r:
-                counts[r] = counts.get(r, 0) + 1
+        # The reasons in order of first appearance (a Counter keeps it), most frequent first.
+        counts = Counter(r for r in map(reasons.__getitem__, mine.tolist()) if r)
         if outside:
             counts[f"outside the workspace: {outside[0]}"] = len(outside)
         why = ", ".join(f"{k} ({v})" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
