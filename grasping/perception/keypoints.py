@@ -100,7 +100,6 @@ def compute_keypoints(mask: NDArray[np.bool_], box: NDArray, mask_conf: float,
     contours, hier = cv2.findContours(crop, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
     outer = [c.reshape(-1, 2) for c, h_ in zip(contours, hier[0]) if h_[3] < 0]
     outline = np.concatenate(outer).astype(np.float64) + (x0, y0)
-    boundary = np.concatenate([c.reshape(-1, 2) for c in contours]).astype(np.float64) + (x0, y0)
     # The rectangle around the outer outline (hull of the mask), centred on the centre of mass.
     rect_c, rect_size, short = min_area_rect_axes(outline)
     long_ = np.array([-short[1], short[0]])
@@ -112,6 +111,8 @@ def compute_keypoints(mask: NDArray[np.bool_], box: NDArray, mask_conf: float,
     if 0 <= ci < crop.shape[0] and 0 <= cj < crop.shape[1] and crop[ci, cj]:
         near = np.array([cj + x0, ci + y0], float)
     else:
+        boundary = (np.concatenate([c.reshape(-1, 2) for c in contours]).astype(np.float64)
+                    + (x0, y0))
         j = int(np.argmin(((boundary - box_c) ** 2).sum(axis=1)))
         near = boundary[j].copy()
     # 2, 3: outline points on either side along the short axis, near the line through the COM;
