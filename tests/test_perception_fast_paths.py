@@ -404,7 +404,8 @@ def test_grow_labels_matches_np_where(seed: int) -> None:
     rng = np.random.default_rng(seed)
     lab = np.kron(rng.integers(0, 6, (10, 14)), np.ones((6, 6), np.int64)).astype(np.int32)
     lab[rng.random(lab.shape) < 0.3] = 0  # cut pixels to hand out
-    region = ndimage.binary_dilation(lab > 0, iterations=2) & (rng.random(lab.shape) < 0.9)
+    grown = np.asarray(ndimage.binary_dilation(lab > 0, iterations=2), bool)
+    region = grown & (rng.random(lab.shape) < 0.9)
     np.testing.assert_array_equal(regions.grow_labels(lab, region),
                                   _grow_labels_reference(lab, region))
 

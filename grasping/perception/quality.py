@@ -113,7 +113,8 @@ class CloudModel:
     plane: Array
     centre: Array
 
-    def lookup(self, p: Array) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
+    def lookup(self, p: NDArray[np.floating]
+               ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
         """Cells (iy, ix) of world points (..., 3) and whether they fall inside the field."""
         inv = 1.0 / self.cell
         fx = (p[..., 0] - float(self.origin[0])) * inv
@@ -126,7 +127,7 @@ class CloudModel:
             np.minimum(a, top, out=a)
         return iy, ix, inside
 
-    def cells(self, p: Array) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    def cells(self, p: NDArray[np.floating]) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
         """Flat cell indices ``iy * NX + ix`` of world points (..., 3) (:meth:`lookup`'s
         cells, for ``np.take`` on the raveled fields: the same values as ``height[iy, ix]``,
         faster) and whether they fall inside the field."""
@@ -135,7 +136,7 @@ class CloudModel:
         iy += ix
         return iy, inside
 
-    def heights(self, p: Array) -> Array:
+    def heights(self, p: NDArray[np.floating]) -> NDArray[np.floating]:
         """Heights (...,) of world points above the table plane."""
         return p @ self.plane[:3].astype(p.dtype) + float(self.plane[3])
 
@@ -444,7 +445,7 @@ def _cross_rows(a: Array, b: Array) -> Array:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
-def _contact_normals(model: CloudModel, cell: NDArray, hq: Array, ci: NDArray,
+def _contact_normals(model: CloudModel, cell: NDArray, hq: NDArray[np.floating], ci: NDArray,
                      ri: NDArray, k: NDArray, k_out: NDArray) -> NDArray:
     """(C, Ry, 3) the normal where each ray meets the solid (sample ``k``; ``cell``: the
     samples' flat cells, :meth:`CloudModel.cells`), from the sample just outside
