@@ -575,3 +575,36 @@ def test_topdown_candidates_match_reference(seed: int) -> None:
     assert P[: td.shape[0]].tobytes() == td.tobytes()
     pinch, pk = candidate_poses(c, s, size, 0.05, 0.01, 0.03, cfg, topdown=False)
     assert P[td.shape[0]:].tobytes() == pinch.tobytes() and kinds[td.shape[0]:] == pk
+
+
+def _table_lack_reference(model, T_world_tcp, width, qcfg):
+    """table_lack as first written: one grasp at a time."""
+    from grasping.perception.candidates import TABLE_NOISE
+    from robots.xarm6.gripper import gripper_geometry
+
+    geo = gripper_geometry()
+    w_pick = np.minimum(np.asarray(width, np.float64) + qcfg.open_margin, qcfg.max_width)
+    T = np.asarray(T_world_tcp, np.float64)
+    lack = np.empty(len(T))
+    for i in range(len(T)):
+        corners = geo.corners_at(float(w_pick[i])) @ T[i, :3, :3].T + T[i, :3, 3]
+        lack[i] = qcfg.table_clearance + TABLE_NOISE - float(model.heights(corners).min())
+    return lack
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_table_lack_matches_one_grasp_at_a_time(seed: int) -> None:
+    from grasping.perception.candidates import CandidateConfig, candidate_poses, table_lack
+
+    model = _model(seed)
+    rng = np.random.default_rng(50 + seed)
+    s = rng.normal(size=2)
+    P, _ = candidate_poses(rng.uniform(0.35, 0.45, 2), s, np.array([0.12, 0.06]), 0.05, 0.0,
+                           0.02, CandidateConfig(), topdown=True, pinch=True)
+    # Openings across the whole stroke, tabulated ones and beyond it (clipped) included.
+    geo_w = quality.gripper_geometry().widths
+    w = np.r_[rng.uniform(0.0, 0.09, P.shape[0] - 3), geo_w[0], geo_w[-1], 0.2]
+    qcfg = quality.QualityConfig()
+    got = table_lack(model, P, w, qcfg)
+    assert got.tobytes() == _table_lack_reference(model, P, w, qcfg).tobytes()
+    assert table_lack(model, P[:0], w[:0], qcfg).shape == (0,)
