@@ -608,3 +608,36 @@ def test_table_lack_matches_one_grasp_at_a_time(seed: int) -> None:
     got = table_lack(model, P, w, qcfg)
     assert got.tobytes() == _table_lack_reference(model, P, w, qcfg).tobytes()
     assert table_lack(model, P[:0], w[:0], qcfg).shape == (0,)
+
+
+def _refine_reference(points_world, T, width, cfg):
+    """_refine as first written (the points' offset from the TCP by broadcasting)."""
+    R, t = T[:3, :3], T[:3, 3]
+    p = (points_world - t) @ R
+    sel = (np.abs(p[:, 1]) <= 0.0145) & (p[:, 2] > -0.05) & (p[:, 2] < 0.003) & (
+        np.abs(p[:, 0]) < 0.5 * width)
+    if np.count_nonzero(sel) < 5:
+        return T, width
+    x = p[sel, 0]
+    lo, hi = float(x.min()), float(x.max())
+    w = float(min(width, hi - lo + cfg.width_margin))
+    shift = 0.5 * (lo + hi)
+    if abs(shift) + 0.5 * w > 0.5 * width:
+        return T, width
+    T2 = T.copy()
+    T2[:3, 3] = t + shift * R[:, 0]
+    return T2, w
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_refine_matches_reference(seed: int) -> None:
+    from grasping.perception.candidates import _refine
+
+    rng = np.random.default_rng(60 + seed)
+    pts = np.c_[rng.uniform(0.35, 0.45, (3000, 2)), rng.uniform(0.0, 0.06, 3000)]
+    cfg = quality.QualityConfig()
+    for yaw in rng.uniform(-np.pi, np.pi, 5):
+        T = make_T(topdown_R(float(yaw)), [*rng.uniform(0.38, 0.42, 2), 0.03])
+        got, w = _refine(pts, T, 0.08, cfg)
+        ref, w_ref = _refine_reference(pts, T, 0.08, cfg)
+        assert got.tobytes() == ref.tobytes() and w == w_ref

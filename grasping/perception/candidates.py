@@ -353,7 +353,10 @@ def _refine(points_world: Array, T: Array, width: float,
     object's and any neighbour's) and narrow its opening to their extent + ``width_margin``
     (never wider than checked)."""
     R, t = T[:3, :3], T[:3, 3]
-    p = (points_world - t) @ R
+    rel = np.empty_like(points_world)  # = points_world - t, one column at a time (faster)
+    for k in range(3):
+        np.subtract(points_world[:, k], t[k], out=rel[:, k])
+    p = rel @ R
     sel = (np.abs(p[:, 1]) <= 0.0145) & (p[:, 2] > -0.05) & (p[:, 2] < 0.003) & (
         np.abs(p[:, 0]) < 0.5 * width)
     if np.count_nonzero(sel) < 5:
