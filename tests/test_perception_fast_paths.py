@@ -608,6 +608,9 @@ def test_table_lack_matches_one_grasp_at_a_time(seed: int) -> None:
     got = table_lack(model, P, w, qcfg)
     assert got.tobytes() == _table_lack_reference(model, P, w, qcfg).tobytes()
     assert table_lack(model, P[:0], w[:0], qcfg).shape == (0,)
+    for k in range(3):  # one grasp at a time, as the refined candidates are checked
+        one = table_lack(model, P[k:k + 1], w[k:k + 1], qcfg)
+        assert one.tobytes() == got[k:k + 1].tobytes()
 
 
 def _refine_reference(points_world, T, width, cfg):

@@ -383,6 +383,10 @@ def table_lack(model: CloudModel, T_world_tcp: Array, width: Array,
     T = np.asarray(T_world_tcp, np.float64).reshape(-1, 4, 4)
     if len(T) == 0:
         return np.zeros(0)
+    if len(T) == 1:  # one grasp (a refined candidate): the batch's bookkeeping costs more
+        corners = geo.corners_at(float(w_pick[0])) @ T[0, :3, :3].T + T[0, :3, 3]
+        return np.array([qcfg.table_clearance + TABLE_NOISE
+                         - float(model.heights(corners).min())])
     # Every grasp at once: matmul runs the same product per grasp as one grasp at a time.
     corners = _corners_at(geo, w_pick) @ np.transpose(T[:, :3, :3], (0, 2, 1))
     corners += T[:, None, :3, 3]
