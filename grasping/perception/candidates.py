@@ -26,14 +26,16 @@ gave one) is kept at a tenth of its score, to be tried last (in :mod:`.detect`).
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
 from grasping.perception.quality import Array, CloudModel, Evaluation, QualityConfig, evaluate
 from robots.xarm6 import constants as C
-from robots.xarm6.gripper import gripper_geometry
+from robots.xarm6.gripper import GripperGeometry, gripper_geometry
 from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
 from teleograsp.core.errors import WorkspaceViolationError
 from teleograsp.core.grasp import Grasp
@@ -137,38 +139,17 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
     yaw0 = float(np.arctan2(s[1], s[0]))
     c = np.asarray(centre, float)
     top_z = table_z + top_height
-    # Top-down: yaw x position along the object x depth (all combinations, vectorised).
-    yaws = yaw0 + np.deg2rad(np.asarray(cfg.yaw_offsets_deg, float))
-    x = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # closing axes (Y, 2)
-    along = np.stack([-x[:, 1], x[:, 0]], axis=1)
-    half_along = 0.5 * (np.abs(along @ long_) * size[0] + np.abs(along @ s) * size[1])
-    # Yaws across which the whole rectangle is wider than the stroke are kept only when every
-    # yaw is (then a part of the object may fit: a tool's handle).
-    across = np.abs(x @ long_) * size[0] + np.abs(x @ s) * size[1]
-    fits = across <= C.GRIPPER_STROKE
-    yaw_ok = fits if fits.any() else np.ones_like(fits)
-    fr = np.asarray(cfg.along_fractions, float)
-    keep_f = ((fr[None, :] == 0.0) | (half_along[:, None] >= 0.025)) & yaw_ok[:, None]
-    depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
-    z = np.maximum(top_z - depth, table_z + 0.004)  # (D,)
-    # Every depth at the centre, the paper's depth elsewhere along the object.
-    keep = np.broadcast_to(keep_f[:, :, None], (yaws.size, fr.size, depth.size)) & (
-        (fr[None, :, None] == 0.0) | (np.arange(depth.size)[None, None, :] == 0))
-    yi, fi, di = np.nonzero(keep)
-    xy = c + (fr[fi] * np.maximum(0.0, half_along[yi] - 0.012))[:, None] * along[yi]
-    n_td = yi.size
-    T_td = np.zeros((n_td, 4, 4))
-    T_td[:, 3, 3] = 1.0
-    T_td[:, 0, 0], T_td[:, 1, 0] = x[yi, 0], x[yi, 1]  # x = closing axis
-    T_td[:, 0, 1], T_td[:, 1, 1] = x[yi, 1], -x[yi, 0]  # y = z cross x, z = down
-    T_td[:, 2, 2] = -1.0
-    T_td[:, :2, 3] = xy
-    T_td[:, 2, 3] = z[di]
-    poses, kinds = ([T_td], ["topdown"] * n_td) if topdown else ([np.zeros((0, 4, 4))], [])
+    poses: list[Array] = [np.zeros((0, 4, 4))]
+    kinds: list[str] = []
+    if topdown:
+        T_td = _topdown_poses(c, s, long_, yaw0, size, top_z, table_z, paper_depth, cfg)
+        poses, kinds = [T_td], ["topdown"] * T_td.shape[0]
     if pinch and top_height >= 0.02 and cfg.pinch_tilts_deg:
         sides = ((s, 0.5 * size[1], 0.5 * size[0]), (-s, 0.5 * size[1], 0.5 * size[0]),
                  (long_, 0.5 * size[0], 0.5 * size[1]), (-long_, 0.5 * size[0], 0.5 * size[1]))
-        Rs, xys, ds = [], [], []
+        along_f = np.asarray(cfg.pinch_along, float)
+        depths = np.asarray(cfg.pinch_depths, float)
+        Rs, xys = [], []
         for tilt in cfg.pinch_tilts_deg:
             Ry = rot_y(-np.deg2rad(tilt))
             for e, half_e, half_edge in sides:
@@ -177,26 +158,74 @@ def candidate_poses(centre: Array, short_axis: Array, size: Array, top_height: f
                 R = topdown_R(float(np.arctan2(e[1], e[0]))) @ Ry
                 edge_dir = np.array([-e[1], e[0]])
                 base = c + half_e * e
-                for f in cfg.pinch_along:
-                    if f != 0.0 and half_edge < 0.03:
-                        continue
-                    xy = base + f * (half_edge - 0.015) * edge_dir
-                    for depth in cfg.pinch_depths:
-                        Rs.append(R)
-                        xys.append(xy)
-                        ds.append(depth)
+                f = along_f if half_edge >= 0.03 else along_f[along_f == 0.0]
+                # The corners along the edge (the same products as one at a time), each at
+                # every depth.
+                xy = base + (f * (half_edge - 0.015))[:, None] * edge_dir
+                Rs.append(np.broadcast_to(R, (f.size * depths.size, 3, 3)))
+                xys.append(np.repeat(xy, depths.size, axis=0))
         if Rs:
             # TCP = the corner (xy, top) + depth along the approach, all poses at once.
-            R_all = np.asarray(Rs)
-            T = np.zeros((len(Rs), 4, 4))
+            R_all = np.concatenate(Rs)
+            T = np.zeros((R_all.shape[0], 4, 4))
             T[:, :3, :3] = R_all
-            T[:, :2, 3] = np.asarray(xys)
+            T[:, :2, 3] = np.concatenate(xys)
             T[:, 2, 3] = top_z
-            T[:, :3, 3] += np.asarray(ds, float)[:, None] * R_all[:, :, 2]
+            T[:, :3, 3] += np.tile(depths, R_all.shape[0] // depths.size)[:, None] * R_all[:, :, 2]
             T[:, 3, 3] = 1.0
             poses.append(T)
-            kinds += ["pinch"] * len(Rs)
+            kinds += ["pinch"] * R_all.shape[0]
     return np.concatenate(poses), kinds
+
+
+def _topdown_poses(c: Array, s: Array, long_: Array, yaw0: float, size: Array, top_z: float,
+                   table_z: float, paper_depth: float, cfg: CandidateConfig) -> Array:
+    """:func:`candidate_poses`'s top-down candidates (K, 4, 4): yaw x position along the object
+    x depth (all combinations, vectorised), around the centre ``c`` (2,), short axis ``s``."""
+    offsets, fr, centre_only, keep_d = _topdown_grid(cfg.yaw_offsets_deg, cfg.along_fractions,
+                                                     len(cfg.depth_offsets))
+    yaws = yaw0 + offsets
+    x = np.empty((yaws.size, 2))  # closing axes (Y, 2)
+    x[:, 0], x[:, 1] = np.cos(yaws), np.sin(yaws)
+    along = np.empty_like(x)
+    along[:, 0], along[:, 1] = -x[:, 1], x[:, 0]
+    half_along = 0.5 * (np.abs(along @ long_) * size[0] + np.abs(along @ s) * size[1])
+    # Yaws across which the whole rectangle is wider than the stroke are kept only when every
+    # yaw is (then a part of the object may fit: a tool's handle).
+    across = np.abs(x @ long_) * size[0] + np.abs(x @ s) * size[1]
+    fits = across <= C.GRIPPER_STROKE
+    yaw_ok = fits if fits.any() else np.ones_like(fits)
+    keep_f = (centre_only[None, :] | (half_along[:, None] >= 0.025)) & yaw_ok[:, None]
+    depth = np.maximum(0.008, paper_depth + np.asarray(cfg.depth_offsets, float))
+    z = np.maximum(top_z - depth, table_z + 0.004)  # (D,)
+    # Every depth at the centre, the paper's depth elsewhere along the object.
+    yi, fi, di = np.nonzero(keep_f[:, :, None] & keep_d)
+    xy = c + (fr[fi] * np.maximum(0.0, half_along[yi] - 0.012))[:, None] * along[yi]
+    n_td = yi.size
+    xs = x[yi]
+    T_td = np.zeros((n_td, 4, 4))
+    T_td[:, 3, 3] = 1.0
+    T_td[:, 0, 0], T_td[:, 1, 0] = xs[:, 0], xs[:, 1]  # x = closing axis
+    T_td[:, 0, 1], T_td[:, 1, 1] = xs[:, 1], -xs[:, 0]  # y = z cross x, z = down
+    T_td[:, 2, 2] = -1.0
+    T_td[:, :2, 3] = xy
+    T_td[:, 2, 3] = z[di]
+    return T_td
+
+
+@lru_cache(maxsize=16)
+def _topdown_grid(yaw_offsets_deg: tuple[float, ...], along_fractions: tuple[float, ...],
+                  n_depths: int) -> tuple[Array, Array, NDArray[np.bool_], NDArray[np.bool_]]:
+    """The top-down grid's constants, once per configuration (read-only): the yaw offsets
+    (rad), the fractions along the object, which fractions are the centre, and (1, F, D)
+    which (fraction, depth) pairs are tried (every depth at the centre, the first elsewhere)."""
+    offsets = np.deg2rad(np.asarray(yaw_offsets_deg, float))
+    fr = np.asarray(along_fractions, float)
+    centre_only = fr == 0.0
+    keep_d = centre_only[None, :, None] | (np.arange(n_depths)[None, None, :] == 0)
+    for a in (offsets, fr, centre_only, keep_d):
+        a.setflags(write=False)
+    return offsets, fr, centre_only, keep_d
 
 
 def rim_poses(centre: Array, points_world: Array, top_height: float, table_z: float,
@@ -324,12 +353,15 @@ def _refine(points_world: Array, T: Array, width: float,
     object's and any neighbour's) and narrow its opening to their extent + ``width_margin``
     (never wider than checked)."""
     R, t = T[:3, :3], T[:3, 3]
-    p = (points_world - t) @ R
+    rel = np.empty_like(points_world)  # = points_world - t, one column at a time (faster)
+    for k in range(3):
+        np.subtract(points_world[:, k], t[k], out=rel[:, k])
+    p = rel @ R
     sel = (np.abs(p[:, 1]) <= 0.0145) & (p[:, 2] > -0.05) & (p[:, 2] < 0.003) & (
         np.abs(p[:, 0]) < 0.5 * width)
     if np.count_nonzero(sel) < 5:
         return T, width
-    x = p[sel, 0]
+    x = np.compress(sel, p[:, 0])  # = p[sel, 0], faster
     lo, hi = float(x.min()), float(x.max())
     w = float(min(width, hi - lo + cfg.width_margin))
     shift = 0.5 * (lo + hi)
@@ -348,12 +380,35 @@ def table_lack(model: CloudModel, T_world_tcp: Array, width: Array,
     ``TABLE_NOISE`` (<= 0: clear), from the corners of the gripper's real collision boxes."""
     geo = gripper_geometry()
     w_pick = np.minimum(np.asarray(width, np.float64) + qcfg.open_margin, qcfg.max_width)
-    T = np.asarray(T_world_tcp, np.float64)
-    lack = np.empty(len(T))
-    for i in range(len(T)):
-        corners = geo.corners_at(float(w_pick[i])) @ T[i, :3, :3].T + T[i, :3, 3]
-        lack[i] = qcfg.table_clearance + TABLE_NOISE - float(model.heights(corners).min())
-    return lack
+    T = np.asarray(T_world_tcp, np.float64).reshape(-1, 4, 4)
+    if len(T) == 0:
+        return np.zeros(0)
+    if len(T) == 1:  # one grasp (a refined candidate): the batch's bookkeeping costs more
+        corners = geo.corners_at(float(w_pick[0])) @ T[0, :3, :3].T + T[0, :3, 3]
+        return np.array([qcfg.table_clearance + TABLE_NOISE
+                         - float(model.heights(corners).min())])
+    # Every grasp at once: matmul runs the same product per grasp as one grasp at a time.
+    corners = _corners_at(geo, w_pick) @ np.transpose(T[:, :3, :3], (0, 2, 1))
+    corners += T[:, None, :3, 3]
+    return (qcfg.table_clearance + TABLE_NOISE) - model.heights(corners).min(axis=1)
+
+
+def _corners_at(geo: GripperGeometry, widths: Array) -> Array:
+    """(C, 8 B, 3) ``geo.corners_at(w)`` for each opening of ``widths`` (C,): the same
+    interpolation between the tabulated drive angles, for all openings at once."""
+    w = np.clip(np.asarray(widths, np.float64).reshape(-1), geo.widths[-1], geo.widths[0])
+    i = np.clip(np.searchsorted(-geo.widths, -w), 1, geo.widths.size - 1)
+    w0, w1 = geo.widths[i - 1], geo.widths[i]
+    same = w0 == w1
+    t = np.where(same, 0.0, (w0 - w) / np.where(same, 1.0, w0 - w1))
+    boxes = ((1.0 - t)[:, None, None, None] * geo.boxes[i - 1]
+             + t[:, None, None, None] * geo.boxes[i])  # (C, B, 2, 3)
+    return boxes[:, :, _CORNER_PICK, np.arange(3)].reshape(w.size, -1, 3)
+
+
+_CORNER_PICK = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+"""(8, 3) which of a box's ``[lo, hi]`` each corner takes per axis (as
+:meth:`~robots.xarm6.gripper.GripperGeometry.corners_at`)."""
 
 
 def _clear_table(model: CloudModel, ev: Evaluation, qcfg: QualityConfig, centres: Array,
@@ -513,6 +568,7 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
     q_all = np.concatenate([ev.quality for ev, _, _ in evs]) if evs else np.zeros(0)
     g_all = np.concatenate([gr for _, _, gr in evs]) if evs else np.zeros(0, np.intp)
     src = [(b, i) for b, (_, kinds, _) in enumerate(evs) for i in range(len(kinds))]
+    reasons = [r for ev, _, _ in evs for r in ev.reason]  # flat, as src
     order = np.lexsort((-q_all, g_all))
     out: list[tuple[list[Grasp], str | None]] = []
     for g, it in enumerate(items):
@@ -561,12 +617,8 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
         if grasps:
             out.append((grasps, None))
             continue
-        counts: dict[str, int] = {}
-        for c in mine:
-            b, i = src[int(c)]
-            r = evs[b][0].reason[i]
-            if r:
-                counts[r] = counts.get(r, 0) + 1
+        # The reasons in order of first appearance (a Counter keeps it), most frequent first.
+        counts = Counter(r for r in map(reasons.__getitem__, mine.tolist()) if r)
         if outside:
             counts[f"outside the workspace: {outside[0]}"] = len(outside)
         why = ", ".join(f"{k} ({v})" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))

@@ -195,7 +195,7 @@ class GeometricSegmenter(Segmenter):
         cfg = self.config
         depth = frame.depth
         hw = frame.shape
-        n_valid = int(np.count_nonzero(depth))  # a frame's depth is >= 0 (0 = no return)
+        n_valid = cv2.countNonZero(depth)  # a frame's depth is >= 0 (0 = no return)
         if n_valid < 0.05 * depth.size:
             return Segmentation.empty(
                 hw, f"depth image has almost no valid pixels ({n_valid} of {depth.size})")
@@ -220,18 +220,24 @@ class GeometricSegmenter(Segmenter):
                               np.ones((3, 3), np.uint8)).view(bool)
         if not fg.any():
             return Segmentation.empty(hw, "nothing stands above the table plane", info)
-        n_fg, cc, st, _ = cv2.connectedComponentsWithStats(fg.view(np.uint8), connectivity=4)
-        cc_fg, st_fg = np.asarray(cc, np.int32), np.asarray(st, np.int32)
-        core = _cores(rgb_s, np.where(valid_s, height_s, np.float32(0.0)), depth_s, valid_s,
-                      0.5 * (k_s.fx + k_s.fy), cfg, cc_fg, st_fg)
+        # Components without OpenCV's statistics (several times slower than the labels): the
+        # boxes from find_objects, the areas from a count of the labelled pixels.
+        n_fg, cc = cv2.connectedComponents(fg.view(np.uint8), connectivity=4)
+        cc_fg = np.asarray(cc, np.int32)
+        parts = ndimage.find_objects(cc_fg)
+        # The heights where there is depth, 0 elsewhere (= np.where(valid_s, height_s, 0)).
+        height_v = cv2.copyTo(height_s, valid_s.view(np.uint8), np.zeros_like(height_s))
+        core = _cores(rgb_s, height_v, depth_s, valid_s,
+                      0.5 * (k_s.fx + k_s.fy), cfg, cc_fg, parts)
         min_area_s = max(2, int(cfg.min_area * depth.size / (640 * 480) / (s * s)))
-        _, lab_cc, stats, _ = cv2.connectedComponentsWithStats(core.view(np.uint8),
-                                                               connectivity=4)
-        lab = np.asarray(lab_cc, np.int32)
-        tiny = stats[:, cv2.CC_STAT_AREA] < 2  # single pixels: noise
-        tiny[0] = True
-        if tiny[1:].any():
-            lab[np.take(tiny, lab)] = 0
+        n_core, lab_cc = cv2.connectedComponents(core.view(np.uint8), connectivity=4)
+        lab = np.ascontiguousarray(lab_cc, np.int32)
+        at = np.flatnonzero(core)  # the labelled pixels
+        on = lab.reshape(-1)[at]
+        tiny = np.bincount(on, minlength=n_core) < 2  # single pixels: noise
+        drop = tiny[on]
+        if drop.any():
+            lab.reshape(-1)[at[drop]] = 0
         lab = _with_coreless(lab, n_fg, cc_fg)
         if not (lab > 0).any():
             return Segmentation.empty(hw, "no object region large enough above the table", info)
@@ -332,19 +338,22 @@ EDGE_MARGIN = 5
 
 def _cores(rgb: NDArray[np.uint8], height: NDArray[np.float32], depth: NDArray[np.float32],
            valid: NDArray[np.bool_], focal: float, cfg: GeometricSegmenterConfig,
-           cc: NDArray[np.int32], stats: NDArray[np.int32]) -> NDArray[np.bool_]:
+           cc: NDArray[np.int32], parts: list[tuple[slice, slice] | None]
+           ) -> NDArray[np.bool_]:
     """(H, W) bool: the foreground pixels with depth that no cut covers (``fg & ~edge &
     valid``), the cuts computed on each connected part of the foreground (labels ``cc``,
-    boxes ``stats`` of ``cv2.connectedComponentsWithStats``) within ``EDGE_MARGIN`` pixels
+    boxes ``parts`` = ``ndimage.find_objects(cc)``) within ``EDGE_MARGIN`` pixels
     around it: a part's pixels lie that far inside its crop (or on the image's own border),
     so their cuts are those of the whole image, on a fraction of its pixels."""
     core = np.zeros(cc.shape, bool)
     h_img, w_img = cc.shape
     m = EDGE_MARGIN
-    for c in range(1, stats.shape[0]):
-        x, y, w, h = (int(v) for v in stats[c, :4])
-        sl = (slice(max(0, y - m), min(h_img, y + h + m)),
-              slice(max(0, x - m), min(w_img, x + w + m)))
+    for c, box in enumerate(parts, start=1):
+        if box is None:
+            continue
+        rows, cols = box
+        sl = (slice(max(0, rows.start - m), min(h_img, rows.stop + m)),
+              slice(max(0, cols.start - m), min(w_img, cols.stop + m)))
         edge = _edge_maps(rgb[sl], height[sl], depth[sl], valid[sl], focal, cfg)
         core[sl] |= (cc[sl] == c) & ~edge & valid[sl]
     return core
@@ -398,8 +407,15 @@ def table_noise(height: NDArray[np.float32], depth: NDArray[np.float32],
     z_sq = np.square(z[on])
     r = h[on] / z_sq
     c = float(np.sqrt(np.mean(np.square(r))))
-    z2 = float(np.median(z_sq))
-    if 4.0 * c * z2 < band:
+    # 4 c median(z^2) < band: decided by the extremes of z^2 where they agree (they bound the
+    # median), the median only in between.
+    if 4.0 * c * float(z_sq.max()) < band:
+        near = True
+    elif 4.0 * c * float(z_sq.min()) >= band:
+        near = False
+    else:
+        near = 4.0 * c * float(np.median(z_sq)) < band
+    if near:
         r = r[np.abs(r) < 4.0 * c]
         c = float(np.sqrt(np.mean(np.square(r)))) if r.size else c
     return c
@@ -454,10 +470,20 @@ def _downsample(frame: RGBDFrame, s: int) -> tuple[NDArray[np.float32], NDArray[
     if s == 1:
         return frame.depth, frame.rgb, k_s
     d = frame.depth[:h, :w]
-    vf = cv2.threshold(d, 0.0, 1.0, cv2.THRESH_BINARY)[1]  # (d > 0) as float32, faster
     size = (w // s, h // s)
     dsum = cv2.resize(d, size, interpolation=cv2.INTER_AREA)
-    vsum = cv2.resize(vf, size, interpolation=cv2.INTER_AREA)
+    if s & (s - 1) == 0 and s <= 8:
+        # The share of each block's pixels with depth from counts per block: INTER_AREA of
+        # (d > 0) is k / s^2, exact in float32 for a power of two.
+        v = (d > 0).view(np.uint8)
+        count = np.zeros(size[::-1], np.uint8)
+        for i in range(s):
+            for j in range(s):
+                count += v[i::s, j::s]
+        vsum = count.astype(np.float32) * np.float32(1.0 / (s * s))
+    else:
+        vf = cv2.threshold(d, 0.0, 1.0, cv2.THRESH_BINARY)[1]  # (d > 0) as float32
+        vsum = cv2.resize(vf, size, interpolation=cv2.INTER_AREA)
     depth_s = np.asarray(dsum / np.maximum(vsum, np.float32(1e-6)), np.float32)  # 0: no depth
     # Fill remaining one-block holes with the mean of their valid 3x3 neighbours.
     v_s = (depth_s > 0).astype(np.float32)
