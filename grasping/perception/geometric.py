@@ -226,7 +226,8 @@ class GeometricSegmenter(Segmenter):
         cc_fg = np.asarray(cc, np.int32)
         parts = ndimage.find_objects(cc_fg)
         # The heights where there is depth, 0 elsewhere (= np.where(valid_s, height_s, 0)).
-        height_v = cv2.copyTo(height_s, valid_s.view(np.uint8), np.zeros_like(height_s))
+        height_v = np.asarray(cv2.copyTo(height_s, valid_s.view(np.uint8),
+                                         np.zeros_like(height_s)), np.float32)  # (no copy)
         core = _cores(rgb_s, height_v, depth_s, valid_s,
                       0.5 * (k_s.fx + k_s.fy), cfg, cc_fg, parts)
         min_area_s = max(2, int(cfg.min_area * depth.size / (640 * 480) / (s * s)))
