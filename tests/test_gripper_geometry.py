@@ -95,3 +95,11 @@ def test_the_oracles_lowest_tcp_clears_the_table_at_every_opening() -> None:
     T = make_T(topdown_R(0.0), [0.4, 0.0, C.TABLE_Z + oracle.MIN_TCP_Z])
     for w in np.linspace(0.0, C.GRIPPER_STROKE, 18):
         assert table_margin(T, float(w)) >= PickConfig().table_clearance
+
+
+def test_corners_at_each_opening_match_one_opening_at_a_time() -> None:
+    geo = gripper_geometry()
+    widths = np.r_[np.linspace(-0.01, 0.1, 23), geo.widths]  # beyond both ends, the knots
+    each = geo.corners_at_each(widths)
+    for w, c in zip(widths, each):
+        np.testing.assert_array_equal(c, geo.corners_at(float(w)))

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from grasping.perception.quality import Array, CloudModel, Evaluation, QualityConfig, evaluate
 from robots.xarm6 import constants as C
-from robots.xarm6.gripper import GripperGeometry, gripper_geometry
+from robots.xarm6.gripper import gripper_geometry
 from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
 from teleograsp.core.errors import WorkspaceViolationError
 from teleograsp.core.grasp import Grasp
@@ -388,27 +388,9 @@ def table_lack(model: CloudModel, T_world_tcp: Array, width: Array,
         return np.array([qcfg.table_clearance + TABLE_NOISE
                          - float(model.heights(corners).min())])
     # Every grasp at once: matmul runs the same product per grasp as one grasp at a time.
-    corners = _corners_at(geo, w_pick) @ np.transpose(T[:, :3, :3], (0, 2, 1))
+    corners = geo.corners_at_each(w_pick) @ np.transpose(T[:, :3, :3], (0, 2, 1))
     corners += T[:, None, :3, 3]
     return (qcfg.table_clearance + TABLE_NOISE) - model.heights(corners).min(axis=1)
-
-
-def _corners_at(geo: GripperGeometry, widths: Array) -> Array:
-    """(C, 8 B, 3) ``geo.corners_at(w)`` for each opening of ``widths`` (C,): the same
-    interpolation between the tabulated drive angles, for all openings at once."""
-    w = np.clip(np.asarray(widths, np.float64).reshape(-1), geo.widths[-1], geo.widths[0])
-    i = np.clip(np.searchsorted(-geo.widths, -w), 1, geo.widths.size - 1)
-    w0, w1 = geo.widths[i - 1], geo.widths[i]
-    same = w0 == w1
-    t = np.where(same, 0.0, (w0 - w) / np.where(same, 1.0, w0 - w1))
-    boxes = ((1.0 - t)[:, None, None, None] * geo.boxes[i - 1]
-             + t[:, None, None, None] * geo.boxes[i])  # (C, B, 2, 3)
-    return boxes[:, :, _CORNER_PICK, np.arange(3)].reshape(w.size, -1, 3)
-
-
-_CORNER_PICK = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-"""(8, 3) which of a box's ``[lo, hi]`` each corner takes per axis (as
-:meth:`~robots.xarm6.gripper.GripperGeometry.corners_at`)."""
 
 
 def _clear_table(model: CloudModel, ev: Evaluation, qcfg: QualityConfig, centres: Array,

@@ -73,6 +73,18 @@ class GripperGeometry:
         """(8 B, 3) the corners of every part's box with the pads ``width`` apart (TCP frame)."""
         return self.boxes_at(width)[:, _CORNER_PICK, np.arange(3)].reshape(-1, 3)
 
+    def corners_at_each(self, widths: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(C, 8 B, 3) :meth:`corners_at` for each opening of ``widths`` (C,), all at once (the
+        same interpolation between the tabulated drive angles)."""
+        w = np.clip(np.asarray(widths, np.float64).reshape(-1), self.widths[-1], self.widths[0])
+        i = np.clip(np.searchsorted(-self.widths, -w), 1, self.widths.size - 1)
+        w0, w1 = self.widths[i - 1], self.widths[i]
+        same = w0 == w1
+        t = np.where(same, 0.0, (w0 - w) / np.where(same, 1.0, w0 - w1))
+        boxes = ((1.0 - t)[:, None, None, None] * self.boxes[i - 1]
+                 + t[:, None, None, None] * self.boxes[i])  # (C, B, 2, 3)
+        return boxes[:, :, _CORNER_PICK, np.arange(3)].reshape(w.size, -1, 3)
+
     def boxes_at(self, width: float) -> NDArray[np.float64]:
         """(B, 2, 3) the parts' boxes with the pads ``width`` apart (clipped to the stroke)."""
         w = float(np.clip(width, self.widths[-1], self.widths[0]))
