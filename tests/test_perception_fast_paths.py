@@ -26,7 +26,7 @@ from grasping.perception.segmentation import Segmentation
 from scenes.synthetic import make_scene
 from teleograsp.core.errors import InvalidInputError
 from teleograsp.core.frame import CameraIntrinsics
-from teleograsp.core.transforms import check_transform, make_T, topdown_R
+from teleograsp.core.transforms import check_transform, make_T, rot_y, topdown_R
 
 
 def _components_reference(ea: np.ndarray, eb: np.ndarray, n: int) -> np.ndarray:
@@ -634,13 +634,35 @@ def _refine_reference(points_world, T, width, cfg):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_refine_matches_reference(seed: int) -> None:
-    from grasping.perception.candidates import _refine
+    """All candidates at once, each on the x-sorted slice of the cloud within its band's reach
+    (top-down and tilted, openings across the stroke): the same poses and openings as each on
+    the whole cloud."""
+    from grasping.perception.candidates import SortedCloud, _refine
 
     rng = np.random.default_rng(60 + seed)
-    pts = np.c_[rng.uniform(0.35, 0.45, (3000, 2)), rng.uniform(0.0, 0.06, 3000)]
+    # Small blocks (1-4 cm) about the candidates: the openings narrow onto them.
+    blocks = [np.r_[0.3 + 0.1 * (k % 3), 0.3 + 0.1 * (k // 3), 0.0]
+              + rng.uniform(-0.5, 0.5, (400, 3)) * rng.uniform(0.01, 0.04, 3) + [0, 0, 0.02]
+              for k in range(6)]
+    pts = np.concatenate(blocks)
     cfg = quality.QualityConfig()
-    for yaw in rng.uniform(-np.pi, np.pi, 5):
-        T = make_T(topdown_R(float(yaw)), [*rng.uniform(0.38, 0.42, 2), 0.03])
-        got, w = _refine(pts, T, 0.08, cfg)
-        ref, w_ref = _refine_reference(pts, T, 0.08, cfg)
-        assert got.tobytes() == ref.tobytes() and w == w_ref
+    Ts, ws = [], []
+    for k, yaw in enumerate(rng.uniform(-np.pi, np.pi, 8)):
+        xy = blocks[k % len(blocks)].mean(axis=0)[:2] + rng.uniform(-0.005, 0.005, 2)
+        T = make_T(topdown_R(float(yaw)), [*xy, 0.01])
+        Ts.append(T)
+        tilted = T.copy()
+        tilted[:3, :3] = T[:3, :3] @ rot_y(float(rng.uniform(-1.2, 1.2)))
+        Ts.append(tilted)
+        ws += [0.08, float(rng.uniform(0.01, 0.085))]
+    far = make_T(topdown_R(0.3), [0.9, 0.9, 0.03])  # no point near: unchanged
+    T_all, w_all = np.stack([*Ts, far]), np.array([*ws, 0.05])
+    got, w = _refine(SortedCloud.of(pts), T_all, w_all, cfg)
+    assert got.shape == T_all.shape and w.shape == w_all.shape
+    changed = 0
+    for k in range(len(T_all)):
+        ref, w_ref = _refine_reference(pts, T_all[k], float(w_all[k]), cfg)
+        assert got[k].tobytes() == ref.tobytes() and w[k] == w_ref
+        changed += w_ref != w_all[k]
+    assert changed >= 4  # the test reaches the narrowing
+    assert got[-1].tobytes() == far.tobytes() and w[-1] == 0.05

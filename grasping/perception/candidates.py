@@ -347,30 +347,77 @@ def reach_factor(T_world_tcp: Array, penalty: float) -> Array:
     return 1.0 - penalty * np.clip(toward, 0.0, 1.0)
 
 
-def _refine(points_world: Array, T: Array, width: float,
-            cfg: QualityConfig) -> tuple[Array, float]:
-    """Centre a checked candidate between the observed points in its pads' band (the
-    object's and any neighbour's) and narrow its opening to their extent + ``width_margin``
-    (never wider than checked)."""
-    R, t = T[:3, :3], T[:3, 3]
-    rel = np.empty_like(points_world)  # = points_world - t, one column at a time (faster)
-    for k in range(3):
-        np.subtract(points_world[:, k], t[k], out=rel[:, k])
-    p = rel @ R
-    sel = (np.abs(p[:, 1]) <= 0.0145) & (p[:, 2] > -0.05) & (p[:, 2] < 0.003) & (
-        np.abs(p[:, 0]) < 0.5 * width)
-    if np.count_nonzero(sel) < 5:
-        return T, width
-    x = np.compress(sel, p[:, 0])  # = p[sel, 0], faster
-    lo, hi = float(x.min()), float(x.max())
-    w = float(min(width, hi - lo + cfg.width_margin))
-    shift = 0.5 * (lo + hi)
-    # Keep the pads where they were checked: the narrower opening must lie inside it.
-    if abs(shift) + 0.5 * w > 0.5 * width:
-        return T, width
-    T2 = T.copy()
-    T2[:3, 3] = t + shift * R[:, 0]
-    return T2, w
+@dataclass(frozen=True)
+class SortedCloud:
+    """A frame's observed points sorted by world x, for :func:`_refine`: each candidate then
+    reads only the slice of points that can lie in its pads' band (the same points pass).
+
+    Attributes:
+        points: (N, 3) the points (world), sorted by x.
+        x: (N,) their x, increasing (contiguous, for ``np.searchsorted``).
+    """
+
+    points: Array
+    x: Array
+
+    @staticmethod
+    def of(points_world: Array) -> SortedCloud:
+        """The points (N, 3) (world) sorted by x."""
+        p = np.asarray(points_world, np.float64).reshape(-1, 3)
+        p = p[np.argsort(p[:, 0], kind="stable")]
+        return SortedCloud(p, np.ascontiguousarray(p[:, 0]))
+
+
+# The pads' band around the TCP that :func:`_refine` narrows the opening on (TCP frame, m):
+# |y| <= BAND_Y, BAND_Z_LO < z < BAND_Z_HI, |x| < half the opening.
+BAND_Y, BAND_Z_LO, BAND_Z_HI = 0.0145, -0.05, 0.003
+
+
+def _refine(cloud: SortedCloud, T: Array, width: Array,
+            cfg: QualityConfig) -> tuple[Array, Array]:
+    """Centre checked candidates between the observed points in their pads' band (the
+    object's and any neighbour's) and narrow their openings to the points' extent +
+    ``width_margin`` (never wider than checked).
+
+    Args:
+        cloud: the frame's points.
+        T: (K, 4, 4) the candidates (x = closing axis).
+        width: (K,) their checked openings.
+        cfg: the check's settings.
+
+    Returns:
+        (K, 4, 4) the poses and (K,) the openings (a candidate with fewer than 5 points in
+        its band, or whose narrowed opening would leave the checked one, as it was).
+    """
+    T = np.asarray(T, np.float64).reshape(-1, 4, 4)
+    width = np.asarray(width, np.float64).reshape(-1)
+    T_out, w_out = T.copy(), width.copy()
+    # A point in the band lies within |R[0, :]| . (w / 2, BAND_Y, |BAND_Z_LO|) of the TCP
+    # along world x (R orthonormal; the 1 um covers the rounding): only that slice is read.
+    reach = (np.abs(T[:, 0, 0]) * (0.5 * width) + np.abs(T[:, 0, 1]) * BAND_Y
+             + np.abs(T[:, 0, 2]) * max(-BAND_Z_LO, BAND_Z_HI) + 1e-6)
+    lo_i = np.searchsorted(cloud.x, T[:, 0, 3] - reach, side="left").tolist()
+    hi_i = np.searchsorted(cloud.x, T[:, 0, 3] + reach, side="right").tolist()
+    for k in range(T.shape[0]):
+        if hi_i[k] - lo_i[k] < 5:
+            continue
+        R, t, w_k = T[k, :3, :3], T[k, :3, 3], float(width[k])
+        # The same product per point as on the whole cloud (the rows are independent).
+        p = (cloud.points[lo_i[k]:hi_i[k]] - t) @ R
+        sel = (np.abs(p[:, 1]) <= BAND_Y) & (p[:, 2] > BAND_Z_LO) & (p[:, 2] < BAND_Z_HI) & (
+            np.abs(p[:, 0]) < 0.5 * w_k)
+        if np.count_nonzero(sel) < 5:
+            continue
+        x = np.compress(sel, p[:, 0])  # = p[sel, 0], faster
+        lo, hi = float(x.min()), float(x.max())
+        w = float(min(w_k, hi - lo + cfg.width_margin))
+        shift = 0.5 * (lo + hi)
+        # Keep the pads where they were checked: the narrower opening must lie inside it.
+        if abs(shift) + 0.5 * w > 0.5 * w_k:
+            continue
+        T_out[k, :3, 3] = t + shift * R[:, 0]
+        w_out[k] = w
+    return T_out, w_out
 
 
 def table_lack(model: CloudModel, T_world_tcp: Array, width: Array,
@@ -383,10 +430,6 @@ def table_lack(model: CloudModel, T_world_tcp: Array, width: Array,
     T = np.asarray(T_world_tcp, np.float64).reshape(-1, 4, 4)
     if len(T) == 0:
         return np.zeros(0)
-    if len(T) == 1:  # one grasp (a refined candidate): the batch's bookkeeping costs more
-        corners = geo.corners_at(float(w_pick[0])) @ T[0, :3, :3].T + T[0, :3, 3]
-        return np.array([qcfg.table_clearance + TABLE_NOISE
-                         - float(model.heights(corners).min())])
     # Every grasp at once: matmul runs the same product per grasp as one grasp at a time.
     corners = geo.corners_at_each(w_pick) @ np.transpose(T[:, :3, :3], (0, 2, 1))
     corners += T[:, None, :3, 3]
@@ -546,30 +589,58 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
     else:
         seen = (np.concatenate([it.points_world for it in items]) if items
                 else np.zeros((0, 3)))
+    cloud = SortedCloud.of(seen)
     # Flatten the batches: quality, group, kind and where each candidate lies.
     q_all = np.concatenate([ev.quality for ev, _, _ in evs]) if evs else np.zeros(0)
     g_all = np.concatenate([gr for _, _, gr in evs]) if evs else np.zeros(0, np.intp)
     src = [(b, i) for b, (_, kinds, _) in enumerate(evs) for i in range(len(kinds))]
+    kind_all = [k for _, kinds, _ in evs for k in kinds]  # flat, as src
     reasons = [r for ev, _, _ in evs for r in ev.reason]  # flat, as src
     order = np.lexsort((-q_all, g_all))
+    # Per object, its candidates (flat indices), those that passed in the order tried, and
+    # the best quality found.
+    mine_of: list[NDArray[np.intp]] = []
+    passed_of: list[NDArray[np.intp]] = []
+    top_of: list[float] = []
+    for g, it in enumerate(items):
+        lo_i, hi_i = np.searchsorted(g_all[order], [g, g + 1])
+        mine = order[lo_i:hi_i]
+        passed = mine[q_all[mine] > 0.0]
+        top_of.append(float(q_all[passed[0]]) if passed.size else 0.0)
+        if passed.size > 1 and _thin(it.info, cfg):
+            # A thin object (a hex key, a screw, a screwdriver): the paper's grasp first when
+            # it passes the check, at the best quality found (its fingertips sit at the
+            # table on the object's long axis, where the other candidates pinch less of it).
+            is_paper = np.array([kind_all[int(c)] == "paper" for c in passed])
+            passed = np.r_[passed[is_paper], passed[~is_paper]]
+        mine_of.append(mine)
+        passed_of.append(passed)
+
+    def refined(cs: list[int]) -> dict[int, tuple[Array, float]]:
+        """Searched candidates (flat indices) refined on the frame's points, all at once; a
+        refined one whose gripper would come too near the table keeps its checked pose (a
+        tilted grasp's recentring may lower it)."""
+        if not cs:
+            return {}
+        T_c = np.stack([evs[src[c][0]][0].T_world_tcp[src[c][1]] for c in cs])
+        w_c = np.array([evs[src[c][0]][0].width[src[c][1]] for c in cs], np.float64)
+        T_r, w_r = _refine(cloud, T_c, w_c, qcfg)
+        clear = (table_lack(model, T_r, w_r, qcfg) <= 0.0).tolist()
+        return {c: (T_r[k], float(w_r[k])) if clear[k] else (T_c[k], float(w_c[k]))
+                for k, c in enumerate(cs)}
+
+    # The candidates every object returns unless the workspace turns some away, refined in
+    # one batch (any further one as the loop below reaches it).
+    done = refined([int(c) for g, passed in enumerate(passed_of) if ok[g]
+                    for c in passed[:cfg.keep] if kind_all[int(c)] != "paper"])
     out: list[tuple[list[Grasp], str | None]] = []
     for g, it in enumerate(items):
         if not ok[g]:
             out.append(([], "no measurements to search candidates around"))
             continue
-        lo_i, hi_i = np.searchsorted(g_all[order], [g, g + 1])
-        mine = order[lo_i:hi_i]
+        mine, passed, top_q = mine_of[g], passed_of[g], top_of[g]
         grasps: list[Grasp] = []
         outside: list[str] = []
-        passed = mine[q_all[mine] > 0.0]
-        top_q = float(q_all[passed[0]]) if passed.size else 0.0
-        if passed.size > 1 and _thin(it.info, cfg):
-            # A thin object (a hex key, a screw, a screwdriver): the paper's grasp first when
-            # it passes the check, at the best quality found (its fingertips sit at the
-            # table on the object's long axis, where the other candidates pinch less of it).
-            is_paper = np.array([evs[src[int(c)][0]][1][src[int(c)][1]] == "paper"
-                                 for c in passed])
-            passed = np.r_[passed[is_paper], passed[~is_paper]]
         for c in passed:
             if len(grasps) >= cfg.keep:
                 break
@@ -578,9 +649,9 @@ def search_frame(model: CloudModel, items: list[SearchItem], cfg: CandidateConfi
             T_i, w_i, kind = ev.T_world_tcp[i], float(ev.width[i]), kinds[i]
             q_i = float(q_all[c])
             if kind != "paper":
-                T_r, w_r = _refine(seen, T_i, w_i, qcfg)
-                if table_lack(model, T_r[None], np.array([w_r]), qcfg)[0] <= 0.0:
-                    T_i, w_i = T_r, w_r  # (a tilted grasp's recentring may lower it)
+                if int(c) not in done:
+                    done.update(refined([int(c)]))
+                T_i, w_i = done[int(c)]
             elif not grasps:
                 q_i = max(q_i, top_q)
             grasp = Grasp(T_i, w_i, q_i, it.object_id, "initial",
