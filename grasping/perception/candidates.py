@@ -364,7 +364,7 @@ class SortedCloud:
     def of(points_world: Array) -> SortedCloud:
         """The points (N, 3) (world) sorted by x."""
         p = np.asarray(points_world, np.float64).reshape(-1, 3)
-        p = p[np.argsort(p[:, 0], kind="stable")]
+        p = p[np.argsort(p[:, 0])]  # (ties in any order: the slices hold the same points)
         return SortedCloud(p, np.ascontiguousarray(p[:, 0]))
 
 
