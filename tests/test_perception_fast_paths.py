@@ -666,3 +666,58 @@ def test_refine_matches_reference(seed: int) -> None:
         changed += w_ref != w_all[k]
     assert changed >= 4  # the test reaches the narrowing
     assert got[-1].tobytes() == far.tobytes() and w[-1] == 0.05
+
+
+@pytest.mark.parametrize("shape", [(7, 12, 29), (5, 536), (1, 3), (0, 4)])
+def test_add_per_row_is_the_broadcast_sum(shape: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(len(shape) + shape[-1])
+    p = rng.normal(size=(*shape, 3)).astype(np.float32)
+    t = rng.normal(size=(shape[0], 3)).astype(np.float32)
+    ref = p + t.reshape(shape[0], *([1] * (len(shape) - 1)), 3)
+    quality._add_per_row(p, t)
+    assert p.tobytes() == ref.tobytes()
+
+
+def _collision_samples_reference(geo, widths, sweep):
+    """The gripper's samples (C, P, 3) in the TCP frame as first gathered: fancy indexing of
+    every part's box per sample."""
+    u, part, _, _ = quality._part_samples()
+    boxes = quality._boxes_at(geo, widths)
+    lo, size = boxes[:, :, 0].copy(), boxes[:, :, 1] - boxes[:, :, 0]
+    lo[:, :2, 2] -= sweep
+    size[:, :2, 2] += sweep
+    return lo[:, part] + u[None] * size[:, part]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_collides_matches_the_reference_check(seed: int) -> None:
+    """The repeat-gathered samples and the tiled offset: the same hits, candidate by candidate,
+    as the check first written (fancy indexing, broadcast sums)."""
+    _, part, _, _ = quality._part_samples()
+    assert np.all(np.diff(part) >= 0)  # grouped by part, in order (np.repeat relies on it)
+    model = _model(seed)
+    rng = np.random.default_rng(70 + seed)
+    geo = quality.gripper_geometry()
+    cfg = quality.QualityConfig()
+    n = 60
+    R = np.stack([topdown_R(float(y)) @ rot_y(float(a)) for y, a in
+                  zip(rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.8, 0.8, n))])
+    t = np.c_[rng.uniform(0.3, 0.5, (n, 2)), rng.uniform(0.0, 0.12, n)]
+    w_open = rng.uniform(0.0, 0.09, n)
+    w_contact = np.minimum(w_open, rng.uniform(0.0, 0.09, n))
+    got = quality._collides(model, R, t, w_open, w_contact, geo, cfg)
+    ref = _collides_reference(model, R, t, w_open, w_contact, geo, cfg)
+    np.testing.assert_array_equal(got, ref)
+    assert 0 < got.sum() < n  # both outcomes reached
+    # The samples themselves, as the check forms them.
+    u, part, _, _ = quality._part_samples()
+    boxes = quality._boxes_at(geo, w_open)
+    lo, size = boxes[:, :, 0].copy(), boxes[:, :, 1] - boxes[:, :, 0]
+    lo[:, :2, 2] -= cfg.sweep
+    size[:, :2, 2] += cfg.sweep
+    counts = np.bincount(part, minlength=lo.shape[1])
+    loc = np.repeat(size, counts, axis=1)
+    loc *= u
+    loc += np.repeat(lo, counts, axis=1)
+    ref_loc = _collision_samples_reference(geo, w_open, cfg.sweep)
+    assert loc.tobytes() == ref_loc.tobytes()

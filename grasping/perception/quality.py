@@ -228,8 +228,9 @@ def _part_samples(spacing_pad: float = 0.01, spacing_small: float = 0.014,
                   spacing_large: float = 0.025,
                   ) -> tuple[Array, NDArray[np.intp], NDArray[np.bool_], NDArray[np.bool_]]:
     """Sample points of the gripper's parts: unit-cube coordinates (P, 3) in their part's box,
-    the part of each (P,), whether it is a pad (P,) and whether it moves with the opening (P,)
-    (finer samples for the pads, fingers and knuckles than for the palm and camera)."""
+    the part of each (P,) (grouped by part, in the parts' order), whether it is a pad (P,) and
+    whether it moves with the opening (P,) (finer samples for the pads, fingers and knuckles
+    than for the palm and camera)."""
     geo = gripper_geometry()
     size = geo.boxes[0, :, 1] - geo.boxes[0, :, 0]
     us, parts, pads, moving = [], [], [], []
@@ -348,7 +349,7 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
     # float32 for the many samples (world coordinates within a metre: micrometre precision).
     pw = np.matmul(loc32.reshape(1, -1, 3),
                    np.transpose(R, (0, 2, 1)).astype(np.float32)).reshape(n, *loc32.shape)
-    pw += t.astype(np.float32)[:, None, None, :]  # (C, Ry, X, 3)
+    _add_per_row(pw, t.astype(np.float32))  # (C, Ry, X, 3)
     cell, inside = model.cells(pw)
     hq = model.heights(pw)
     height = model.height.ravel()
@@ -437,6 +438,16 @@ def evaluate(model: CloudModel, T_world_tcp: Array, width: Array | None = None,
                       balance)
 
 
+def _add_per_row(p: NDArray[np.float32], t: NDArray[np.float32]) -> None:
+    """``p += t[:, None, ..., :]`` in place for samples p (C, ..., 3) (C-contiguous) and one
+    offset per candidate t (C, 3): the same sums, on a tile of t as long as each candidate's
+    samples (numpy's broadcast over a last axis of 3 runs several times slower)."""
+    if p.size == 0:
+        return
+    flat = p.reshape(p.shape[0], -1)
+    flat += np.tile(t, flat.shape[1] // 3)
+
+
 def _cross_rows(a: Array, b: Array) -> Array:
     """(C, 3) ``np.cross(a[None], b)`` for one vector a (3,) and rows b (C, 3): the same
     products and differences, without np.cross's per-call overhead."""
@@ -484,10 +495,15 @@ def _collides(model: CloudModel, R: Array, t: Array, w_open: Array, w_contact: A
             pi, us = part, u
         else:
             pi, us = part[sel], u[sel]
-        # (C, P, 3); np.take along the parts' axis: the same values as lo[:, pi], faster.
-        loc = np.take(lo, pi, axis=1) + us[None] * np.take(size, pi, axis=1)
+        # (C, P, 3) = lo[:, pi] + us * size[:, pi]: the samples are grouped by part in order,
+        # so np.repeat by the parts' counts gathers the same boxes (faster), and the sum is
+        # formed in place.
+        counts = np.bincount(pi, minlength=lo.shape[1])
+        loc = np.repeat(size, counts, axis=1)
+        loc *= us
+        loc += np.repeat(lo, counts, axis=1)
         pw = np.matmul(loc.astype(np.float32), Rt)
-        pw += t32[:, None, :]
+        _add_per_row(pw, t32)
         hq = model.heights(pw)
         cell, inside = model.cells(pw)
         bad = (hq < cfg.table_clearance) | (
