@@ -721,3 +721,16 @@ def test_collides_matches_the_reference_check(seed: int) -> None:
     loc += np.repeat(lo, counts, axis=1)
     ref_loc = _collision_samples_reference(geo, w_open, cfg.sweep)
     assert loc.tobytes() == ref_loc.tobytes()
+
+
+@pytest.mark.parametrize("n", [0, 1, 5, 3000])
+def test_transform_points_is_the_broadcast_sum(n: int) -> None:
+    from teleograsp.core.transforms import transform_points
+
+    rng = np.random.default_rng(n)
+    T = make_T(topdown_R(float(rng.uniform(-3, 3))) @ rot_y(0.4), rng.normal(size=3))
+    p = rng.normal(size=(n, 3))
+    assert transform_points(T, p).tobytes() == (p @ T[:3, :3].T + T[:3, 3]).tobytes()
+    strided = np.r_[p, p][::2]  # a row-strided view, as detect passes its subsample
+    got = transform_points(T, strided)
+    assert got.tobytes() == (strided @ T[:3, :3].T + T[:3, 3]).tobytes()

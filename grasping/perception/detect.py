@@ -25,6 +25,7 @@ from grasping.perception.segmentation import Segmentation, Segmenter
 from teleograsp.core.errors import InvalidInputError
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.grasp import Grasp
+from teleograsp.core.transforms import transform_points
 
 
 @dataclass(frozen=True)
@@ -151,8 +152,8 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
     except InvalidInputError as e:
         return [replace(d, initial_grasp=None, candidates=(), rejection=str(e))
                 for d in detections]
-    p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 800)] @ T[:3, :3].T
-               + T[:3, 3] for d in detections]
+    p_world = [transform_points(T, d.points_camera[:: max(1, d.points_camera.shape[0] // 800)])
+               for d in detections]
     seen = np.concatenate(p_world)
     # The model's own centre is never read: every candidate's balance uses its object's
     # centre (SearchItem.centre), so none is computed here (NaN = unknown).

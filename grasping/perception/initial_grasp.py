@@ -35,7 +35,7 @@ from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
 from teleograsp.core.errors import WorkspaceViolationError
 from teleograsp.core.frame import RGBDFrame
 from teleograsp.core.grasp import Grasp
-from teleograsp.core.transforms import make_T, topdown_R
+from teleograsp.core.transforms import make_T, topdown_R, transform_points
 
 
 @dataclass(frozen=True)
@@ -182,7 +182,7 @@ def initial_grasp(frame: RGBDFrame, mask: NDArray[np.bool_], box: NDArray, kp: K
             return None, ("object is cut by the image border across the closing direction "
                           "(only partly in view)"), info
     T = frame.T_world_camera
-    p_world = p_cam @ T[:3, :3].T + T[:3, 3]
+    p_world = transform_points(T, p_cam)
     heights = plane.height(p_cam)
     k_top = min(n - 1, int(round(cfg.top_percentile / 100.0 * (n - 1))))
     top = float(np.partition(heights, k_top)[k_top])
@@ -193,7 +193,7 @@ def initial_grasp(frame: RGBDFrame, mask: NDArray[np.bool_], box: NDArray, kp: K
     missing = np.isnan(kd)
     if missing.any():  # the mask's median depth, only when some key point has none around it
         kd[missing] = fast_median(p_cam[:, 2])
-    kp_world = (frame.deproject(kp.uv[:, 0], kp.uv[:, 1], kd) @ T[:3, :3].T + T[:3, 3])
+    kp_world = transform_points(T, frame.deproject(kp.uv[:, 0], kp.uv[:, 1], kd))
     info["keypoints_world"] = np.round(kp_world, 5).tolist()
     # The rectangle on the table: all mask points seen from straight above.
     xy = p_world[:, :2]

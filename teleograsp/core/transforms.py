@@ -43,7 +43,10 @@ def transform_points(T_a_b: ArrayLike, points_b: ArrayLike) -> Array:
     """Map points (N, 3) given in frame b into frame a."""
     T = np.asarray(T_a_b, dtype=np.float64)
     p = np.asarray(points_b, dtype=np.float64).reshape(-1, 3)
-    return p @ T[:3, :3].T + T[:3, 3]
+    out = p @ T[:3, :3].T
+    for k in range(3):  # = + T[:3, 3], column by column (numpy's broadcast over 3 is slower)
+        out[:, k] += T[k, 3]
+    return out
 
 
 def quat_wxyz_to_R(q: ArrayLike) -> Array:
