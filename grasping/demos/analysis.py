@@ -51,7 +51,7 @@ from grasping.demos.registration import PlanarModel, estimate_planar_motion, pla
 from grasping.demos.trajectory import initial_waypoints, shaped_waypoints
 from grasping.demos.transfer import size_mismatch
 from grasping.encoder.calibration import T_ROTATION, T_TRANSLATION
-from grasping.perception.quality import learned_grasp_score
+from grasping.perception.quality import CloudModel, learned_grasp_score
 from grasping.planning.clearance import clears_table
 from robots.xarm6 import constants as C
 from teleograsp.core.errors import InvalidInputError
@@ -161,6 +161,9 @@ class ObjectView:
         initial_grasp: the 4-DoF initial grasp, or None when perception had none.
         mask: (H, W) bool segmentation mask in ``frame`` (None: the mask check is skipped).
         frame: the frame the mask belongs to (for projecting candidates into it).
+        solid: the frame's observed solid (``DetectionResult.solid``): the learned grasp is
+            checked against it, neighbours included, as the initial grasps were (None: against
+            ``points_world`` alone).
     """
 
     object_id: int
@@ -169,6 +172,7 @@ class ObjectView:
     initial_grasp: Grasp | None = None
     mask: NDArray[np.bool_] | None = None
     frame: RGBDFrame | None = None
+    solid: CloudModel | None = None
 
 
 @dataclass(frozen=True)
@@ -326,11 +330,13 @@ def adjust(view: ObjectView, matches: dict[str, LabelMatch], config: AnalysisCon
             return Adjustment(view.object_id, g, W, "initial", best.label, best.similarity, log)
     info["rule"] = rule
     info["size_ratio"] = shape.radius / demo.planar.shape.radius
-    # One score scale (grasping.perception.quality): the grasp's geometric quality on this
-    # object's cloud plus a bonus for the similarity, so a learned grasp that applies ranks
-    # above initial grasps of the same quality.
+    # One score scale (grasping.perception.quality): the grasp's geometric quality on the
+    # frame's observed solid (as the initial grasps were checked: a neighbour blocks it too)
+    # plus a bonus for the similarity, so a learned grasp that applies ranks above initial
+    # grasps of the same quality.
     score, info["geometric_quality"] = learned_grasp_score(
-        view.points_world, T_final, demo.grasp_width, best.similarity, cfg.t_r, cfg.table_z)
+        view.points_world, T_final, demo.grasp_width, best.similarity, cfg.t_r, cfg.table_z,
+        solid=view.solid)
     if info["geometric_quality"] <= 0.0 and _checked(init):
         # Demonstrations never hurt: a learned grasp the check rejects (the fingers would
         # meet the observed points or the table) does not replace an initial grasp that

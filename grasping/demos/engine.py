@@ -280,7 +280,8 @@ class GraspEngine:
                                  "initial" if d.initial_grasp is not None else "none", None, None)
             else:
                 pts_world = transform_points(frame.T_world_camera, d.points_camera)
-                view = ObjectView(d.object_id, pts_world, T_start, d.initial_grasp, d.mask, frame)
+                view = ObjectView(d.object_id, pts_world, T_start, d.initial_grasp, d.mask, frame,
+                                  det.solid)
                 shape = gate = None
                 if index is not None:  # the index and the size gate over the library in arrays
                     shape = object_shape(check_cloud(pts_world, f"object {d.object_id} cloud"),

@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -19,8 +20,13 @@ from grasping.perception.initial_grasp import (
     plane_to_world,
 )
 from grasping.perception.keypoints import compute_keypoints
-from grasping.perception.plane import Plane, fit_table_plane
-from grasping.perception.quality import QualityConfig, build_model, table_plane_world
+from grasping.perception.plane import Plane, fit_table_plane, height_map
+from grasping.perception.quality import (
+    CloudModel,
+    QualityConfig,
+    build_model,
+    table_plane_world,
+)
 from grasping.perception.segmentation import Segmentation, Segmenter
 from teleograsp.core.errors import InvalidInputError
 from teleograsp.core.frame import RGBDFrame
@@ -113,12 +119,17 @@ class DetectionResult:
         timings: seconds per stage: ``segmentation``, ``keypoints``, ``pose``, ``total``.
         reason: why nothing was found or no grasp exists, else None.
         plane: the table plane fitted to the frame (camera frame), if one was found.
+        solid: the frame's observed solid the search checked every candidate against (every
+            detection's points and the unclaimed ones, :func:`unclaimed_points`), for checking
+            other grasps of this frame the same way (the demonstration-derived ones); None
+            without the search.
     """
 
     detections: list[Detection]
     timings: dict[str, float]
     reason: str | None = None
     plane: Plane | None = None
+    solid: CloudModel | None = None
 
     @property
     def grasps(self) -> list[Grasp]:
@@ -140,20 +151,56 @@ def _plane_of(seg: Segmentation, frame: RGBDFrame, cfg: DetectionConfig) -> Plan
     return fit_table_plane(frame.depth, frame.intrinsics, cfg.segmenter.plane)
 
 
+UNCLAIMED_STEP = 2  # px: the unclaimed solid is sampled on every 2nd pixel
+UNCLAIMED_GAP = 1  # sampled px: pixels this near a mask are its outline, not other solid
+
+
+def unclaimed_points(frame: RGBDFrame, masks: list[NDArray[np.bool_]], plane: Plane,
+                     min_height: float) -> NDArray[np.float64]:
+    """Camera-frame points (M, 3) of the solid no mask claims: pixels with depth standing more
+    than ``min_height`` above ``plane`` outside every mask (and its outline), on every
+    ``UNCLAIMED_STEP``-th pixel. A sliver the segmenter dropped (too small, cut away between
+    depth edges) is still there for the fingers to land on.
+
+    Args:
+        frame: the frame.
+        masks: (H, W) bool masks of the detections.
+        plane: the table plane (camera frame).
+        min_height: least height (m) above the plane (above the table's depth noise).
+    """
+    s = UNCLAIMED_STEP
+    depth = frame.depth[::s, ::s]
+    solid = (depth > 0) & (height_map(frame.depth, frame.intrinsics, plane, s) > min_height)
+    if not solid.any():
+        return np.zeros((0, 3))
+    claimed = np.zeros(solid.shape, np.uint8)
+    for m in masks:
+        claimed |= m[::s, ::s]
+    k = 2 * UNCLAIMED_GAP + 1
+    claimed = cv2.dilate(claimed, np.ones((k, k), np.uint8))
+    v, u = np.nonzero(solid & (claimed == 0))
+    if not v.size:
+        return np.zeros((0, 3))
+    return frame.deproject(u * s, v * s, depth[v, u])
+
+
 def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
-            cfg: DetectionConfig) -> list[Detection]:
+            cfg: DetectionConfig) -> tuple[list[Detection], CloudModel | None]:
     """The candidate search for every detection, on one model of the frame's observed solid
-    (every detection's points, so a neighbour blocks the fingers as the object itself does)."""
+    (every detection's points, so a neighbour blocks the fingers as the object itself does,
+    and the solid no detection claims: :func:`unclaimed_points`)."""
     T = frame.T_world_camera
     n_w, off_w = plane_to_world(plane, T)
     try:
         table = table_plane_world(n_w, off_w)
     except InvalidInputError as e:
         return [replace(d, initial_grasp=None, candidates=(), rejection=str(e))
-                for d in detections]
+                for d in detections], None
     p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 800)] @ T[:3, :3].T
                + T[:3, 3] for d in detections]
-    seen = np.concatenate(p_world)
+    rest = unclaimed_points(frame, [d.mask for d in detections], plane,
+                            cfg.quality.unclaimed_min_height)
+    seen = np.concatenate([*p_world, rest @ T[:3, :3].T + T[:3, 3]])
     # The model's own centre is never read: every candidate's balance uses its object's
     # centre (SearchItem.centre), so none is computed here (NaN = unknown).
     model = build_model(seen, table, None, cfg.quality, centre=np.full(3, np.nan))
@@ -192,7 +239,7 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
         out.append(replace(d, initial_grasp=found[0] if found else None,
                            rejection=None if found else why, info=info,
                            candidates=tuple(found)))
-    return out
+    return out, model
 
 
 def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
@@ -240,9 +287,10 @@ def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
         t_pose += time.perf_counter() - tb
         detections.append(Detection(oid, mask, box, score, kp.uv, kp.conf, points, grasp,
                                     rejection, info, () if grasp is None else (grasp,)))
+    solid = None
     if cfg.candidates == "search" and detections:
         ta = time.perf_counter()
-        detections = _search(frame, detections, plane, cfg)
+        detections, solid = _search(frame, detections, plane, cfg)
         t_pose += time.perf_counter() - ta
     timings.update(keypoints=t_kp, pose=t_pose, total=time.perf_counter() - t0)
     reason = None
@@ -251,4 +299,4 @@ def detect(frame: RGBDFrame, segmenter: Segmenter | None = None,
     elif all(d.initial_grasp is None for d in detections):
         reason = "no graspable object: " + "; ".join(
             f"#{d.object_id}: {d.rejection}" for d in detections)
-    return DetectionResult(detections, timings, reason, plane)
+    return DetectionResult(detections, timings, reason, plane, solid)

@@ -66,6 +66,8 @@ class QualityConfig:
             solid between the pads; thin objects need a small one).
         table_clearance: gripper samples must stay this far above the table plane (the
             planner's clearance).
+        unclaimed_min_height: observed points this high above the table that no detection
+            claims (a sliver the segmenter dropped) are solid for the check too.
         open_margin: the pick opens this much wider than the grasp's width before the
             descent (clipped to the stroke): the gripper's parts are checked at that opening.
         sweep: the pads and fingers are also checked this far back along the approach.
@@ -82,6 +84,7 @@ class QualityConfig:
     surface_tol: float = 0.003
     contact_tol: float = 0.001
     table_clearance: float = C.GRIPPER_TABLE_CLEARANCE
+    unclaimed_min_height: float = 0.004
     open_margin: float = C.GRIPPER_OPEN_MARGIN
     sweep: float = 0.03
     width_margin: float = 0.02
@@ -525,7 +528,8 @@ def grasp_quality(points_world: Array, normals: Array | None, T_world_tcp: Array
 def learned_grasp_score(points_world: Array, T_world_tcp: Array, width: float,
                         similarity: float, t_r: float, table_z: float = C.TABLE_Z,
                         normals: Array | None = None,
-                        config: QualityConfig | None = None) -> tuple[float, float]:
+                        config: QualityConfig | None = None,
+                        solid: CloudModel | None = None) -> tuple[float, float]:
     """The score of a demonstration-derived grasp (pseudo, demonstrated, orientation-only) on
     the scale of the initial grasps: its geometric quality plus a bonus for the similarity.
 
@@ -545,12 +549,24 @@ def learned_grasp_score(points_world: Array, T_world_tcp: Array, width: float,
         table_z: the table's height in the world (a horizontal table).
         normals: optional (N, 3) normals of the points.
         config: the check's settings.
+        solid: the frame's observed solid (``DetectionResult.solid``: every object's points
+            and the fitted table), to check the grasp the way the initial grasps were
+            checked, neighbours included; the balance term uses ``points_world``'s centre.
+            None: the check sees ``points_world`` and a table at ``table_z`` only.
 
     Returns:
         ``(score, quality)``, both in [0, 1].
     """
-    q = grasp_quality(points_world, normals, T_world_tcp, width,
-                      np.array([0.0, 0.0, 1.0, -table_z]), config)
+    if solid is not None:
+        p = np.asarray(points_world, np.float64).reshape(-1, 3)
+        above = p[solid.heights(p) > 0.0]
+        centre = (above if len(above) else p).mean(axis=0)
+        ev = evaluate(solid, np.asarray(T_world_tcp, np.float64)[None], np.array([width]),
+                      config, centres=centre[None])
+        q = float(ev.quality[0])
+    else:
+        q = grasp_quality(points_world, normals, T_world_tcp, width,
+                          np.array([0.0, 0.0, 1.0, -table_z]), config)
     span = max(1e-6, 1.0 - t_r)
     bonus = 0.25 + 0.5 * float(np.clip((similarity - t_r) / span, 0.0, 1.0))
     score = min(1.0, q + bonus) if q > 0.0 else 0.5 * bonus
