@@ -399,3 +399,53 @@ def test_a_fragments_grasp_is_not_narrowed_onto_the_rest_of_the_frame() -> None:
     assert abs(g.position[1]) < 0.003  # centred on the whole box
     parts_clear_of(frame, g.T_world_tcp, g.width)
     assert own and own[0].width < 0.06  # on its own points: a pad inside the other part
+
+
+class _DroppingSegmenter:
+    """The geometric segmenter with its smallest instance dropped (a sliver it lost)."""
+
+    def segment(self, frame):  # noqa: ANN001, ANN201 - the Segmenter protocol
+        from grasping.perception.segmentation import Segmentation
+
+        seg = GeometricSegmenter().segment(frame)
+        keep = np.argsort([-m.sum() for m in seg.masks])[:-1]
+        assert seg.box_scores is not None
+        return Segmentation(seg.masks[keep], seg.boxes[keep], seg.scores[keep],
+                            seg.box_scores[keep], None, seg.info)
+
+
+def test_solid_that_no_detection_claims_still_blocks_the_fingers() -> None:
+    from grasping.perception.detect import unclaimed_points
+
+    # A 100 x 40 x 40 mm box and, where a pad closing across it at its middle would go, a
+    # 12 mm cube that the segmenter loses: the cube is still solid for the check.
+    sc = make_scene(0, 0, noise_std=0.002, extra_boxes=(
+        (0.0, 0.0, 0.0, 0.05, 0.02, 0.02), (0.0, 0.047, 0.0, 0.006, 0.006, 0.015)))
+    frame, cube = sc.frame, sc.gt_masks[1]
+    full = detect(frame)
+    assert len(full.detections) == 2
+    res = detect(frame, _DroppingSegmenter())
+    assert len(res.detections) == 1 and res.plane is not None and res.solid is not None
+    rest = unclaimed_points(frame, [d.mask for d in res.detections], res.plane, 0.004, 0.32)
+    p_cube = frame.points_world(cube)
+    rest_w = rest @ frame.T_world_camera[:3, :3].T + frame.T_world_camera[:3, 3]
+    assert len(rest_w) > 20
+    assert np.abs(rest_w[:, :2] - [0.0, 0.047]).max() < 0.006 + 0.004  # the cube, no more
+    d = res.detections[0]
+    assert d.candidates, d.rejection
+    for g in d.candidates:
+        parts_clear_of(p_cube, g.T_world_tcp, g.width + C.GRIPPER_OPEN_MARGIN)
+
+
+def test_a_learned_grasp_is_checked_against_the_neighbours_in_the_frames_solid() -> None:
+    # A demonstration's grasp across a 40 mm box whose pad would land on the neighbour next to
+    # it: on the object's own cloud it passes; on the frame's solid it is rejected.
+    cloud = box_top_cloud(0.05, 0.02, 0.06)
+    neighbour = box_top_cloud(0.008, 0.008, 0.05, centre=(0.4, 0.045), seed=1)
+    solid = build_model(np.concatenate([cloud, neighbour]), TABLE)
+    T = topdown(0.4, 0.0, 0.03, np.pi / 2)
+    s_own, q_own = learned_grasp_score(cloud, T, 0.06, 0.95, 0.7)
+    s_frame, q_frame = learned_grasp_score(cloud, T, 0.06, 0.95, 0.7, solid=solid)
+    assert q_own > 0.5 and q_frame == 0.0 and s_frame < s_own
+    clear = topdown(0.4 + 0.035, 0.0, 0.03, np.pi / 2)  # along the box, away from it
+    assert learned_grasp_score(cloud, clear, 0.06, 0.95, 0.7, solid=solid)[1] > 0.0

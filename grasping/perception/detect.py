@@ -156,21 +156,24 @@ UNCLAIMED_GAP = 1  # sampled px: pixels this near a mask are its outline, not ot
 
 
 def unclaimed_points(frame: RGBDFrame, masks: list[NDArray[np.bool_]], plane: Plane,
-                     min_height: float) -> NDArray[np.float64]:
-    """Camera-frame points (M, 3) of the solid no mask claims: pixels with depth standing more
-    than ``min_height`` above ``plane`` outside every mask (and its outline), on every
-    ``UNCLAIMED_STEP``-th pixel. A sliver the segmenter dropped (too small, cut away between
-    depth edges) is still there for the fingers to land on.
+                     min_height: float, max_height: float) -> NDArray[np.float64]:
+    """Camera-frame points (M, 3) of the solid no mask claims: pixels with depth standing
+    between ``min_height`` and ``max_height`` above ``plane`` outside every mask (and its
+    outline), on every ``UNCLAIMED_STEP``-th pixel. A sliver the segmenter dropped (too small,
+    cut away between depth edges) is still there for the fingers to land on.
 
     Args:
         frame: the frame.
         masks: (H, W) bool masks of the detections.
         plane: the table plane (camera frame).
         min_height: least height (m) above the plane (above the table's depth noise).
+        max_height: greatest height (m): what stands higher is the robot (the gripper in view),
+            as for the segmenter.
     """
     s = UNCLAIMED_STEP
     depth = frame.depth[::s, ::s]
-    solid = (depth > 0) & (height_map(frame.depth, frame.intrinsics, plane, s) > min_height)
+    h = height_map(frame.depth, frame.intrinsics, plane, s)
+    solid = (depth > 0) & (h > min_height) & (h < max_height)
     if not solid.any():
         return np.zeros((0, 3))
     claimed = np.zeros(solid.shape, np.uint8)
@@ -199,7 +202,7 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
     p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 800)] @ T[:3, :3].T
                + T[:3, 3] for d in detections]
     rest = unclaimed_points(frame, [d.mask for d in detections], plane,
-                            cfg.quality.unclaimed_min_height)
+                            cfg.quality.unclaimed_min_height, cfg.segmenter.max_height)
     seen = np.concatenate([*p_world, rest @ T[:3, :3].T + T[:3, 3]])
     # The model's own centre is never read: every candidate's balance uses its object's
     # centre (SearchItem.centre), so none is computed here (NaN = unknown).
