@@ -734,3 +734,20 @@ def test_transform_points_is_the_broadcast_sum(n: int) -> None:
     strided = np.r_[p, p][::2]  # a row-strided view, as detect passes its subsample
     got = transform_points(T, strided)
     assert got.tobytes() == (strided @ T[:3, :3].T + T[:3, 3]).tobytes()
+
+
+@pytest.mark.parametrize("shape,frac", [((48, 64), 0.0), ((48, 64), 0.01), ((31, 17), 0.6),
+                                        ((5, 1), 1.0), ((0, 4), 0.5)])
+def test_pixel_indices_are_np_nonzero(shape: tuple[int, int], frac: float) -> None:
+    from teleograsp.core.frame import pixel_indices
+
+    rng = np.random.default_rng(shape[0])
+    m = rng.random(shape) < frac
+    for a in (m, m[::2, 1::3], np.asfortranarray(m)):  # views and layouts as callers pass
+        rows, cols = pixel_indices(a)
+        ref_r, ref_c = np.nonzero(a)
+        assert rows.dtype == ref_r.dtype and cols.dtype == ref_c.dtype
+        np.testing.assert_array_equal(rows, ref_r)
+        np.testing.assert_array_equal(cols, ref_c)
+    with pytest.raises(InvalidInputError, match="pixel_indices"):
+        pixel_indices(np.ones(4, bool))

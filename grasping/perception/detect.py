@@ -29,7 +29,7 @@ from grasping.perception.quality import (
 )
 from grasping.perception.segmentation import Segmentation, Segmenter
 from teleograsp.core.errors import InvalidInputError
-from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.frame import RGBDFrame, pixel_indices
 from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import transform_points
 
@@ -182,7 +182,7 @@ def unclaimed_points(frame: RGBDFrame, masks: list[NDArray[np.bool_]], plane: Pl
         claimed |= m[::s, ::s]
     k = 2 * UNCLAIMED_GAP + 1
     claimed = cv2.dilate(claimed, np.ones((k, k), np.uint8))
-    v, u = np.nonzero(solid & (claimed == 0))
+    v, u = pixel_indices(solid & (claimed == 0))
     if not v.size:
         return np.zeros((0, 3))
     return frame.deproject(u * s, v * s, depth[v, u])

@@ -33,7 +33,7 @@ from grasping.perception.plane import Plane
 from robots.xarm6 import constants as C
 from robots.xarm6.safety import DEFAULT_WORKSPACE, Workspace
 from teleograsp.core.errors import WorkspaceViolationError
-from teleograsp.core.frame import RGBDFrame
+from teleograsp.core.frame import RGBDFrame, pixel_indices
 from teleograsp.core.grasp import Grasp
 from teleograsp.core.transforms import make_T, topdown_R, transform_points
 
@@ -106,7 +106,7 @@ def mask_points(frame: RGBDFrame, mask: NDArray[np.bool_],
     only (the mask must lie within it)."""
     rs, cs = box_slices(box, frame.shape)
     sub = mask[rs, cs] & (frame.depth[rs, cs] > 0)
-    v, u = np.nonzero(sub)
+    v, u = pixel_indices(sub)
     return frame.deproject(u + cs.start, v + rs.start, frame.depth[rs, cs][v, u])
 
 

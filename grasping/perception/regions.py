@@ -10,6 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from teleograsp.core.frame import pixel_indices
+
 
 @dataclass(frozen=True)
 class MergeParams:
@@ -212,7 +214,7 @@ def merge_fragments(lab: NDArray[np.int32], height: NDArray[np.float32],
     pairs = []
     for dr, dc in ((0, 1), (1, 0)):
         la, lb = lab[: lab.shape[0] - dr, : lab.shape[1] - dc], lab[dr:, dc:]
-        r, c = np.nonzero((la != lb) & (la > 0) & (lb > 0))
+        r, c = pixel_indices((la != lb) & (la > 0) & (lb > 0))
         pairs.append((r, c, r + dr, c + dc))
     r0 = np.concatenate([p[0] for p in pairs])
     c0 = np.concatenate([p[1] for p in pairs])

@@ -13,6 +13,16 @@ from teleograsp.core.errors import InvalidInputError
 from teleograsp.core.transforms import check_transform
 
 
+def pixel_indices(mask: NDArray[np.bool_]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Rows and columns (N,) of the true pixels of an (H, W) mask, in row-major order: the
+    same as ``np.nonzero(mask)``, from the flat indices (numpy's 2-D nonzero is several times
+    slower)."""
+    m = np.asarray(mask)
+    if m.ndim != 2:
+        raise InvalidInputError(f"pixel_indices needs an (H, W) mask, got shape {m.shape}")
+    rows, cols = np.divmod(np.flatnonzero(m), m.shape[1])
+    return rows, cols
+
 @dataclass(frozen=True)
 class CameraIntrinsics:
     """Pinhole intrinsics in pixels (OpenCV convention, no distortion)."""
@@ -175,7 +185,7 @@ class RGBDFrame:
     def points_camera(self, mask: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
         """Valid pixels (optionally within ``mask``) as points (N, 3) in the camera frame."""
         sel = self.valid if mask is None else (self.valid & mask)
-        v, u = np.nonzero(sel)
+        v, u = pixel_indices(sel)
         return self.deproject(u, v, self.depth[v, u])
 
     def points_world(self, mask: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
