@@ -178,8 +178,8 @@ def unclaimed_points(frame: RGBDFrame, masks: list[NDArray[np.bool_]], plane: Pl
     if not solid.any():
         return np.zeros((0, 3))
     claimed = np.zeros(solid.shape, np.uint8)
-    for m in masks:
-        claimed |= m[::s, ::s]
+    for m in masks:  # = claimed |= m[::s, ::s], on the bool mask's bytes (faster)
+        np.bitwise_or(claimed, m[::s, ::s].view(np.uint8), out=claimed)
     k = 2 * UNCLAIMED_GAP + 1
     claimed = cv2.dilate(claimed, np.ones((k, k), np.uint8))
     v, u = pixel_indices(solid & (claimed == 0))
