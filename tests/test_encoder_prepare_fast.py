@@ -1,5 +1,6 @@
 """``prepare`` normalises only the rows it resamples: the same encoder input, to the bit, as
-normalising the whole cloud first."""
+normalising the whole cloud first; ``normalize_cloud`` and ``canonicalize`` (their sums per
+column, teleograsp.core.reductions) give what their plain numpy forms give."""
 
 from __future__ import annotations
 
@@ -15,6 +16,25 @@ def _plain(points, n_out: int, seed: int, canonical: bool):
     pts, _, scale = normalize_cloud(points)
     out, _, _ = normalize_cloud(resample(pts, n_out, np.random.default_rng(seed)))
     return (canonicalize(out) if canonical else out), scale
+
+
+def _numpy_normalize(points):
+    """normalize_cloud's numpy form: mean over the rows, the largest row norm."""
+    pts = np.asarray(points, dtype=np.float64)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    centre = pts.mean(axis=0)
+    rel = pts - centre
+    scale = float(np.max(np.linalg.norm(rel, axis=1)))
+    return (rel / scale).astype(np.float32), centre, scale
+
+
+def _numpy_canonicalize(points):
+    c = np.asarray(points, np.float64)
+    c = c - c.mean(axis=0)
+    _, V = np.linalg.eigh(c.T @ c / len(c))
+    y = c @ V[:, ::-1]
+    sign = np.where(np.sum(y**3, axis=0) < 0, -1.0, 1.0)
+    return (y * sign).astype(np.float32)
 
 
 def _clouds() -> list[np.ndarray]:
@@ -46,3 +66,17 @@ def test_prepare_rejects_what_normalize_cloud_rejects(bad: np.ndarray) -> None:
     with pytest.raises(InvalidInputError) as plain:
         normalize_cloud(bad)
     assert str(fast.value) == str(plain.value)
+
+
+def test_normalize_and_canonicalize_match_their_numpy_forms() -> None:
+    rng = np.random.default_rng(8)
+    clouds = _clouds() + [rng.normal(size=(int(n), 3)) * 10.0 ** rng.uniform(-3, 1)
+                          for n in rng.integers(8, 30000, 40)]
+    for i, c in enumerate(clouds):
+        fast, plain = normalize_cloud(c), _numpy_normalize(c)
+        assert fast[0].tobytes() == plain[0].tobytes(), i
+        assert fast[1].tobytes() == plain[1].tobytes() and fast[2] == plain[2], i
+        assert canonicalize(fast[0]).tobytes() == _numpy_canonicalize(fast[0]).tobytes(), i
+        a, sa = prepare(c, 512, 0, True)
+        b = _numpy_normalize(resample(plain[0], 512, np.random.default_rng(0)))[0]
+        assert a.tobytes() == _numpy_canonicalize(b).tobytes() and sa == plain[2], i

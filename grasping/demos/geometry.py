@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.reductions import column_means, percentile, row_norms
 
 Array = NDArray[np.float64]
 
@@ -79,17 +80,19 @@ class ObjectShape:
 def object_shape(points_world: NDArray, table_z: float = 0.0) -> ObjectShape:
     """Centre, size, height and principal axis of an object's cloud (N, 3), world frame."""
     p = subsample(check_cloud(points_world, "object cloud"), 2000, 0)
-    c = p[:, :2].mean(axis=0)
+    # numpy's mean, norm and percentile to the bit (teleograsp.core.reductions), faster;
+    # column_means needs p's rows one after another in memory (C order), as numpy sums them.
+    c = column_means(p[:, :2]) if p.flags.c_contiguous else p[:, :2].mean(axis=0)
     d = p[:, :2] - c
-    r = np.linalg.norm(d, axis=1)
+    r = row_norms(d)
     cov = d.T @ d / len(d)
     evals, evecs = np.linalg.eigh(cov)  # ascending
     major = evecs[:, 1]
     anis = 1.0 - float(np.sqrt(max(evals[0], 0.0) / max(evals[1], 1e-18)))
     return ObjectShape(
         centre=np.array([c[0], c[1], table_z]),
-        radius=max(float(np.percentile(r, 95)), 1e-4),
-        height=max(float(np.percentile(p[:, 2] - table_z, 98)), 1e-4),
+        radius=max(percentile(r, 95), 1e-4),
+        height=max(percentile(p[:, 2] - table_z, 98), 1e-4),
         yaw=float(np.arctan2(major[1], major[0])),
         anisotropy=anis,
     )

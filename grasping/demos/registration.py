@@ -20,6 +20,7 @@ from functools import cached_property
 
 import cv2
 import numpy as np
+from numpy.linalg import _umath_linalg  # lstsq's gufunc (see _lstsq)
 from numpy.typing import NDArray
 from scipy.spatial import KDTree
 
@@ -148,9 +149,14 @@ def planar_model(points_world: NDArray, table_z: float = 0.0, max_points: int = 
 
 def _icp_point_to_line(src: Array, dst: Array, normals: Array, tree: KDTree, yaw0: float,
                        t0: Array, iterations: int) -> tuple[float, Array, float]:
-    """Align ``src`` (N, 2) onto the curve ``dst`` with normals: yaw, shift, rms residual."""
+    """Align ``src`` (N, 2) onto the curve ``dst`` with normals: yaw, shift, rms residual.
+
+    The residual's rms is that of the last iteration's matches (before its update), computed
+    once after the loop; the convergence test runs on Python floats (the same comparisons).
+    ``tests/test_demos_registration_fast.py`` holds the per-iteration form it replaces.
+    """
     yaw, t = float(yaw0), np.asarray(t0, dtype=np.float64).copy()
-    rms = np.inf
+    last: Array | None = None  # the last iteration's residuals
     k = max(int(0.9 * len(src)) - 1, 0)
     for _ in range(iterations):
         c, s = np.cos(yaw), np.sin(yaw)
@@ -160,21 +166,42 @@ def _icp_point_to_line(src: Array, dst: Array, normals: Array, tree: KDTree, yaw
         keep = dist <= np.partition(dist, k)[k] + 1e-12  # trim the worst 10 % (partial views)
         near = idx[keep]
         m, q, n = moved[keep], dst[near], normals[near]
-        r = np.einsum("ij,ij->i", n, m - q)
-        new_rms = float(np.sqrt(np.mean(r**2)))
+        r = last = np.einsum("ij,ij->i", n, m - q)
         # update R <- rot(d) R, t <- rot(d) t + dt; to first order moved <- moved + d J moved
         # + dt with J = rot(90 deg), so each residual is linear in (d, dt)
         A = np.empty((len(n), 3))
         np.subtract(n[:, 1] * m[:, 0], n[:, 0] * m[:, 1], out=A[:, 0])
         A[:, 1:] = n
-        x = np.linalg.lstsq(A, -r, rcond=None)[0]
-        yaw += float(x[0])
+        x = _lstsq(A, -r)
+        x0, x1, x2 = x.tolist()
+        yaw += x0
         c2, s2 = np.cos(x[0]), np.sin(x[0])
         t = np.array([[c2, -s2], [s2, c2]]) @ t + x[1:]
-        rms = new_rms
-        if abs(x[0]) < 2e-4 and float(np.abs(x[1:]).max()) < 2e-5:  # 0.01 deg, 0.02 mm
+        if abs(x0) < 2e-4 and max(abs(x1), abs(x2)) < 2e-5:  # 0.01 deg, 0.02 mm
             break
+    rms = np.inf if last is None else float(np.sqrt(np.mean(last**2)))
     return yaw, t, rms
+
+
+_LSTSQ_RCOND: dict[int, float] = {}
+
+
+def _lstsq(A: Array, b: Array) -> Array:
+    """``np.linalg.lstsq(A, b, rcond=None)[0]`` for a float64 (M, 3) ``A`` (M >= 3) and (M,)
+    ``b``: the same LAPACK solve (numpy's ``gelsd`` gufunc, the same default ``rcond``)
+    without the wrapper's checks and conversions, which cost as much as the solve."""
+    m = A.shape[0]
+    rcond = _LSTSQ_RCOND.get(m)
+    if rcond is None:
+        rcond = _LSTSQ_RCOND[m] = float(np.finfo(np.float64).eps * max(m, A.shape[1]))
+    with np.errstate(call=_lstsq_failed, invalid="call", over="ignore", divide="ignore",
+                     under="ignore"):
+        x = _umath_linalg.lstsq(A, b[:, None], rcond, signature="ddd->ddid")[0]
+    return x[:, 0].copy()
+
+
+def _lstsq_failed(err: str, flag: int) -> None:
+    raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
 
 
 def estimate_planar_motion(old: NDArray | PlanarModel, new: NDArray | PlanarModel,

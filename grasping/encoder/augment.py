@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from grasping.encoder.render import resample, resample_indices
 from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.reductions import column_means, max_distance, squared_row_norms
 
 MIN_POINTS = 8
 MAX_ABS_COORD = 1e4  # metres; beyond this a cloud is garbage, not an object
@@ -61,9 +62,9 @@ def normalize_cloud(points: ArrayLike) -> tuple[NDArray[np.float32], NDArray[np.
         InvalidInputError: too few finite points, enormous coordinates, or all points equal.
     """
     pts = validate_cloud(points)
-    centre = pts.mean(axis=0)
+    centre = column_means(pts)  # pts.mean(axis=0) (a C-ordered copy: the same sums)
     rel = pts - centre
-    scale = float(np.max(np.linalg.norm(rel, axis=1)))
+    scale = float(np.sqrt(squared_row_norms(rel).max()))  # max |rel|: the largest root
     if not np.isfinite(scale) or scale < MIN_SCALE:
         raise InvalidInputError(f"cloud: all {len(pts)} points (nearly) equal (radius "
                                 f"{scale:.3g} m); no shape to encode")
@@ -83,7 +84,7 @@ def canonicalize(points: NDArray) -> NDArray[np.float32]:
         (N, 3) float32, same norms (an orthogonal map, possibly a reflection).
     """
     c = np.asarray(points, np.float64)
-    c = c - c.mean(axis=0)
+    c = c - (column_means(c) if c.flags.c_contiguous else c.mean(axis=0))
     _, V = np.linalg.eigh(c.T @ c / len(c))
     y = c @ V[:, ::-1]
     sign = np.where(np.sum(y**3, axis=0) < 0, -1.0, 1.0)
@@ -175,9 +176,9 @@ def _normalize_parts(points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np
                                                    float]:
     """:func:`normalize_cloud`'s checks, centre and scale without the normalised copy:
     (the finite points (N', 3) float64, centre (3,), scale)."""
-    pts = _validated(points)
-    centre = pts.mean(axis=0)
-    scale = float(np.max(np.linalg.norm(pts - centre, axis=1)))
+    pts = _validated(points)  # C-ordered: column_means gives pts.mean(axis=0) to the bit
+    centre = column_means(pts)
+    scale = max_distance(pts, centre)
     if not np.isfinite(scale) or scale < MIN_SCALE:
         raise InvalidInputError(f"cloud: all {len(pts)} points (nearly) equal (radius "
                                 f"{scale:.3g} m); no shape to encode")
