@@ -54,3 +54,30 @@ def test_step_matches_at_the_joint_limits(kins) -> None:
     T = fast.fk(q)
     T[2, 3] -= 0.3
     assert _same(fast.ik(T, q, max_iters=20), plain.ik(T, q, max_iters=20))
+
+
+def test_rotation_angle_matches_its_numpy_form() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from teleograsp.core.transforms import rotation_angle
+
+    rng = np.random.default_rng(2)
+    Rs = Rotation.random(400, random_state=3).as_matrix()
+    pairs = [(Rs[i], Rs[i + 1]) for i in range(len(Rs) - 1)] + [(R, R) for R in Rs[:50]]
+    pairs += [(R, R @ Rotation.from_rotvec(rng.normal(size=3) * s).as_matrix())
+              for R, s in zip(Rs, np.tile([1e-8, 1e-5, 1e-3, 3.1], 100))]
+    for a, b in pairs:
+        plain = float(np.arccos(np.clip((np.trace(a.T @ b) - 1.0) / 2.0, -1.0, 1.0)))
+        assert rotation_angle(a, b) == plain
+    assert np.isnan(rotation_angle(np.full((3, 3), np.nan), np.eye(3)))
+
+
+def test_position_error_is_numpys_norm() -> None:
+    kin = XArm6Kinematics()
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        kin._configuration.update(M.home_joints() + rng.normal(size=6) * 0.3)
+        T = np.eye(4)
+        T[:3, 3] = rng.normal(size=3) * 0.4
+        p = kin._configuration.data.site_xpos[kin._site]
+        assert kin._errors(T, True)[0] == float(np.linalg.norm(p - T[:3, 3]))

@@ -13,6 +13,7 @@ enforced at every step), Levenberg-Marquardt damping, an iteration cap. Frames: 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import daqp
@@ -217,8 +218,8 @@ class XArm6Kinematics:
 
     def _errors(self, T: NDArray, position_only: bool) -> tuple[float, float]:
         d = self._configuration.data
-        p = d.site_xpos[self._site]
-        pos_err = float(np.linalg.norm(p - T[:3, 3]))
+        e = d.site_xpos[self._site] - T[:3, 3]
+        pos_err = math.sqrt(float(e.dot(e)))  # np.linalg.norm of a vector: sqrt(x . x)
         if position_only:
             return pos_err, 0.0
         return pos_err, rotation_angle(d.site_xmat[self._site].reshape(3, 3), T[:3, :3])

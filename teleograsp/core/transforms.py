@@ -100,7 +100,12 @@ def rot_z(a: float) -> Array:
 def rotation_angle(R_a: ArrayLike, R_b: ArrayLike) -> float:
     """Geodesic angle (rad) between two rotations."""
     R = np.asarray(R_a, dtype=np.float64).T @ np.asarray(R_b, dtype=np.float64)
-    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+    # np.trace and np.clip on Python floats (np.trace adds the diagonal in order; IK calls this
+    # every iteration, where numpy's per-call overhead was most of the cost)
+    d = R.ravel().tolist()
+    x = (d[0] + d[4] + d[8] - 1.0) / 2.0
+    x = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)  # NaN stays NaN, as np.clip keeps it
+    return float(np.arccos(x))
 
 
 def topdown_R(yaw: float) -> Array:
