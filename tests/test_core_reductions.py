@@ -53,3 +53,15 @@ def test_percentile_is_numpys_linear_percentile(q: float) -> None:
         before = a.copy()
         assert percentile(a, q) == float(np.percentile(a, q)), (len(a), q)
         assert a.tobytes() == before.tobytes()  # the input is not reordered
+
+
+def test_cloud_model_centre_is_numpys_mean() -> None:
+    from grasping.perception.quality import build_model
+
+    rng = np.random.default_rng(6)
+    plane = np.array([0.0, 0.0, 1.0, -0.01])
+    for n in (8, 500, 5000, 20000):
+        pts = rng.normal([0.4, 0.0, 0.04], [0.03, 0.05, 0.02], size=(n, 3))
+        kept = pts[pts @ plane[:3] + plane[3] > 0.0]
+        for p in (pts, np.asfortranarray(pts)):
+            assert build_model(p, plane).centre.tobytes() == kept.mean(axis=0).tobytes()

@@ -42,6 +42,7 @@ class DemoIndex:
         for i, d in enumerate(self.demos):
             groups.setdefault(d.label, []).append(i)  # first appearance: similarity_index order
         self.groups = {lab: np.asarray(ix, dtype=np.intp) for lab, ix in groups.items()}
+        self._group_lists = groups
         shapes = [d.planar.shape for d in self.demos]
         self.radius = np.array([s.radius for s in shapes], dtype=np.float64)  # (L,)
         self.height = np.array([s.height for s in shapes], dtype=np.float64)  # (L,)
@@ -72,21 +73,24 @@ class DemoIndex:
                                     "demonstrations")
         if not np.all(np.isfinite(s)):
             raise InvalidInputError("similarities contain NaN or inf")
-        ok = self._consistent(shape, max_ratio, max_proportion)
+        ok = self._consistent(shape, max_ratio, max_proportion).tolist()
+        sims = s.tolist()  # Python floats: the same values and comparisons, no per-label numpy
         raw: dict[str, LabelMatch] = {}
         kept: dict[str, LabelMatch] = {}
         gated: dict[str, str] = {}
-        for label, ix in self.groups.items():
-            sl = s[ix]
-            b = int(ix[int(np.argmax(sl))])  # the first maximum, as the plain loop's ">"
-            raw[label] = m = LabelMatch(label, float(s[b]), self.demos[b])
+        for label, ix in self._group_lists.items():
+            b = g = -1
+            for i in ix:  # the first maximum (np.argmax's, the plain loop's ">"), all and kept
+                if b < 0 or sims[i] > sims[b]:
+                    b = i
+                if ok[i] and (g < 0 or sims[i] > sims[g]):
+                    g = i
+            raw[label] = m = LabelMatch(label, sims[b], self.demos[b])
             if not ok[b]:
                 why = size_mismatch(m.demo, shape, max_ratio, max_proportion)
                 gated[label] = f"demo {m.demo.demo_id} (similarity {m.similarity:.3f}): {why}"
-            good = ix[ok[ix]]
-            if good.size:
-                g = int(good[int(np.argmax(s[good]))])
-                kept[label] = LabelMatch(label, float(s[g]), self.demos[g])
+            if g >= 0:
+                kept[label] = LabelMatch(label, sims[g], self.demos[g])
         return raw, kept, gated
 
     def _consistent(self, shape: ObjectShape, max_ratio: float | None,

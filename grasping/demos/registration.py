@@ -52,9 +52,10 @@ def outline_points(xy: Array, cell: float) -> Array:
     filled) and the occupied cells that touch an empty one form the outline; the points in those
     cells are returned (sub-cell accurate, unlike the cell centres).
     """
-    lo = xy.min(axis=0) - 2 * cell
+    # Per column: the same extremes as along axis 0 (a minimum has no rounding), faster.
+    lo = np.array([xy[:, 0].min(), xy[:, 1].min()]) - 2 * cell
     ij = np.floor((xy - lo) / cell).astype(np.intp)
-    shape = tuple(int(v) for v in ij.max(axis=0) + 3)
+    shape = (int(ij[:, 0].max()) + 3, int(ij[:, 1].max()) + 3)
     if max(shape) > 4096:
         raise InvalidInputError(f"outline grid {shape} too large; cell {cell} m too fine")
     occ = np.zeros(shape, np.uint8)

@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 from robots.xarm6 import constants as C
 from robots.xarm6.gripper import GripperGeometry, gripper_geometry
 from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.reductions import column_means
 
 Array = NDArray[np.float64]
 
@@ -217,7 +218,12 @@ def build_model(points_world: Array, table_plane: Array, normals: Array | None =
             use = norm > 1e-9
             flat_n = nrm.reshape(-1, 3)
             flat_n[use] = (acc[use] / norm[use, None]).astype(np.float32)
-    c = (np.r_[p.mean(axis=0)] if p.size else np.full(3, np.nan)) if centre is None else centre
+    if centre is not None:
+        c = centre
+    elif p.size:  # p.mean(axis=0), the same sums (teleograsp.core.reductions) in fewer passes
+        c = column_means(p) if p.flags.c_contiguous else p.mean(axis=0)
+    else:
+        c = np.full(3, np.nan)
     return CloudModel(height.astype(np.float32, copy=False), nrm.astype(np.float32, copy=False),
                       wall.astype(np.float32, copy=False), lo, cfg.cell, plane,
                       np.asarray(c, np.float64))
