@@ -80,3 +80,26 @@ def test_normalize_and_canonicalize_match_their_numpy_forms() -> None:
         a, sa = prepare(c, 512, 0, True)
         b = _numpy_normalize(resample(plain[0], 512, np.random.default_rng(0)))[0]
         assert a.tobytes() == _numpy_canonicalize(b).tobytes() and sa == plain[2], i
+
+
+def test_skew_signs_are_those_of_the_pow_sums() -> None:
+    from grasping.encoder.augment import _skew_signs
+
+    rng = np.random.default_rng(9)
+    ys = []
+    for n in (1, 2, 8, 512, 2048):
+        for _ in range(30):
+            y = rng.normal(size=(n, 3))
+            ys.append(y / max(np.abs(y).max(), 1e-300))
+    half = rng.normal(size=(256, 3))
+    ys.append(np.concatenate([half, -half]))  # exactly symmetric: every sum is zero
+    sym = np.concatenate([half, -half])
+    sym[0, 1] += 1e-14  # a skew of ~1e-42: the cheap sum cannot tell its sign, pow's can
+    ys.append(sym)
+    ys.append(np.concatenate([half, -half]) * 1e-110)  # cubes underflow
+    nan = half.copy()
+    nan[3, 2] = np.nan
+    ys += [nan, np.zeros((16, 3))]
+    for y in ys:
+        plain = np.where(np.sum(y**3, axis=0) < 0, -1.0, 1.0)
+        assert _skew_signs(y).tobytes() == plain.tobytes()

@@ -87,8 +87,29 @@ def canonicalize(points: NDArray) -> NDArray[np.float32]:
     c = c - (column_means(c) if c.flags.c_contiguous else c.mean(axis=0))
     _, V = np.linalg.eigh(c.T @ c / len(c))
     y = c @ V[:, ::-1]
-    sign = np.where(np.sum(y**3, axis=0) < 0, -1.0, 1.0)
-    return (y * sign).astype(np.float32)
+    return (y * _skew_signs(y)).astype(np.float32)
+
+
+_EPS = float(np.finfo(np.float64).eps)
+_TINY = float(np.finfo(np.float64).smallest_subnormal)
+
+
+def _skew_signs(y: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.where(np.sum(y**3, axis=0) < 0, -1.0, 1.0)`` for (N, 3) ``y``: the same signs.
+
+    ``y**3`` is ``pow`` per element (slow); ``y * y * y`` differs from it by at most about
+    4 u |y^3| per element (u = eps / 2: two roundings against pow's one ulp), and the two sums
+    by at most (2 N + 2) u sum |y^3| however each is summed. Where the cheap sum is farther
+    from zero than 4 (N + 2) eps sum |y^3| (four times that bound, plus underflow slack) the
+    pow sum has its sign; otherwise (near-symmetric skew, NaN) the pow sum is taken.
+    """
+    cube = y * y * y
+    s = cube.sum(axis=0)
+    n = y.shape[0]
+    bound = 4.0 * (n + 2) * _EPS * np.abs(cube).sum(axis=0) + 8.0 * n * _TINY
+    if bool(np.all(np.abs(s) > bound)):
+        return np.where(s < 0, -1.0, 1.0)
+    return np.where(np.sum(y**3, axis=0) < 0, -1.0, 1.0)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,8 @@ The same geometry is what the candidate check tests against the observed cloud.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -20,20 +22,29 @@ Array = NDArray[np.float64]
 def gripper_points_tcp(width: float = C.GRIPPER_STROKE) -> Array:
     """(K, 3) the corners of the gripper's collision boxes in the TCP frame for an opening
     ``width`` (m, clipped to the stroke)."""
-    return gripper_geometry().corners_at(width)
+    return _corners(float(width)).copy()
+
+
+@lru_cache(maxsize=256)
+def _corners(width: float) -> Array:
+    """:func:`gripper_points_tcp`, read-only and cached per opening (the engine and the
+    planner check many poses at the few openings of the demonstrations and grasps)."""
+    c = gripper_geometry().corners_at(width)
+    c.setflags(write=False)
+    return c
 
 
 def gripper_points_world(T_world_tcp: NDArray, width: float = C.GRIPPER_STROKE) -> Array:
     """(K, 3) the gripper points of :func:`gripper_points_tcp` in the world frame."""
     T = np.asarray(T_world_tcp, dtype=np.float64)
-    return gripper_points_tcp(width) @ T[:3, :3].T + T[:3, 3]
+    return _corners(float(width)) @ T[:3, :3].T + T[:3, 3]
 
 
 def table_margin(T_world_tcp: NDArray, width: float = C.GRIPPER_STROKE,
                  table_z: float = C.TABLE_Z) -> float:
     """Height (m) of the gripper's lowest point above the table (negative: through it)."""
     T = np.asarray(T_world_tcp, dtype=np.float64)
-    z = gripper_points_tcp(width) @ T[2, :3] + T[2, 3]
+    z = _corners(float(width)) @ T[2, :3] + T[2, 3]
     return float(z.min() - table_z)
 
 
