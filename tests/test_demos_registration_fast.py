@@ -110,3 +110,15 @@ def test_lstsq_is_numpys() -> None:
     A = np.ones((5, 3))  # rank 1: the same minimum-norm solution
     b = np.arange(5.0)
     assert _lstsq(A, b).tobytes() == np.linalg.lstsq(A, b, rcond=None)[0].tobytes()
+
+
+def test_polar_signature_matches_its_numpy_form() -> None:
+    rng = np.random.default_rng(7)
+    for n in (8, 300, 2000):
+        xy = rng.normal(size=(n, 2)) * 0.05
+        for pts in (xy, xy[::-1], np.asfortranarray(xy)):
+            ang = np.arctan2(pts[:, 1], pts[:, 0])
+            idx = ((ang + np.pi) / (2 * np.pi) * 180).astype(np.intp) % 180
+            h = np.bincount(idx, weights=np.linalg.norm(pts, axis=1), minlength=180)
+            plain = h / max(h.sum(), 1e-12)
+            assert _polar_signature(pts, 180).tobytes() == plain.tobytes()

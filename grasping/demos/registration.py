@@ -33,6 +33,7 @@ from grasping.demos.geometry import (
     subsample,
 )
 from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.reductions import row_norms
 
 Array = NDArray[np.float64]
 
@@ -84,7 +85,7 @@ def _polar_signature(xy: Array, bins: int) -> Array:
     """Radius-weighted angular histogram of centred points (bins,), sums to one."""
     ang = np.arctan2(xy[:, 1], xy[:, 0])
     idx = ((ang + np.pi) / (2 * np.pi) * bins).astype(np.intp) % bins
-    h = np.bincount(idx, weights=np.linalg.norm(xy, axis=1), minlength=bins)
+    h = np.bincount(idx, weights=row_norms(xy), minlength=bins)  # np.linalg.norm(xy, axis=1)
     return h / max(h.sum(), 1e-12)
 
 
