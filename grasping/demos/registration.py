@@ -20,7 +20,6 @@ from functools import cached_property
 
 import cv2
 import numpy as np
-from numpy.linalg import _umath_linalg  # lstsq's gufunc (see _lstsq)
 from numpy.typing import NDArray
 from scipy.spatial import KDTree
 
@@ -188,17 +187,28 @@ def _icp_point_to_line(src: Array, dst: Array, normals: Array, tree: KDTree, yaw
 _LSTSQ_RCOND: dict[int, float] = {}
 
 
+try:  # numpy's private lstsq gufunc: where a numpy lacks it, its public lstsq is used
+    from numpy.linalg import _umath_linalg  # type: ignore[attr-defined]
+
+    _GELSD = _umath_linalg.lstsq
+except (ImportError, AttributeError):  # pragma: no cover - depends on the numpy build
+    _GELSD = None
+
+
 def _lstsq(A: Array, b: Array) -> Array:
     """``np.linalg.lstsq(A, b, rcond=None)[0]`` for a float64 (M, 3) ``A`` (M >= 3) and (M,)
     ``b``: the same LAPACK solve (numpy's ``gelsd`` gufunc, the same default ``rcond``)
-    without the wrapper's checks and conversions, which cost as much as the solve."""
+    without the wrapper's checks and conversions, which cost as much as the solve
+    (``tests/test_demos_registration_fast.py`` holds it to numpy's bit for bit)."""
+    if _GELSD is None:  # pragma: no cover
+        return np.asarray(np.linalg.lstsq(A, b, rcond=None)[0], np.float64)
     m = A.shape[0]
     rcond = _LSTSQ_RCOND.get(m)
     if rcond is None:
         rcond = _LSTSQ_RCOND[m] = float(np.finfo(np.float64).eps * max(m, A.shape[1]))
     with np.errstate(call=_lstsq_failed, invalid="call", over="ignore", divide="ignore",
                      under="ignore"):
-        x = _umath_linalg.lstsq(A, b[:, None], rcond, signature="ddd->ddid")[0]
+        x = _GELSD(A, b[:, None], rcond, signature="ddd->ddid")[0]
     return x[:, 0].copy()
 
 

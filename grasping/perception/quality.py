@@ -566,7 +566,7 @@ def learned_grasp_score(points_world: Array, T_world_tcp: Array, width: float,
     if solid is not None:
         p = np.asarray(points_world, np.float64).reshape(-1, 3)
         above = p[solid.heights(p) > 0.0]
-        centre = (above if len(above) else p).mean(axis=0)
+        centre = column_means(above if len(above) else p)
         ev = evaluate(solid, np.asarray(T_world_tcp, np.float64)[None], np.array([width]),
                       config, centres=centre[None])
         q = float(ev.quality[0])
