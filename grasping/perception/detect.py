@@ -153,6 +153,7 @@ def _plane_of(seg: Segmentation, frame: RGBDFrame, cfg: DetectionConfig) -> Plan
 
 UNCLAIMED_STEP = 2  # px: the unclaimed solid is sampled on every 2nd pixel
 UNCLAIMED_GAP = 1  # sampled px: pixels this near a mask are its outline, not other solid
+UNCLAIMED_REACH = 0.07  # m: unclaimed solid this far beyond the objects can meet a finger
 
 
 def unclaimed_points(frame: RGBDFrame, masks: list[NDArray[np.bool_]], plane: Plane,
@@ -201,12 +202,32 @@ def _search(frame: RGBDFrame, detections: list[Detection], plane: Plane,
                 for d in detections], None
     p_world = [d.points_camera[:: max(1, d.points_camera.shape[0] // 800)] @ T[:3, :3].T
                + T[:3, 3] for d in detections]
+    seen = np.concatenate(p_world)
     rest = unclaimed_points(frame, [d.mask for d in detections], plane,
                             cfg.quality.unclaimed_min_height, cfg.segmenter.max_height)
-    seen = np.concatenate([*p_world, rest @ T[:3, :3].T + T[:3, 3]])
+    bounds = None
+    if len(rest):
+        # The unclaimed solid within an open gripper's reach of the objects joins the model,
+        # the field growing by whole cells: the objects' grid stays where it was, and a
+        # sliver far away changes nothing.
+        above = seen[seen @ table[:3] + table[3] > 0.0]
+        if len(above):
+            lo = np.array([above[:, 0].min(), above[:, 1].min()])
+            hi = np.array([above[:, 0].max(), above[:, 1].max()])
+            rest_w = rest @ T[:3, :3].T + T[:3, 3]
+            near = np.all((rest_w[:, :2] >= lo - UNCLAIMED_REACH)
+                          & (rest_w[:, :2] <= hi + UNCLAIMED_REACH), axis=1)
+            if near.any():
+                rest_w = rest_w[near]
+                c = cfg.quality.cell
+                grow_lo = np.ceil(np.maximum(lo - rest_w[:, :2].min(axis=0), 0.0) / c) * c
+                grow_hi = np.ceil(np.maximum(rest_w[:, :2].max(axis=0) - hi, 0.0) / c) * c
+                seen = np.concatenate([seen, rest_w])
+                bounds = (lo - grow_lo, hi + grow_hi)
     # The model's own centre is never read: every candidate's balance uses its object's
     # centre (SearchItem.centre), so none is computed here (NaN = unknown).
-    model = build_model(seen, table, None, cfg.quality, centre=np.full(3, np.nan))
+    model = build_model(seen, table, None, cfg.quality, centre=np.full(3, np.nan),
+                        bounds=bounds)
     todo = [k for k, (d, pw) in enumerate(zip(detections, p_world))
             if pw.shape[0] >= cfg.grasp.min_points and "paper_depth" in d.info]
     items = [SearchItem(detections[k].info, detections[k].initial_grasp,
