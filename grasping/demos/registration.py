@@ -32,6 +32,7 @@ from grasping.demos.geometry import (
     subsample,
 )
 from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.reductions import row_norms
 
 Array = NDArray[np.float64]
 
@@ -51,9 +52,10 @@ def outline_points(xy: Array, cell: float) -> Array:
     filled) and the occupied cells that touch an empty one form the outline; the points in those
     cells are returned (sub-cell accurate, unlike the cell centres).
     """
-    lo = xy.min(axis=0) - 2 * cell
+    # Per column: the same extremes as along axis 0 (a minimum has no rounding), faster.
+    lo = np.array([xy[:, 0].min(), xy[:, 1].min()]) - 2 * cell
     ij = np.floor((xy - lo) / cell).astype(np.intp)
-    shape = tuple(int(v) for v in ij.max(axis=0) + 3)
+    shape = (int(ij[:, 0].max()) + 3, int(ij[:, 1].max()) + 3)
     if max(shape) > 4096:
         raise InvalidInputError(f"outline grid {shape} too large; cell {cell} m too fine")
     occ = np.zeros(shape, np.uint8)
@@ -82,7 +84,7 @@ def _polar_signature(xy: Array, bins: int) -> Array:
     """Radius-weighted angular histogram of centred points (bins,), sums to one."""
     ang = np.arctan2(xy[:, 1], xy[:, 0])
     idx = ((ang + np.pi) / (2 * np.pi) * bins).astype(np.intp) % bins
-    h = np.bincount(idx, weights=np.linalg.norm(xy, axis=1), minlength=bins)
+    h = np.bincount(idx, weights=row_norms(xy), minlength=bins)  # np.linalg.norm(xy, axis=1)
     return h / max(h.sum(), 1e-12)
 
 
@@ -148,9 +150,14 @@ def planar_model(points_world: NDArray, table_z: float = 0.0, max_points: int = 
 
 def _icp_point_to_line(src: Array, dst: Array, normals: Array, tree: KDTree, yaw0: float,
                        t0: Array, iterations: int) -> tuple[float, Array, float]:
-    """Align ``src`` (N, 2) onto the curve ``dst`` with normals: yaw, shift, rms residual."""
+    """Align ``src`` (N, 2) onto the curve ``dst`` with normals: yaw, shift, rms residual.
+
+    The residual's rms is that of the last iteration's matches (before its update), computed
+    once after the loop; the convergence test runs on Python floats (the same comparisons).
+    ``tests/test_demos_registration_fast.py`` holds the per-iteration form it replaces.
+    """
     yaw, t = float(yaw0), np.asarray(t0, dtype=np.float64).copy()
-    rms = np.inf
+    last: Array | None = None  # the last iteration's residuals
     k = max(int(0.9 * len(src)) - 1, 0)
     for _ in range(iterations):
         c, s = np.cos(yaw), np.sin(yaw)
@@ -160,21 +167,53 @@ def _icp_point_to_line(src: Array, dst: Array, normals: Array, tree: KDTree, yaw
         keep = dist <= np.partition(dist, k)[k] + 1e-12  # trim the worst 10 % (partial views)
         near = idx[keep]
         m, q, n = moved[keep], dst[near], normals[near]
-        r = np.einsum("ij,ij->i", n, m - q)
-        new_rms = float(np.sqrt(np.mean(r**2)))
+        r = last = np.einsum("ij,ij->i", n, m - q)
         # update R <- rot(d) R, t <- rot(d) t + dt; to first order moved <- moved + d J moved
         # + dt with J = rot(90 deg), so each residual is linear in (d, dt)
         A = np.empty((len(n), 3))
         np.subtract(n[:, 1] * m[:, 0], n[:, 0] * m[:, 1], out=A[:, 0])
         A[:, 1:] = n
-        x = np.linalg.lstsq(A, -r, rcond=None)[0]
-        yaw += float(x[0])
+        x = _lstsq(A, -r)
+        x0, x1, x2 = x.tolist()
+        yaw += x0
         c2, s2 = np.cos(x[0]), np.sin(x[0])
         t = np.array([[c2, -s2], [s2, c2]]) @ t + x[1:]
-        rms = new_rms
-        if abs(x[0]) < 2e-4 and float(np.abs(x[1:]).max()) < 2e-5:  # 0.01 deg, 0.02 mm
+        if abs(x0) < 2e-4 and max(abs(x1), abs(x2)) < 2e-5:  # 0.01 deg, 0.02 mm
             break
+    rms = np.inf if last is None else float(np.sqrt(np.mean(last**2)))
     return yaw, t, rms
+
+
+_LSTSQ_RCOND: dict[int, float] = {}
+
+
+try:  # numpy's private lstsq gufunc: where a numpy lacks it, its public lstsq is used
+    from numpy.linalg import _umath_linalg  # type: ignore[attr-defined]
+
+    _GELSD = _umath_linalg.lstsq
+except (ImportError, AttributeError):  # pragma: no cover - depends on the numpy build
+    _GELSD = None
+
+
+def _lstsq(A: Array, b: Array) -> Array:
+    """``np.linalg.lstsq(A, b, rcond=None)[0]`` for a float64 (M, 3) ``A`` (M >= 3) and (M,)
+    ``b``: the same LAPACK solve (numpy's ``gelsd`` gufunc, the same default ``rcond``)
+    without the wrapper's checks and conversions, which cost as much as the solve
+    (``tests/test_demos_registration_fast.py`` holds it to numpy's bit for bit)."""
+    if _GELSD is None:  # pragma: no cover
+        return np.asarray(np.linalg.lstsq(A, b, rcond=None)[0], np.float64)
+    m = A.shape[0]
+    rcond = _LSTSQ_RCOND.get(m)
+    if rcond is None:
+        rcond = _LSTSQ_RCOND[m] = float(np.finfo(np.float64).eps * max(m, A.shape[1]))
+    with np.errstate(call=_lstsq_failed, invalid="call", over="ignore", divide="ignore",
+                     under="ignore"):
+        x = _GELSD(A, b[:, None], rcond, signature="ddd->ddid")[0]
+    return x[:, 0].copy()
+
+
+def _lstsq_failed(err: str, flag: int) -> None:
+    raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
 
 
 def estimate_planar_motion(old: NDArray | PlanarModel, new: NDArray | PlanarModel,

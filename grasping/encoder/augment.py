@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from grasping.encoder.render import resample, resample_indices
 from teleograsp.core.errors import InvalidInputError
+from teleograsp.core.reductions import column_means, max_distance, squared_row_norms
 
 MIN_POINTS = 8
 MAX_ABS_COORD = 1e4  # metres; beyond this a cloud is garbage, not an object
@@ -61,9 +62,9 @@ def normalize_cloud(points: ArrayLike) -> tuple[NDArray[np.float32], NDArray[np.
         InvalidInputError: too few finite points, enormous coordinates, or all points equal.
     """
     pts = validate_cloud(points)
-    centre = pts.mean(axis=0)
+    centre = column_means(pts)  # pts.mean(axis=0) (a C-ordered copy: the same sums)
     rel = pts - centre
-    scale = float(np.max(np.linalg.norm(rel, axis=1)))
+    scale = float(np.sqrt(squared_row_norms(rel).max()))  # max |rel|: the largest root
     if not np.isfinite(scale) or scale < MIN_SCALE:
         raise InvalidInputError(f"cloud: all {len(pts)} points (nearly) equal (radius "
                                 f"{scale:.3g} m); no shape to encode")
@@ -83,11 +84,32 @@ def canonicalize(points: NDArray) -> NDArray[np.float32]:
         (N, 3) float32, same norms (an orthogonal map, possibly a reflection).
     """
     c = np.asarray(points, np.float64)
-    c = c - c.mean(axis=0)
+    c = c - (column_means(c) if c.flags.c_contiguous else c.mean(axis=0))
     _, V = np.linalg.eigh(c.T @ c / len(c))
     y = c @ V[:, ::-1]
-    sign = np.where(np.sum(y**3, axis=0) < 0, -1.0, 1.0)
-    return (y * sign).astype(np.float32)
+    return (y * _skew_signs(y)).astype(np.float32)
+
+
+_EPS = float(np.finfo(np.float64).eps)
+_TINY = float(np.finfo(np.float64).smallest_subnormal)
+
+
+def _skew_signs(y: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.where(np.sum(y**3, axis=0) < 0, -1.0, 1.0)`` for (N, 3) ``y``: the same signs.
+
+    ``y**3`` is ``pow`` per element (slow); ``y * y * y`` differs from it by at most about
+    4 u |y^3| per element (u = eps / 2: two roundings against pow's one ulp), and the two sums
+    by at most (2 N + 2) u sum |y^3| however each is summed. Where the cheap sum is farther
+    from zero than 4 (N + 2) eps sum |y^3| (four times that bound, plus underflow slack) the
+    pow sum has its sign; otherwise (near-symmetric skew, NaN) the pow sum is taken.
+    """
+    cube = y * y * y
+    s = cube.sum(axis=0)
+    n = y.shape[0]
+    bound = 4.0 * (n + 2) * _EPS * np.abs(cube).sum(axis=0) + 8.0 * n * _TINY
+    if bool(np.all(np.abs(s) > bound)):
+        return np.where(s < 0, -1.0, 1.0)
+    return np.where(np.sum(y**3, axis=0) < 0, -1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -175,9 +197,9 @@ def _normalize_parts(points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np
                                                    float]:
     """:func:`normalize_cloud`'s checks, centre and scale without the normalised copy:
     (the finite points (N', 3) float64, centre (3,), scale)."""
-    pts = _validated(points)
-    centre = pts.mean(axis=0)
-    scale = float(np.max(np.linalg.norm(pts - centre, axis=1)))
+    pts = _validated(points)  # C-ordered: column_means gives pts.mean(axis=0) to the bit
+    centre = column_means(pts)
+    scale = max_distance(pts, centre)
     if not np.isfinite(scale) or scale < MIN_SCALE:
         raise InvalidInputError(f"cloud: all {len(pts)} points (nearly) equal (radius "
                                 f"{scale:.3g} m); no shape to encode")
