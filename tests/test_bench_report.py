@@ -266,7 +266,7 @@ def test_reports_from_a_store_end_to_end(tmp_path: Path) -> None:
         assert files[key].read_bytes()[:4] == b"\x89PNG"
     readme = files["readme"].read_text()
     assert "grasping bench all --size full --seed 11" in readme and "10.0 min wall" in readme
-    assert seed_sentence(11) in readme and "seeds 0 and 7" in readme
+    assert seed_sentence(11) in readme and "seeds 0, 1, 2, 3, 4, 5 and 7" in readme
     assert "| ours+demos/paper | attempt-centric |" in readme
     assert "3 demos, demonstrated instance" in readme and PAPER_RULES_HEADING in readme
     assert "## Failure analysis" in readme and "no object" in readme

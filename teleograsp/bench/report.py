@@ -50,7 +50,7 @@ from teleograsp.bench.tables import (
 )
 from teleograsp.core.errors import InvalidInputError
 
-TUNING_SEEDS: tuple[int, ...] = (0, 7)  # seeds any threshold of the method was tuned on
+TUNING_SEEDS: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 7)  # seeds the method was tuned or checked on
 RUNS_FILE = "commands.jsonl"  # one line per `grasping bench` run into the folder (cli.py)
 NORMAL_ORDER = ("ours", "ours+demos", "ours+demos/paper", "centroid", "oracle-topdown")
 ABLATION_ORDER = ("pointcloud", "rgb", "rgbd")
@@ -248,9 +248,11 @@ def _demonstrations_md(records: list[TrialRecord]) -> str:
 
 
 def seed_sentence(seed: int) -> str:
-    """Which seeds tuned the thresholds, and whether this run's seed is held out."""
-    tuned = " and ".join(str(s) for s in TUNING_SEEDS)
-    text = f"Thresholds were tuned on seeds {tuned}; this run uses seed {seed}."
+    """Which seeds tuned the method, and whether this run's seed is held out."""
+    seeds = [str(s) for s in TUNING_SEEDS]
+    tuned = seeds[0] if len(seeds) == 1 else ", ".join(seeds[:-1]) + " and " + seeds[-1]
+    text = (f"Thresholds were tuned, and changes checked, on seeds {tuned}; this run uses "
+            f"seed {seed}.")
     if seed in TUNING_SEEDS:
         text += " That seed was used for tuning, so these figures are not held out."
     return text
